@@ -1,0 +1,374 @@
+//! The controller: messages in, motor commands out.
+//!
+//! Between control steps it only records what it hears. When the previous action's motor
+//! schedule is over it runs a control step: expire stale neighbours, build the frame
+//! `[task features, histogram, previous action]`, push it into the history, run the network,
+//! and plan the new action's schedule. A missing or invalid image puts it in [`Status::Fault`]:
+//! motors off and a red LED blinking the fault code, forever.
+
+use crate::hal::{Led, MotorCommand};
+use crate::histogram::{mm_to_q8, HistogramSpec, MAX_BINS};
+use crate::history::History;
+use crate::inference::{forward, ActionQ, Scratch, WeightStore};
+use crate::message::{KiloMessage, Payload, FLAG_LOCALIZED, FLAG_SEES_TARGET, FLAG_TARGET_BEACON};
+use crate::motion::{MotionConfig, MotorSchedule};
+use crate::neighbours::NeighbourTable;
+use policy_format::{Capacity, FormatError, PolicyView, TaskKind};
+
+/// Longest frame the controller builds (3 task features + bins + 2 action features).
+const MAX_FRAME: usize = MAX_BINS + 5;
+
+/// Settings that are the robot's, not the policy's.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ControllerConfig {
+    /// This robot's id (kilolib's `kilo_uid`).
+    pub robot_id: u16,
+    /// Neighbours not heard for this many ticks are forgotten (default: 3 tx periods).
+    pub neighbour_max_age: u32,
+    /// How actions become motor phases.
+    pub motion: MotionConfig,
+    /// Seed of the controller's small generator (start-up delay).
+    pub seed: u16,
+    /// Longest random delay before the first control step, in ticks (desynchronises a swarm
+    /// switched on together).
+    pub start_jitter: u8,
+}
+
+impl Default for ControllerConfig {
+    fn default() -> Self {
+        ControllerConfig {
+            robot_id: 0,
+            neighbour_max_age: 48,
+            motion: MotionConfig::default(),
+            seed: 1,
+            start_jitter: 31,
+        }
+    }
+}
+
+/// Why the robot will not run its policy. The LED blinks red `code()` times, then pauses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Fault {
+    /// No image at all (empty or erased region).
+    MissingImage,
+    /// The image was refused.
+    BadImage(FormatError),
+}
+
+impl Fault {
+    /// Blink count shown on the LED.
+    pub fn code(&self) -> u8 {
+        match self {
+            Fault::MissingImage => 1,
+            Fault::BadImage(FormatError::BadMagic) => 2,
+            Fault::BadImage(FormatError::UnsupportedVersion { .. }) => 3,
+            Fault::BadImage(FormatError::CrcMismatch { .. }) => 4,
+            Fault::BadImage(FormatError::Truncated { .. } | FormatError::TrailingBytes { .. }) => 5,
+            Fault::BadImage(FormatError::CapacityExceeded { .. }) => 6,
+            Fault::BadImage(FormatError::ShapeMismatch { .. } | FormatError::MalformedMeta) => 7,
+        }
+    }
+}
+
+/// Whether the controller runs its policy.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Status {
+    /// Running the policy.
+    Running,
+    /// Stopped for good.
+    Fault(Fault),
+}
+
+/// The parts that exist only with a valid policy.
+struct Loaded<S, const HIST: usize, const W: usize> {
+    view: PolicyView<S>,
+    history: History<HIST>,
+    scratch: Scratch<W>,
+    histogram: HistogramSpec,
+}
+
+/// A robot's logic: up to `N` neighbours, `HIST` bytes of history, layers up to `W` wide.
+pub struct Controller<S, const N: usize, const HIST: usize, const W: usize> {
+    config: ControllerConfig,
+    policy: Result<Loaded<S, HIST, W>, Fault>,
+    neighbours: NeighbourTable<N>,
+    now: u32,
+    /// Tick the current schedule started at; `None` before the first control step.
+    schedule_start: Option<u32>,
+    first_step_at: u32,
+    schedule: MotorSchedule,
+    action: ActionQ,
+    localized: bool,
+    sees_target: bool,
+    outgoing_changed: bool,
+    steps: u32,
+}
+
+impl<S: WeightStore, const N: usize, const HIST: usize, const W: usize> Controller<S, N, HIST, W> {
+    /// The capacity this build can run.
+    pub const CAPACITY: Capacity = Capacity {
+        layers: policy_format::MAX_LAYERS,
+        input: HIST,
+        width: W,
+        frame: MAX_FRAME,
+    };
+
+    /// Validates `image`; an invalid one leaves the controller in [`Status::Fault`].
+    pub fn new(image: S, config: ControllerConfig) -> Self {
+        let policy = Self::load(image);
+        let mut seed = config.seed | 1;
+        // xorshift16: one draw for the start-up delay.
+        seed ^= seed << 7;
+        seed ^= seed >> 9;
+        seed ^= seed << 8;
+        let jitter = (seed as u32 * (config.start_jitter as u32 + 1)) >> 16;
+        Controller {
+            config,
+            policy,
+            neighbours: NeighbourTable::new(),
+            now: 0,
+            schedule_start: None,
+            first_step_at: jitter,
+            schedule: MotorSchedule::default(),
+            action: ActionQ::default(),
+            localized: false,
+            sees_target: false,
+            outgoing_changed: true,
+            steps: 0,
+        }
+    }
+
+    fn load(image: S) -> Result<Loaded<S, HIST, W>, Fault> {
+        if image.is_empty() || (image.byte(0) == 0xFF && image.byte(1) == 0xFF) {
+            return Err(Fault::MissingImage);
+        }
+        let view = PolicyView::parse(image).map_err(Fault::BadImage)?;
+        view.check_capacity(&Self::CAPACITY)
+            .map_err(Fault::BadImage)?;
+        let obs = view.meta().obs;
+        let history =
+            History::new(obs.frame_len(), obs.history as usize).map_err(Fault::BadImage)?;
+        Ok(Loaded {
+            histogram: HistogramSpec::new(&obs),
+            view,
+            history,
+            scratch: Scratch::default(),
+        })
+    }
+
+    /// Running or faulted.
+    pub fn status(&self) -> Status {
+        match &self.policy {
+            Ok(_) => Status::Running,
+            Err(f) => Status::Fault(*f),
+        }
+    }
+
+    /// The validated policy, if any.
+    pub fn policy(&self) -> Option<&PolicyView<S>> {
+        self.policy.as_ref().ok().map(|l| &l.view)
+    }
+
+    /// The history the network saw at the last control step (oldest first).
+    pub fn history(&self) -> Option<&History<HIST>> {
+        self.policy.as_ref().ok().map(|l| &l.history)
+    }
+
+    /// The action of the last control step.
+    pub fn action(&self) -> ActionQ {
+        self.action
+    }
+
+    /// The current motor schedule.
+    pub fn schedule(&self) -> &MotorSchedule {
+        &self.schedule
+    }
+
+    /// Control steps run so far.
+    pub fn control_steps(&self) -> u32 {
+        self.steps
+    }
+
+    /// Localization: whether this robot has latched "target found".
+    pub fn localized(&self) -> bool {
+        self.localized
+    }
+
+    /// Neighbours currently known.
+    pub fn neighbours(&self) -> &NeighbourTable<N> {
+        &self.neighbours
+    }
+
+    /// Records a decoded message from `sender` at `distance_mm` (centre to centre).
+    pub fn on_message(&mut self, sender: u16, distance_mm: u16, flags: u8) {
+        if sender == self.config.robot_id && flags & FLAG_TARGET_BEACON == 0 {
+            return;
+        }
+        self.neighbours.record(sender, distance_mm, flags, self.now);
+    }
+
+    /// Decodes and records a raw message; a corrupted or foreign one is ignored (`false`).
+    pub fn on_raw_message(&mut self, msg: &KiloMessage, distance_mm: u16) -> bool {
+        match msg.decode() {
+            Some(p) => {
+                self.on_message(p.sender, distance_mm, p.flags);
+                true
+            }
+            None => false,
+        }
+    }
+
+    /// The message this robot broadcasts.
+    pub fn outgoing(&self) -> KiloMessage {
+        let mut flags = 0;
+        if self.localized {
+            flags |= FLAG_LOCALIZED;
+        }
+        if self.sees_target {
+            flags |= FLAG_SEES_TARGET;
+        }
+        KiloMessage::encode(Payload {
+            sender: self.config.robot_id,
+            flags,
+        })
+    }
+
+    /// True once after the outgoing message changed.
+    pub fn take_outgoing_changed(&mut self) -> bool {
+        core::mem::take(&mut self.outgoing_changed)
+    }
+
+    /// Advances to `now` (kilo_ticks): runs a control step when the last schedule is over,
+    /// and returns what the motors and LED should do.
+    pub fn step(&mut self, now: u32) -> MotorCommand {
+        self.now = now;
+        if let Err(fault) = &self.policy {
+            return MotorCommand {
+                left: 0,
+                right: 0,
+                led: fault_led(fault.code(), now),
+            };
+        }
+        let elapsed = match self.schedule_start {
+            Some(start) => now.wrapping_sub(start),
+            None if now < self.first_step_at => return self.idle(),
+            None => u32::MAX,
+        };
+        if elapsed >= self.schedule.duration() {
+            self.control_step();
+            self.schedule_start = Some(now);
+        }
+        let elapsed = now.wrapping_sub(self.schedule_start.unwrap_or(now));
+        let (left, right) = self
+            .schedule
+            .motors_at(elapsed, &self.config.motion.calibration);
+        MotorCommand {
+            left,
+            right,
+            led: self.status_led(),
+        }
+    }
+
+    fn idle(&self) -> MotorCommand {
+        MotorCommand {
+            left: 0,
+            right: 0,
+            led: self.status_led(),
+        }
+    }
+
+    fn status_led(&self) -> Led {
+        let Ok(loaded) = &self.policy else {
+            return Led::RED;
+        };
+        match loaded.view.meta().task {
+            TaskKind::Localization if self.localized => Led::GREEN,
+            TaskKind::Localization => Led::RED,
+            TaskKind::Graph
+                if self
+                    .neighbours
+                    .iter()
+                    .any(|n| n.flags & FLAG_TARGET_BEACON == 0) =>
+            {
+                Led::GREEN
+            }
+            TaskKind::Graph => Led::BLUE,
+        }
+    }
+
+    fn control_step(&mut self) {
+        self.neighbours
+            .expire(self.now, self.config.neighbour_max_age);
+        let Ok(loaded) = &mut self.policy else {
+            return;
+        };
+        let obs = loaded.view.meta().obs;
+        let mut frame = [0i8; MAX_FRAME];
+        let hist_at = obs.histogram_offset();
+        let act_at = obs.action_offset();
+        let swarm = self
+            .neighbours
+            .iter()
+            .filter(|n| n.flags & FLAG_TARGET_BEACON == 0);
+        if let Some(bins) = frame.get_mut(hist_at..act_at) {
+            loaded
+                .histogram
+                .fill(swarm.clone().map(|n| mm_to_q8(n.distance_mm, &obs)), bins);
+        }
+        if loaded.view.meta().task == TaskKind::Localization {
+            let radius_mm = obs.comm_radius_mm;
+            let target = self
+                .neighbours
+                .iter()
+                .filter(|n| n.flags & FLAG_TARGET_BEACON != 0 && n.distance_mm <= radius_mm)
+                .map(|n| n.distance_mm)
+                .min();
+            let neighbour_sees = swarm
+                .filter(|n| n.distance_mm <= radius_mm)
+                .any(|n| n.flags & FLAG_SEES_TARGET != 0);
+            let was = (self.localized, self.sees_target);
+            self.sees_target = target.is_some();
+            self.localized |= self.sees_target;
+            self.outgoing_changed |= was != (self.localized, self.sees_target);
+            frame[0] = if self.localized { 127 } else { 0 };
+            frame[1] = match target {
+                Some(mm) => target_q(mm_to_q8(mm, &obs), obs.comm_radius_q8),
+                None => obs.target_absent_q(),
+            };
+            frame[2] = if neighbour_sees { 127 } else { 0 };
+        }
+        if let Some(a) = frame.get_mut(act_at..act_at + 2) {
+            a[0] = self.action.r;
+            a[1] = self.action.phi;
+        }
+        loaded
+            .history
+            .push(frame.get(..obs.frame_len()).unwrap_or(&[]));
+        self.action = forward(
+            &loaded.view,
+            loaded.history.as_slices(),
+            &mut loaded.scratch,
+        );
+        self.schedule = MotorSchedule::plan(self.action, &self.config.motion);
+        self.steps = self.steps.wrapping_add(1);
+    }
+}
+
+/// `d_T` in the frame encoding: `127 * d / radius`, saturating.
+pub fn target_q(distance_q8: u16, radius_q8: u16) -> i8 {
+    let q = (distance_q8 as u32 * 127)
+        .checked_div(radius_q8 as u32)
+        .unwrap_or(127);
+    q.min(127) as i8
+}
+
+/// Red blinks: `code` flashes of 8 ticks on / 8 off, then a 32-tick pause.
+pub fn fault_led(code: u8, now: u32) -> Led {
+    let period = 16 * code as u32 + 32;
+    let t = now.checked_rem(period).unwrap_or(0);
+    if t < 16 * code as u32 && (t / 8) % 2 == 0 {
+        Led::RED
+    } else {
+        Led::OFF
+    }
+}

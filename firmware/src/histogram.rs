@@ -1,0 +1,136 @@
+//! The paper's distance histogram, in integers.
+//!
+//! `u_k = Σ_m 1[0,d](d_m) ψ_k(d_m) / Σ_k' Σ_m 1[0,d](d_m) ψ_k'(d_m)` with
+//! `ψ_k(x) = exp(-(x - μ_k)² / 2σ²)` and `μ_0..μ_{K-1}` equally spaced over `[0, d]`.
+//! Distances come in Q8.8 world units; bins go out Q7 (`127` = 1.0). All zeros when nobody
+//! is in range.
+//!
+//! One lookup table holds `exp(-t²/2)` for `t = |x - μ| / σ` in steps of 1/8 up to 4.5
+//! (beyond it the kernel is below 4e-5, under half a Q7 step even summed over every bin),
+//! linearly interpolated. Against an f64 reference each bin is within 1.5/127 (see tests).
+
+use policy_format::ObservationSpec;
+
+/// Most bins this build supports.
+pub const MAX_BINS: usize = 32;
+
+/// `round(65535 * exp(-(i/8)² / 2))`, i = 0..=36.
+const GAUSSIAN_Q16: [u16; 37] = [
+    65535, 65025, 63519, 61085, 57834, 53908, 49468, 44691, 39749, 34805, 30004, 25464, 21276,
+    17501, 14173, 11300, 8869, 6854, 5214, 3905, 2879, 2090, 1494, 1051, 728, 496, 333, 220, 143,
+    92, 58, 36, 22, 13, 8, 5, 3,
+];
+/// Q8 steps of `t` per table entry (1/8).
+const T_STEP_Q8: u32 = 32;
+/// First `t` (Q8) past the table: the kernel counts as zero from here.
+const T_END_Q8: u32 = (GAUSSIAN_Q16.len() as u32 - 1) * T_STEP_Q8;
+
+/// `exp(-t²/2)` in Q16 for `t` in Q8, by the table.
+pub fn gaussian_q16(t_q8: u32) -> u32 {
+    if t_q8 >= T_END_Q8 {
+        return 0;
+    }
+    let i = (t_q8 / T_STEP_Q8) as usize;
+    let frac = t_q8 % T_STEP_Q8;
+    let (Some(&a), Some(&b)) = (GAUSSIAN_Q16.get(i), GAUSSIAN_Q16.get(i + 1)) else {
+        return 0;
+    };
+    let (a, b) = (a as u32, b as u32);
+    a - ((a - b) * frac + T_STEP_Q8 / 2) / T_STEP_Q8
+}
+
+/// The histogram's parameters, precomputed from an observation spec.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct HistogramSpec {
+    bins: u8,
+    radius_q8: u16,
+    /// `256 / σ` in Q8 (σ in world units), so `t_q8 = Δ_q8 * inv_sigma_q8 >> 8`.
+    inv_sigma_q8: u32,
+    /// Centre spacing `d / (K - 1)` in Q16 world units.
+    spacing_q16: u32,
+}
+
+impl HistogramSpec {
+    /// Parameters for `obs` (bins are clamped to [`MAX_BINS`]).
+    pub fn new(obs: &ObservationSpec) -> Self {
+        let bins = obs.bins.clamp(1, MAX_BINS as u8);
+        let sigma = obs.sigma_q8 as u32;
+        // checked_div: a zero divisor gives a defined value instead of a panic path.
+        let spacing_q16 = (obs.comm_radius_q8 as u32 * 256)
+            .checked_div(bins as u32 - 1)
+            .unwrap_or(0);
+        HistogramSpec {
+            bins,
+            radius_q8: obs.comm_radius_q8,
+            inv_sigma_q8: (65536 + sigma / 2)
+                .checked_div(sigma)
+                .unwrap_or(u32::MAX >> 16),
+            spacing_q16,
+        }
+    }
+
+    /// Bins K.
+    pub fn bins(&self) -> usize {
+        self.bins as usize
+    }
+
+    /// Communication radius d in Q8 world units.
+    pub fn radius_q8(&self) -> u16 {
+        self.radius_q8
+    }
+
+    /// Fills `out[..K]` with the Q7 histogram of `distances_q8` (Q8 world units). Distances
+    /// beyond the radius are ignored; with none in range the bins are all zero.
+    pub fn fill(&self, distances_q8: impl IntoIterator<Item = u16>, out: &mut [i8]) {
+        let k = self.bins().min(out.len());
+        let mut acc = [0u32; MAX_BINS];
+        let mut total: u32 = 0;
+        for d in distances_q8 {
+            if d > self.radius_q8 {
+                continue;
+            }
+            let d_q16 = (d as u32) << 8;
+            let mut centre_q16: u32 = 0;
+            for slot in acc.iter_mut().take(k) {
+                let delta_q8 = (d_q16.abs_diff(centre_q16) + 128) >> 8;
+                let t_q8 = (delta_q8 * self.inv_sigma_q8) >> 8;
+                let psi = gaussian_q16(t_q8);
+                *slot = slot.saturating_add(psi);
+                total = total.saturating_add(psi);
+                centre_q16 += self.spacing_q16;
+            }
+        }
+        let out = &mut out[..k];
+        // One division, then a multiply per bin: acc <= total keeps acc * recip < 2^32.
+        let Some(recip) = (127u32 << 24).checked_div(total) else {
+            out.fill(0);
+            return;
+        };
+        for (o, &a) in out.iter_mut().zip(acc.iter()) {
+            let v = (a * recip + (1 << 23)) >> 24;
+            *o = v.min(127) as i8;
+        }
+    }
+}
+
+/// Converts a physical distance (mm, centre to centre) into Q8 world units for `obs`
+/// (`comm_radius_mm` maps onto `comm_radius_q8`), saturating.
+pub fn mm_to_q8(distance_mm: u16, obs: &ObservationSpec) -> u16 {
+    let mm = obs.comm_radius_mm as u32;
+    let q = (distance_mm as u32 * obs.comm_radius_q8 as u32 + mm / 2)
+        .checked_div(mm)
+        .unwrap_or(u32::MAX);
+    q.min(u16::MAX as u32) as u16
+}
+
+/// Converts a world distance (units) into Q8.8, saturating (host side: the paper world).
+pub fn units_to_q8(distance: f32) -> u16 {
+    let q = distance * 256.0 + 0.5;
+    if q >= u16::MAX as f32 {
+        u16::MAX
+    } else if q > 0.0 {
+        q as u16
+    } else {
+        0
+    }
+}

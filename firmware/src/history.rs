@@ -1,0 +1,106 @@
+//! The history ring: the last η frames, oldest first, as the network's input.
+
+use policy_format::FormatError;
+
+/// η frames of `frame_len` int8 in a fixed `CAP`-byte buffer.
+///
+/// Invariants: `frame_len * frames <= CAP`; `head < frames` is the slot the next frame
+/// overwrites, which is also the oldest frame. Slots never written hold zeros, which is what
+/// the network sees at the start of an episode (the trainer uses this same code).
+#[derive(Debug, Clone)]
+pub struct History<const CAP: usize> {
+    buf: [i8; CAP],
+    frame_len: usize,
+    frames: usize,
+    head: usize,
+}
+
+impl<const CAP: usize> History<CAP> {
+    /// An all-zero history of `frames` frames of `frame_len`, or `CapacityExceeded`.
+    pub fn new(frame_len: usize, frames: usize) -> Result<Self, FormatError> {
+        let needed = frame_len.saturating_mul(frames);
+        if needed > CAP || frames == 0 || frame_len == 0 {
+            return Err(FormatError::CapacityExceeded {
+                what: "history bytes",
+                needed: needed as u32,
+                capacity: CAP as u32,
+            });
+        }
+        Ok(History {
+            buf: [0; CAP],
+            frame_len,
+            frames,
+            head: 0,
+        })
+    }
+
+    /// Elements per frame.
+    pub fn frame_len(&self) -> usize {
+        self.frame_len
+    }
+
+    /// Frames held (η).
+    pub fn frames(&self) -> usize {
+        self.frames
+    }
+
+    /// Elements of the whole history (the network input length).
+    pub fn len(&self) -> usize {
+        self.frame_len * self.frames
+    }
+
+    /// True for a zero-length history (never, by construction).
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Overwrites the oldest frame with `frame` (shorter input is zero-padded, longer cut).
+    pub fn push(&mut self, frame: &[i8]) {
+        let start = self.head * self.frame_len;
+        if let Some(slot) = self.buf.get_mut(start..start + self.frame_len) {
+            let n = frame.len().min(slot.len());
+            slot[..n].copy_from_slice(&frame[..n]);
+            slot[n..].fill(0);
+        }
+        // No `%`: a division would link a divide-by-zero panic path on the robot.
+        self.head = if self.head + 1 >= self.frames {
+            0
+        } else {
+            self.head + 1
+        };
+    }
+
+    /// The history oldest-first as two slices (their concatenation is the network input).
+    pub fn as_slices(&self) -> (&[i8], &[i8]) {
+        let used = &self.buf[..self.len().min(CAP)];
+        let split = (self.head * self.frame_len).min(used.len());
+        let (newer, older) = used.split_at(split);
+        (older, newer)
+    }
+
+    /// Copies the history oldest-first into `out` (host side: replay, batching).
+    pub fn copy_to(&self, out: &mut [i8]) {
+        let (a, b) = self.as_slices();
+        let n = a.len().min(out.len());
+        out[..n].copy_from_slice(&a[..n]);
+        let m = b.len().min(out.len() - n);
+        out[n..n + m].copy_from_slice(&b[..m]);
+    }
+
+    /// The newest frame.
+    pub fn newest(&self) -> &[i8] {
+        let slot = if self.head == 0 {
+            self.frames - 1
+        } else {
+            self.head - 1
+        };
+        let start = slot * self.frame_len;
+        self.buf.get(start..start + self.frame_len).unwrap_or(&[])
+    }
+
+    /// Back to all zeros.
+    pub fn clear(&mut self) {
+        self.buf.fill(0);
+        self.head = 0;
+    }
+}

@@ -1,0 +1,141 @@
+//! int8 inference over a policy image: dense layers with int32 accumulation, integer
+//! requantization, ELU by the image's lookup table, and the output clamped into the action
+//! bounds. No floats, no allocation; activations live in a caller-provided [`Scratch`].
+
+use policy_format::{Activation, ImageStore, LayerRef, PolicyView};
+
+/// Image storage that can also run the inner product of the network.
+///
+/// The robot binary implements this over program memory with a hand-scheduled loop; the
+/// default here is the portable reference every implementation must match bit for bit.
+pub trait WeightStore: ImageStore {
+    /// `Σ_j w[offset + j] * x[j]` with the weights read as int8 from the store.
+    /// Callers keep `x.len() <= 1024`, so a 24-bit accumulator cannot overflow.
+    fn dot_i8(&self, offset: usize, x: &[i8]) -> i32 {
+        let mut acc = 0i32;
+        let mut chunk = [0u8; 16];
+        for (i, xs) in x.chunks(chunk.len()).enumerate() {
+            let w = &mut chunk[..xs.len()];
+            self.read(offset + i * 16, w);
+            for (&wj, &xj) in w.iter().zip(xs) {
+                acc += (wj as i8 as i32) * (xj as i32);
+            }
+        }
+        acc
+    }
+}
+
+impl WeightStore for &[u8] {
+    fn dot_i8(&self, offset: usize, x: &[i8]) -> i32 {
+        let w = self.get(offset..offset + x.len()).unwrap_or(&[]);
+        w.iter()
+            .zip(x)
+            .map(|(&wj, &xj)| (wj as i8 as i32) * (xj as i32))
+            .sum()
+    }
+}
+
+impl<S: WeightStore + ?Sized> WeightStore for &S {
+    fn dot_i8(&self, offset: usize, x: &[i8]) -> i32 {
+        (**self).dot_i8(offset, x)
+    }
+}
+
+/// An action in the frame encoding: `r` in `0..=127` (`127 = r_max`), `phi` in `-127..=127`
+/// (`127 = phi_max`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct ActionQ {
+    /// Forward step.
+    pub r: i8,
+    /// Turn, positive counter-clockwise.
+    pub phi: i8,
+}
+
+/// `round(acc * multiplier * 2^(shift - 31))`, saturated to i32; rounding half up.
+pub fn requantize(acc: i32, multiplier: i32, shift: i8) -> i32 {
+    let right = 31 - shift as i32;
+    if right >= 63 || multiplier == 0 {
+        return 0;
+    }
+    let right = right.max(1) as u32;
+    let product = acc as i64 * multiplier as i64;
+    let rounded = (product + (1i64 << (right - 1))) >> right;
+    rounded.clamp(i32::MIN as i64, i32::MAX as i64) as i32
+}
+
+/// Ping-pong activation buffers for layers up to `W` wide.
+#[derive(Debug, Clone)]
+pub struct Scratch<const W: usize> {
+    a: [i8; W],
+    b: [i8; W],
+}
+
+impl<const W: usize> Default for Scratch<W> {
+    fn default() -> Self {
+        Scratch {
+            a: [0; W],
+            b: [0; W],
+        }
+    }
+}
+
+/// One output channel: inner product, bias, requantization, activation.
+fn channel<S: WeightStore>(
+    view: &PolicyView<S>,
+    layer: &LayerRef<'_>,
+    o: usize,
+    input: (&[i8], &[i8]),
+) -> i32 {
+    let store = view.store();
+    let row = layer.row(o);
+    let mut acc = store.dot_i8(row, input.0);
+    if !input.1.is_empty() {
+        acc = acc.wrapping_add(store.dot_i8(row + input.0.len(), input.1));
+    }
+    acc = acc.wrapping_add(view.bias(layer, o));
+    let scaled = requantize(acc, view.multiplier(layer, o), view.shift(layer, o));
+    scaled.saturating_add(layer.desc.acc_zp as i32)
+}
+
+/// Runs the network on `input` (the history, oldest first, as two slices that concatenate) and
+/// returns the action clamped to its bounds.
+///
+/// The view must have passed `check_capacity` with `width <= W`; if it did not, missing
+/// activations read as zero rather than panicking.
+pub fn forward<S: WeightStore, const W: usize>(
+    view: &PolicyView<S>,
+    input: (&[i8], &[i8]),
+    scratch: &mut Scratch<W>,
+) -> ActionQ {
+    let Scratch { a, b } = scratch;
+    let (mut src, mut dst): (&mut [i8; W], &mut [i8; W]) = (a, b);
+    let mut out = [0i32; 2];
+    let last = view.layer_count().saturating_sub(1);
+    for layer in view.layers() {
+        let outputs = layer.desc.outputs as usize;
+        let inputs = layer.desc.inputs as usize;
+        let x: (&[i8], &[i8]) = if layer.index == 0 {
+            input
+        } else {
+            (src.get(..inputs).unwrap_or(&[]), &[])
+        };
+        if layer.index == last {
+            for (o, slot) in out.iter_mut().enumerate().take(outputs) {
+                *slot = channel(view, &layer, o, x);
+            }
+            break;
+        }
+        for o in 0..outputs.min(W) {
+            let q = channel(view, &layer, o, x).clamp(-128, 127) as i8;
+            dst[o] = match layer.desc.activation {
+                Activation::Linear => q,
+                Activation::Elu => view.lut(&layer, q),
+            };
+        }
+        core::mem::swap(&mut src, &mut dst);
+    }
+    ActionQ {
+        r: out[0].clamp(0, 127) as i8,
+        phi: out[1].clamp(-127, 127) as i8,
+    }
+}

@@ -1,0 +1,30 @@
+//! Robot-side logic of a Kilobot running a learned swarm policy.
+//!
+//! This crate owns everything a robot computes between "an IR message arrived" and "set the
+//! motors": the kilolib message layout ([`message`]), the neighbour table ([`neighbours`]), the
+//! distance histogram ([`histogram`]), the history ring ([`history`]), int8 inference over a
+//! policy image ([`inference`]), the action-to-motor schedule ([`motion`]) and the
+//! [`Controller`] that ties them together behind a small hardware trait ([`hal::Hal`]).
+//!
+//! The histogram and history here are the only implementation in the project: the trainer and
+//! the simulation harness call them, so the numbers a network learns on are the numbers the
+//! robot computes.
+//!
+//! It must not allocate, use floats, panic, or touch hardware: registers, flash reads and
+//! kilolib glue live behind [`hal::Hal`] and [`inference::WeightStore`] in the robot binary.
+#![no_std]
+#![deny(missing_docs)]
+
+pub mod controller;
+pub mod hal;
+pub mod histogram;
+pub mod history;
+pub mod inference;
+pub mod message;
+pub mod motion;
+pub mod neighbours;
+
+pub use controller::{Controller, ControllerConfig, Fault, Status};
+pub use hal::{Hal, Led, MotorCommand, Robot};
+pub use inference::{ActionQ, WeightStore};
+pub use policy_format;

@@ -1,0 +1,70 @@
+//! The policy image: the one file format that carries a trained, quantized actor from the
+//! host trainer onto a robot.
+//!
+//! This crate owns the byte layout of an image, its metadata types, the CRC that protects it,
+//! and a validated, zero-copy view ([`PolicyView`]) that reads weights in place from any
+//! [`ImageStore`] (a `&[u8]` on the host, program memory on the robot). With the `std` feature
+//! it also owns the writer ([`PolicyImage`]), the quantizer ([`quant`]) and the float reference
+//! path that the int8 path is tested against.
+//!
+//! It must not do inference (that is the `firmware` crate's), allocate or use floats in the
+//! no_std reading path, or panic on any input bytes.
+//!
+//! # Layout (format version 1)
+//! ```text
+//! offset  size  field
+//! 0       4     magic  b"KPOL"
+//! 4       2     format version, u16 LE
+//! 6       2     metadata length M, u16 LE
+//! 8       4     blob length B, u32 LE
+//! 12      M     postcard(ImageMeta)
+//! 12+M    B     blob: per layer, in order: weights [out*in] i8 row-major per output channel,
+//!               bias [out] i32 LE, multiplier [out] i32 LE, shift [out] i8,
+//!               and for ELU layers a 256-entry i8 lookup table
+//! 12+M+B  4     CRC-32 (ISO-HDLC, the zlib one) over every byte before it, u32 LE
+//! ```
+//! The blob is raw little-endian arrays rather than postcard varints so that weights can be
+//! read in place, from flash, with fixed offsets.
+//!
+//! # Versioning rule
+//! Any change to the bytes a version-1 reader would see (field order, a new metadata field,
+//! blob order, the meaning of a number) bumps [`FORMAT_VERSION`]. A reader accepts exactly the
+//! versions it lists in [`SUPPORTED_VERSIONS`]; the golden-image test keeps old images readable
+//! as long as their version is listed.
+#![cfg_attr(not(feature = "std"), no_std)]
+#![deny(missing_docs)]
+
+mod checksum;
+mod error;
+mod meta;
+mod store;
+mod view;
+
+#[cfg(feature = "std")]
+pub mod quant;
+#[cfg(feature = "std")]
+mod writer;
+
+pub use checksum::{crc32_of_store, Crc32};
+pub use error::FormatError;
+pub use meta::{
+    ActionSpec, Activation, ImageMeta, LayerDesc, ObservationSpec, TaskKind, MAX_LAYERS,
+    MAX_META_LEN,
+};
+pub use store::ImageStore;
+pub use view::{Capacity, LayerRef, PolicyView};
+#[cfg(feature = "std")]
+pub use writer::{LayerData, PolicyImage};
+
+/// The four bytes every image starts with.
+pub const MAGIC: [u8; 4] = *b"KPOL";
+/// The version this crate writes.
+pub const FORMAT_VERSION: u16 = 1;
+/// The versions this crate reads.
+pub const SUPPORTED_VERSIONS: &[u16] = &[1];
+/// Bytes before the metadata.
+pub const HEADER_LEN: usize = 12;
+/// Bytes of the trailing CRC.
+pub const CRC_LEN: usize = 4;
+/// Entries of an ELU lookup table (one per int8 value).
+pub const LUT_LEN: usize = 256;
