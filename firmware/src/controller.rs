@@ -6,6 +6,7 @@
 //! and plan the new action's schedule. A missing or invalid image puts it in [`Status::Fault`]:
 //! motors off and a red LED blinking the fault code, forever.
 
+use crate::frame::{build_frame, TargetSense};
 use crate::hal::{Led, MotorCommand};
 use crate::histogram::{mm_to_q8, HistogramSpec, MAX_BINS};
 use crate::history::History;
@@ -304,18 +305,11 @@ impl<S: WeightStore, const N: usize, const HIST: usize, const W: usize> Controll
         };
         let obs = loaded.view.meta().obs;
         let mut frame = [0i8; MAX_FRAME];
-        let hist_at = obs.histogram_offset();
-        let act_at = obs.action_offset();
         let swarm = self
             .neighbours
             .iter()
             .filter(|n| n.flags & FLAG_TARGET_BEACON == 0);
-        if let Some(bins) = frame.get_mut(hist_at..act_at) {
-            loaded
-                .histogram
-                .fill(swarm.clone().map(|n| mm_to_q8(n.distance_mm, &obs)), bins);
-        }
-        if loaded.view.meta().task == TaskKind::Localization {
+        let sense = if loaded.view.meta().task == TaskKind::Localization {
             let radius_mm = obs.comm_radius_mm;
             let target = self
                 .neighbours
@@ -324,23 +318,29 @@ impl<S: WeightStore, const N: usize, const HIST: usize, const W: usize> Controll
                 .map(|n| n.distance_mm)
                 .min();
             let neighbour_sees = swarm
+                .clone()
                 .filter(|n| n.distance_mm <= radius_mm)
                 .any(|n| n.flags & FLAG_SEES_TARGET != 0);
             let was = (self.localized, self.sees_target);
             self.sees_target = target.is_some();
             self.localized |= self.sees_target;
             self.outgoing_changed |= was != (self.localized, self.sees_target);
-            frame[0] = if self.localized { 127 } else { 0 };
-            frame[1] = match target {
-                Some(mm) => target_q(mm_to_q8(mm, &obs), obs.comm_radius_q8),
-                None => obs.target_absent_q(),
-            };
-            frame[2] = if neighbour_sees { 127 } else { 0 };
-        }
-        if let Some(a) = frame.get_mut(act_at..act_at + 2) {
-            a[0] = self.action.r;
-            a[1] = self.action.phi;
-        }
+            Some(TargetSense {
+                localized: self.localized,
+                target_q8: target.map(|mm| mm_to_q8(mm, &obs)),
+                neighbour_sees,
+            })
+        } else {
+            None
+        };
+        build_frame(
+            &obs,
+            &loaded.histogram,
+            swarm.map(|n| mm_to_q8(n.distance_mm, &obs)),
+            sense.as_ref(),
+            self.action,
+            &mut frame,
+        );
         loaded
             .history
             .push(frame.get(..obs.frame_len()).unwrap_or(&[]));
@@ -352,14 +352,6 @@ impl<S: WeightStore, const N: usize, const HIST: usize, const W: usize> Controll
         self.schedule = MotorSchedule::plan(self.action, &self.config.motion);
         self.steps = self.steps.wrapping_add(1);
     }
-}
-
-/// `d_T` in the frame encoding: `127 * d / radius`, saturating.
-pub fn target_q(distance_q8: u16, radius_q8: u16) -> i8 {
-    let q = (distance_q8 as u32 * 127)
-        .checked_div(radius_q8 as u32)
-        .unwrap_or(127);
-    q.min(127) as i8
 }
 
 /// Red blinks: `code` flashes of 8 ticks on / 8 off, then a 32-tick pause.

@@ -51,6 +51,27 @@ pub struct ActionQ {
     pub phi: i8,
 }
 
+impl ActionQ {
+    /// Encodes a real action (host side), clamped to the bounds.
+    pub fn from_real(a_r: f32, a_phi: f32, bounds: &policy_format::ActionSpec) -> Self {
+        let (r_max, phi_max) = (bounds.r_max(), bounds.phi_max());
+        let round = |v: f32| if v >= 0.0 { v + 0.5 } else { v - 0.5 } as i32;
+        ActionQ {
+            r: round(a_r / r_max * 127.0).clamp(0, 127) as i8,
+            phi: round(a_phi / phi_max * 127.0).clamp(-127, 127) as i8,
+        }
+    }
+
+    /// The real action `[a_r, a_phi]` this encodes (host side).
+    pub fn to_real(self, bounds: &policy_format::ActionSpec) -> [f32; 2] {
+        let (r_max, phi_max) = (bounds.r_max(), bounds.phi_max());
+        [
+            self.r as f32 * r_max / 127.0,
+            self.phi as f32 * phi_max / 127.0,
+        ]
+    }
+}
+
 /// `round(acc * multiplier * 2^(shift - 31))`, saturated to i32; rounding half up.
 pub fn requantize(acc: i32, multiplier: i32, shift: i8) -> i32 {
     let right = 31 - shift as i32;

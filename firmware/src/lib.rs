@@ -2,7 +2,8 @@
 //!
 //! This crate owns everything a robot computes between "an IR message arrived" and "set the
 //! motors": the kilolib message layout ([`message`]), the neighbour table ([`neighbours`]), the
-//! distance histogram ([`histogram`]), the history ring ([`history`]), int8 inference over a
+//! distance histogram ([`histogram`]), the frame the network sees ([`frame`]), the history
+//! ring ([`history`]), int8 inference over a
 //! policy image ([`inference`]), the action-to-motor schedule ([`motion`]) and the
 //! [`Controller`] that ties them together behind a small hardware trait ([`hal::Hal`]).
 //!
@@ -16,6 +17,7 @@
 #![deny(missing_docs)]
 
 pub mod controller;
+pub mod frame;
 pub mod hal;
 pub mod histogram;
 pub mod history;

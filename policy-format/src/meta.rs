@@ -141,14 +141,12 @@ impl ActionSpec {
         phi_max_mrad: 3142,
     };
 
-    /// `r_max` in world units.
-    #[cfg(feature = "std")]
+    /// `r_max` in world units (host side; the robot never calls it).
     pub fn r_max(&self) -> f32 {
         self.r_max_q8 as f32 / 256.0
     }
 
-    /// `phi_max` in radians (π exactly for the paper's 3142 mrad).
-    #[cfg(feature = "std")]
+    /// `phi_max` in radians, π exactly for the paper's 3142 mrad (host side).
     pub fn phi_max(&self) -> f32 {
         if self.phi_max_mrad == 3142 {
             core::f32::consts::PI

@@ -1,1 +1,13 @@
-//! placeholder-free start
+//! The swarm world.
+//!
+//! This crate owns the two worlds robots live in: the paper world ([`paper`]), where the
+//! trainer steps many environments as a batch at training speed, and the Kilobot world
+//! ([`kilobot`]), where every robot is an instance of the firmware controller, unchanged, against
+//! a simulated IR channel and motor model. Both build observations with the firmware crate's
+//! histogram and history code (there is no second implementation here).
+//!
+//! It must not learn (that is the trainer's) or re-implement robot logic.
+
+pub mod kilobot;
+pub mod paper;
+pub mod rng;

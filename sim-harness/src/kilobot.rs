@@ -1,0 +1,1 @@
+//! Kilobot world (being written).
