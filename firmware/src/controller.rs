@@ -35,15 +35,20 @@ pub struct ControllerConfig {
     pub start_jitter: u8,
 }
 
+impl ControllerConfig {
+    /// The defaults, usable in a `static` initializer.
+    pub const DEFAULT: ControllerConfig = ControllerConfig {
+        robot_id: 0,
+        neighbour_max_age: 48,
+        motion: MotionConfig::DEFAULT,
+        seed: 1,
+        start_jitter: 31,
+    };
+}
+
 impl Default for ControllerConfig {
     fn default() -> Self {
-        ControllerConfig {
-            robot_id: 0,
-            neighbour_max_age: 48,
-            motion: MotionConfig::default(),
-            seed: 1,
-            start_jitter: 31,
-        }
+        Self::DEFAULT
     }
 }
 
@@ -80,18 +85,18 @@ pub enum Status {
     Fault(Fault),
 }
 
-/// The parts that exist only with a valid policy.
-struct Loaded<S, const HIST: usize, const W: usize> {
-    view: PolicyView<S>,
+/// A robot's logic: up to `N` neighbours, `HIST` bytes of history, layers up to `W` wide.
+///
+/// Built in place: [`Controller::empty`] is a `const fn` so the robot can keep the controller
+/// in a `static`, and [`Controller::load`] validates an image without moving the controller
+/// (on an AVR a by-value construction costs several copies of it on a 2 KB stack).
+pub struct Controller<S, const N: usize, const HIST: usize, const W: usize> {
+    config: ControllerConfig,
+    policy: Option<PolicyView<S>>,
+    fault: Fault,
     history: History<HIST>,
     scratch: Scratch<W>,
     histogram: HistogramSpec,
-}
-
-/// A robot's logic: up to `N` neighbours, `HIST` bytes of history, layers up to `W` wide.
-pub struct Controller<S, const N: usize, const HIST: usize, const W: usize> {
-    config: ControllerConfig,
-    policy: Result<Loaded<S, HIST, W>, Fault>,
     neighbours: NeighbourTable<N>,
     now: u32,
     /// Tick the current schedule started at; `None` before the first control step.
@@ -116,22 +121,26 @@ impl<S: WeightStore, const N: usize, const HIST: usize, const W: usize> Controll
 
     /// Validates `image`; an invalid one leaves the controller in [`Status::Fault`].
     pub fn new(image: S, config: ControllerConfig) -> Self {
-        let policy = Self::load(image);
-        let mut seed = config.seed | 1;
-        // xorshift16: one draw for the start-up delay.
-        seed ^= seed << 7;
-        seed ^= seed >> 9;
-        seed ^= seed << 8;
-        let jitter = (seed as u32 * (config.start_jitter as u32 + 1)) >> 16;
+        let mut c = Self::empty(config);
+        c.load(image);
+        c
+    }
+
+    /// A controller without a policy (faulted: [`Fault::MissingImage`]) until [`load`](Self::load).
+    pub const fn empty(config: ControllerConfig) -> Self {
         Controller {
             config,
-            policy,
+            policy: None,
+            fault: Fault::MissingImage,
+            history: History::empty(),
+            scratch: Scratch::new(),
+            histogram: HistogramSpec::EMPTY,
             neighbours: NeighbourTable::new(),
             now: 0,
             schedule_start: None,
-            first_step_at: jitter,
-            schedule: MotorSchedule::default(),
-            action: ActionQ::default(),
+            first_step_at: 0,
+            schedule: MotorSchedule::IDLE,
+            action: ActionQ { r: 0, phi: 0 },
             localized: false,
             sees_target: false,
             outgoing_changed: true,
@@ -139,40 +148,68 @@ impl<S: WeightStore, const N: usize, const HIST: usize, const W: usize> Controll
         }
     }
 
-    fn load(image: S) -> Result<Loaded<S, HIST, W>, Fault> {
+    /// Replaces the configuration (before [`load`](Self::load), which draws the start delay).
+    pub fn configure(&mut self, config: ControllerConfig) {
+        self.config = config;
+    }
+
+    /// Validates `image` and starts over with it, in place. An invalid image leaves the robot
+    /// stopped with the fault's LED code.
+    pub fn load(&mut self, image: S) {
+        self.policy = None;
+        self.neighbours.clear();
+        self.schedule_start = None;
+        self.schedule = MotorSchedule::IDLE;
+        self.action = ActionQ::default();
+        self.localized = false;
+        self.sees_target = false;
+        self.outgoing_changed = true;
+        self.steps = 0;
+        let mut seed = self.config.seed | 1;
+        // xorshift16: one draw for the start-up delay.
+        seed ^= seed << 7;
+        seed ^= seed >> 9;
+        seed ^= seed << 8;
+        self.first_step_at = (seed as u32 * (self.config.start_jitter as u32 + 1)) >> 16;
         if image.is_empty() || (image.byte(0) == 0xFF && image.byte(1) == 0xFF) {
-            return Err(Fault::MissingImage);
+            self.fault = Fault::MissingImage;
+            return;
         }
-        let view = PolicyView::parse(image).map_err(Fault::BadImage)?;
-        view.check_capacity(&Self::CAPACITY)
-            .map_err(Fault::BadImage)?;
+        match self.validate(image) {
+            Ok(()) => {}
+            Err(e) => {
+                self.policy = None;
+                self.fault = Fault::BadImage(e);
+            }
+        }
+    }
+
+    fn validate(&mut self, image: S) -> Result<(), FormatError> {
+        let view = PolicyView::parse(image)?;
+        view.check_capacity(&Self::CAPACITY)?;
         let obs = view.meta().obs;
-        let history =
-            History::new(obs.frame_len(), obs.history as usize).map_err(Fault::BadImage)?;
-        Ok(Loaded {
-            histogram: HistogramSpec::new(&obs),
-            view,
-            history,
-            scratch: Scratch::default(),
-        })
+        self.history.reset(obs.frame_len(), obs.history as usize)?;
+        self.histogram = HistogramSpec::new(&obs);
+        self.policy = Some(view);
+        Ok(())
     }
 
     /// Running or faulted.
     pub fn status(&self) -> Status {
         match &self.policy {
-            Ok(_) => Status::Running,
-            Err(f) => Status::Fault(*f),
+            Some(_) => Status::Running,
+            None => Status::Fault(self.fault),
         }
     }
 
     /// The validated policy, if any.
     pub fn policy(&self) -> Option<&PolicyView<S>> {
-        self.policy.as_ref().ok().map(|l| &l.view)
+        self.policy.as_ref()
     }
 
     /// The history the network saw at the last control step (oldest first).
     pub fn history(&self) -> Option<&History<HIST>> {
-        self.policy.as_ref().ok().map(|l| &l.history)
+        self.policy.as_ref().map(|_| &self.history)
     }
 
     /// The action of the last control step.
@@ -243,11 +280,11 @@ impl<S: WeightStore, const N: usize, const HIST: usize, const W: usize> Controll
     /// and returns what the motors and LED should do.
     pub fn step(&mut self, now: u32) -> MotorCommand {
         self.now = now;
-        if let Err(fault) = &self.policy {
+        if self.policy.is_none() {
             return MotorCommand {
                 left: 0,
                 right: 0,
-                led: fault_led(fault.code(), now),
+                led: fault_led(self.fault.code(), now),
             };
         }
         let elapsed = match self.schedule_start {
@@ -279,10 +316,10 @@ impl<S: WeightStore, const N: usize, const HIST: usize, const W: usize> Controll
     }
 
     fn status_led(&self) -> Led {
-        let Ok(loaded) = &self.policy else {
+        let Some(view) = &self.policy else {
             return Led::RED;
         };
-        match loaded.view.meta().task {
+        match view.meta().task {
             TaskKind::Localization if self.localized => Led::GREEN,
             TaskKind::Localization => Led::RED,
             TaskKind::Graph
@@ -300,16 +337,15 @@ impl<S: WeightStore, const N: usize, const HIST: usize, const W: usize> Controll
     fn control_step(&mut self) {
         self.neighbours
             .expire(self.now, self.config.neighbour_max_age);
-        let Ok(loaded) = &mut self.policy else {
+        let Some(view) = &self.policy else {
             return;
         };
-        let obs = loaded.view.meta().obs;
-        let mut frame = [0i8; MAX_FRAME];
+        let obs = view.meta().obs;
         let swarm = self
             .neighbours
             .iter()
             .filter(|n| n.flags & FLAG_TARGET_BEACON == 0);
-        let sense = if loaded.view.meta().task == TaskKind::Localization {
+        let sense = if view.meta().task == TaskKind::Localization {
             let radius_mm = obs.comm_radius_mm;
             let target = self
                 .neighbours
@@ -333,22 +369,17 @@ impl<S: WeightStore, const N: usize, const HIST: usize, const W: usize> Controll
         } else {
             None
         };
+        // The frame is built straight into the ring slot it will occupy: no copy, no buffer.
         build_frame(
             &obs,
-            &loaded.histogram,
+            &self.histogram,
             swarm.map(|n| mm_to_q8(n.distance_mm, &obs)),
             sense.as_ref(),
             self.action,
-            &mut frame,
+            self.history.next_frame_mut(),
         );
-        loaded
-            .history
-            .push(frame.get(..obs.frame_len()).unwrap_or(&[]));
-        self.action = forward(
-            &loaded.view,
-            loaded.history.as_slices(),
-            &mut loaded.scratch,
-        );
+        self.history.advance();
+        self.action = forward(view, self.history.as_slices(), &mut self.scratch);
         self.schedule = MotorSchedule::plan(self.action, &self.config.motion);
         self.steps = self.steps.wrapping_add(1);
     }

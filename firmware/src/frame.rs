@@ -26,6 +26,7 @@ pub fn build_frame(
     previous: ActionQ,
     out: &mut [i8],
 ) {
+    out.fill(0);
     let hist_at = obs.histogram_offset();
     let act_at = obs.action_offset();
     if let Some(bins) = out.get_mut(hist_at..act_at) {

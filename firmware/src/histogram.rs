@@ -12,7 +12,7 @@
 use policy_format::ObservationSpec;
 
 /// Most bins this build supports.
-pub const MAX_BINS: usize = 32;
+pub const MAX_BINS: usize = 24;
 
 /// `round(65535 * exp(-(i/8)² / 2))`, i = 0..=36.
 const GAUSSIAN_Q16: [u16; 37] = [
@@ -51,6 +51,14 @@ pub struct HistogramSpec {
 }
 
 impl HistogramSpec {
+    /// A one-bin histogram of zero radius (everything out of range), for const initialization.
+    pub const EMPTY: HistogramSpec = HistogramSpec {
+        bins: 1,
+        radius_q8: 0,
+        inv_sigma_q8: 0,
+        spacing_q16: 0,
+    };
+
     /// Parameters for `obs` (bins are clamped to [`MAX_BINS`]).
     pub fn new(obs: &ObservationSpec) -> Self {
         let bins = obs.bins.clamp(1, MAX_BINS as u8);
@@ -83,7 +91,9 @@ impl HistogramSpec {
     /// beyond the radius are ignored; with none in range the bins are all zero.
     pub fn fill(&self, distances_q8: impl IntoIterator<Item = u16>, out: &mut [i8]) {
         let k = self.bins().min(out.len());
-        let mut acc = [0u32; MAX_BINS];
+        // u16 bins of Q11 kernel mass: 48 bytes of stack (AVR reaches frame slots past 63
+        // bytes only expensively), and room for 32 neighbours on one bin centre.
+        let mut acc = [0u16; MAX_BINS];
         let mut total: u32 = 0;
         for d in distances_q8 {
             if d > self.radius_q8 {
@@ -94,8 +104,8 @@ impl HistogramSpec {
             for slot in acc.iter_mut().take(k) {
                 let delta_q8 = (d_q16.abs_diff(centre_q16) + 128) >> 8;
                 let t_q8 = (delta_q8 * self.inv_sigma_q8) >> 8;
-                let psi = gaussian_q16(t_q8);
-                *slot = slot.saturating_add(psi);
+                let psi = (gaussian_q16(t_q8) + 16) >> 5;
+                *slot = slot.saturating_add(psi as u16);
                 total = total.saturating_add(psi);
                 centre_q16 += self.spacing_q16;
             }
@@ -107,7 +117,7 @@ impl HistogramSpec {
             return;
         };
         for (o, &a) in out.iter_mut().zip(acc.iter()) {
-            let v = (a * recip + (1 << 23)) >> 24;
+            let v = (a as u32 * recip + (1 << 23)) >> 24;
             *o = v.min(127) as i8;
         }
     }

@@ -18,6 +18,25 @@ pub struct History<const CAP: usize> {
 impl<const CAP: usize> History<CAP> {
     /// An all-zero history of `frames` frames of `frame_len`, or `CapacityExceeded`.
     pub fn new(frame_len: usize, frames: usize) -> Result<Self, FormatError> {
+        let mut h = Self::empty();
+        h.reset(frame_len, frames)?;
+        Ok(h)
+    }
+
+    /// A one-frame, one-element history, for building in place (`static` on the robot) and
+    /// [`reset`](Self::reset)ting later.
+    pub const fn empty() -> Self {
+        History {
+            buf: [0; CAP],
+            frame_len: 1,
+            frames: 1,
+            head: 0,
+        }
+    }
+
+    /// Reshapes to `frames` frames of `frame_len`, all zero, in place; on `CapacityExceeded`
+    /// the history is left as it was.
+    pub fn reset(&mut self, frame_len: usize, frames: usize) -> Result<(), FormatError> {
         let needed = frame_len.saturating_mul(frames);
         if needed > CAP || frames == 0 || frame_len == 0 {
             return Err(FormatError::CapacityExceeded {
@@ -26,12 +45,10 @@ impl<const CAP: usize> History<CAP> {
                 capacity: CAP as u32,
             });
         }
-        Ok(History {
-            buf: [0; CAP],
-            frame_len,
-            frames,
-            head: 0,
-        })
+        self.frame_len = frame_len;
+        self.frames = frames;
+        self.clear();
+        Ok(())
     }
 
     /// Elements per frame.
@@ -56,12 +73,26 @@ impl<const CAP: usize> History<CAP> {
 
     /// Overwrites the oldest frame with `frame` (shorter input is zero-padded, longer cut).
     pub fn push(&mut self, frame: &[i8]) {
-        let start = self.head * self.frame_len;
-        if let Some(slot) = self.buf.get_mut(start..start + self.frame_len) {
-            let n = frame.len().min(slot.len());
-            slot[..n].copy_from_slice(&frame[..n]);
-            slot[n..].fill(0);
+        let slot = self.next_frame_mut();
+        slot.fill(0);
+        // zip, not copy_from_slice: no length-mismatch panic path on the robot.
+        for (d, &s) in slot.iter_mut().zip(frame) {
+            *d = s;
         }
+        self.advance();
+    }
+
+    /// The slot the next frame goes into (the oldest frame), to be filled in place and then
+    /// made the newest by [`advance`](Self::advance).
+    pub fn next_frame_mut(&mut self) -> &mut [i8] {
+        let start = self.head * self.frame_len;
+        self.buf
+            .get_mut(start..start + self.frame_len)
+            .unwrap_or(&mut [])
+    }
+
+    /// Makes the slot [`next_frame_mut`](Self::next_frame_mut) returned the newest frame.
+    pub fn advance(&mut self) {
         // No `%`: a division would link a divide-by-zero panic path on the robot.
         self.head = if self.head + 1 >= self.frames {
             0

@@ -91,12 +91,19 @@ pub struct Scratch<const W: usize> {
     b: [i8; W],
 }
 
-impl<const W: usize> Default for Scratch<W> {
-    fn default() -> Self {
+impl<const W: usize> Scratch<W> {
+    /// Zeroed buffers.
+    pub const fn new() -> Self {
         Scratch {
             a: [0; W],
             b: [0; W],
         }
+    }
+}
+
+impl<const W: usize> Default for Scratch<W> {
+    fn default() -> Self {
+        Self::new()
     }
 }
 

@@ -19,15 +19,19 @@ pub struct Calibration {
     pub straight_right: u8,
 }
 
-impl Default for Calibration {
+impl Calibration {
     /// Typical values of a calibrated Kilobot.
+    pub const TYPICAL: Calibration = Calibration {
+        turn_left: 70,
+        turn_right: 70,
+        straight_left: 70,
+        straight_right: 70,
+    };
+}
+
+impl Default for Calibration {
     fn default() -> Self {
-        Calibration {
-            turn_left: 70,
-            turn_right: 70,
-            straight_left: 70,
-            straight_right: 70,
-        }
+        Self::TYPICAL
     }
 }
 
@@ -46,14 +50,19 @@ pub struct MotionConfig {
     pub calibration: Calibration,
 }
 
+impl MotionConfig {
+    /// The defaults, usable in const context.
+    pub const DEFAULT: MotionConfig = MotionConfig {
+        turn_ticks_per_step_q8: 250,
+        forward_ticks_per_step_q8: 109,
+        spinup_ticks: 1,
+        calibration: Calibration::TYPICAL,
+    };
+}
+
 impl Default for MotionConfig {
     fn default() -> Self {
-        MotionConfig {
-            turn_ticks_per_step_q8: 250,
-            forward_ticks_per_step_q8: 109,
-            spinup_ticks: 1,
-            calibration: Calibration::default(),
-        }
+        Self::DEFAULT
     }
 }
 
@@ -80,6 +89,14 @@ pub struct MotorSchedule {
 }
 
 impl MotorSchedule {
+    /// Nothing to do.
+    pub const IDLE: MotorSchedule = MotorSchedule {
+        turn: None,
+        turn_ticks: 0,
+        forward_ticks: 0,
+        spinup: 0,
+    };
+
     /// Plans `action`.
     pub fn plan(action: ActionQ, cfg: &MotionConfig) -> Self {
         let steps_phi = (action.phi as i16).unsigned_abs() as u32;

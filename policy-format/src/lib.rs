@@ -17,7 +17,7 @@
 //! 4       2     format version, u16 LE
 //! 6       2     metadata length M, u16 LE
 //! 8       4     blob length B, u32 LE
-//! 12      M     postcard(ImageMeta)
+//! 12      M     postcard(ImageMeta), then 12 bytes of postcard(LayerScales) per layer
 //! 12+M    B     blob: per layer, in order: weights [out*in] i8 row-major per output channel,
 //!               bias [out] i32 LE, multiplier [out] i32 LE, shift [out] i8,
 //!               and for ELU layers a 256-entry i8 lookup table
@@ -39,6 +39,10 @@ mod error;
 mod meta;
 mod store;
 mod view;
+mod wire;
+#[cfg(feature = "std")]
+#[doc(hidden)]
+pub use wire::decode_meta_for_tests;
 
 #[cfg(feature = "std")]
 pub mod quant;
@@ -48,8 +52,8 @@ mod writer;
 pub use checksum::{crc32_of_store, Crc32};
 pub use error::FormatError;
 pub use meta::{
-    ActionSpec, Activation, ImageMeta, LayerDesc, ObservationSpec, TaskKind, MAX_LAYERS,
-    MAX_META_LEN,
+    ActionSpec, Activation, ImageMeta, LayerDesc, LayerScales, ObservationSpec, TaskKind,
+    MAX_LAYERS, MAX_META_LEN, SCALES_LEN,
 };
 pub use store::ImageStore;
 pub use view::{Capacity, LayerRef, PolicyView};

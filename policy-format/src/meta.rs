@@ -17,8 +17,11 @@ use serde::{Deserialize, Serialize};
 
 /// Most layers an image may have.
 pub const MAX_LAYERS: usize = 6;
-/// Most bytes the postcard-encoded metadata may take (it is decoded through a stack buffer).
-pub const MAX_META_LEN: usize = 192;
+/// Most bytes the postcard-encoded [`ImageMeta`] may take (it is decoded through a stack
+/// buffer; the largest possible encoding, six layers with 3-byte varints, is 81 bytes).
+pub const MAX_META_LEN: usize = 96;
+/// Bytes of one layer's [`LayerScales`] (three f32, which postcard writes as fixed 4 bytes).
+pub const SCALES_LEN: usize = 12;
 
 /// Which of the paper's tasks the policy was trained for.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -170,10 +173,9 @@ pub enum Activation {
 /// The stored int32 bias already contains `-in_zp * sum_j W[o][j]`, so the inner product runs
 /// on raw int8 inputs. Requantization is `clamp(acc_zp + round(acc * m * 2^(shift - 31)))` per
 /// output channel `o`, with `m` the channel's multiplier (Q31, in `[2^30, 2^31)`) and `shift`
-/// its exponent. ELU layers then map that int8 through their table to `out_zp`/`out_scale`;
-/// linear layers have `acc_zp == out_zp`. The scales are informational (the robot never reads
-/// them); the float reference path uses them.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+/// its exponent. ELU layers then map that int8 through their table to `out_zp`; linear layers
+/// have `acc_zp == out_zp`. Only integers: this is what the robot keeps in RAM.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub struct LayerDesc {
     /// Input elements.
     pub inputs: u16,
@@ -187,11 +189,19 @@ pub struct LayerDesc {
     pub acc_zp: i8,
     /// Zero point of the output (post-activation).
     pub out_zp: i8,
-    /// Scale of the input.
+}
+
+/// The real scales of one layer's quantization: informational for people and the host's
+/// float reference; the robot never reads them. They follow the metadata in the image,
+/// [`SCALES_LEN`] bytes per layer. For the last layer the output is the frame-encoded action
+/// (see [`ActionSpec`]) and `acc_scale`/`out_scale` are 1.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct LayerScales {
+    /// Real value of one input step.
     pub in_scale: f32,
-    /// Scale of the requantized accumulator (pre-activation).
+    /// Real value of one step of the requantized accumulator (pre-activation).
     pub acc_scale: f32,
-    /// Scale of the output (post-activation); for the last layer see [`ActionSpec`].
+    /// Real value of one output step (post-activation).
     pub out_scale: f32,
 }
 

@@ -7,7 +7,9 @@
 //! input is the robot's int8 frame itself (see [`crate::meta`]): its per-element scales are
 //! folded into the first layer's weights, so the robot feeds the ring buffer in unchanged.
 
-use crate::meta::{ActionSpec, Activation, ImageMeta, LayerDesc, ObservationSpec, TaskKind};
+use crate::meta::{
+    ActionSpec, Activation, ImageMeta, LayerDesc, LayerScales, ObservationSpec, TaskKind,
+};
 use crate::{FormatError, LayerData, PolicyImage, LUT_LEN};
 
 /// A dense float layer, weights row-major `[outputs][inputs]`.
@@ -263,12 +265,14 @@ pub fn quantize(
             in_zp,
             acc_zp,
             out_zp,
-            in_scale,
-            acc_scale,
-            out_scale,
         };
         layers.push(LayerData {
             desc,
+            scales: LayerScales {
+                in_scale,
+                acc_scale,
+                out_scale,
+            },
             weights,
             bias,
             multiplier,

@@ -1,7 +1,7 @@
 //! A validated view of an image: parsing checks everything once, after which every accessor
 //! is infallible and reads weights in place from the store.
 
-use crate::meta::{Activation, ImageMeta, LayerDesc, MAX_LAYERS, MAX_META_LEN};
+use crate::meta::{Activation, ImageMeta, LayerDesc, LayerScales, MAX_LAYERS, SCALES_LEN};
 use crate::{
     crc32_of_store, FormatError, ImageStore, CRC_LEN, FORMAT_VERSION, HEADER_LEN, MAGIC,
     SUPPORTED_VERSIONS,
@@ -32,6 +32,7 @@ pub struct PolicyView<S> {
     store: S,
     meta: ImageMeta,
     layer_starts: [usize; MAX_LAYERS],
+    scales_at: usize,
 }
 
 /// One layer of a view: its description and where its arrays start in the store.
@@ -134,24 +135,23 @@ impl<S: ImageStore> PolicyView<S> {
         if stored != computed {
             return Err(FormatError::CrcMismatch { stored, computed });
         }
-        if meta_len > MAX_META_LEN {
-            return Err(FormatError::CapacityExceeded {
-                what: "metadata bytes",
-                needed: meta_len as u32,
-                capacity: MAX_META_LEN as u32,
-            });
-        }
-        let mut buf = [0u8; MAX_META_LEN];
-        store.read(HEADER_LEN, &mut buf[..meta_len]);
-        let meta = match postcard::take_from_bytes::<ImageMeta>(&buf[..meta_len]) {
-            Ok((meta, rest)) if rest.is_empty() => meta,
-            _ => return Err(FormatError::MalformedMeta),
+        // The layer scales after the metadata are fixed-size and only checked for length
+        // (the robot never reads them).
+        let Some((meta, used)) =
+            crate::wire::decode_meta(&store, HEADER_LEN, HEADER_LEN + meta_len)
+        else {
+            return Err(FormatError::MalformedMeta);
         };
+        if meta_len - used != SCALES_LEN * meta.layers.len() {
+            return Err(FormatError::MalformedMeta);
+        }
         let layer_starts = check_shapes(&meta, HEADER_LEN + meta_len, blob_len)?;
+        let scales_at = HEADER_LEN + used;
         Ok(PolicyView {
             store,
             meta,
             layer_starts,
+            scales_at,
         })
     }
 
@@ -202,13 +202,23 @@ impl<S: ImageStore> PolicyView<S> {
         Some(LayerRef {
             index,
             desc,
-            weights: self.layer_starts[index],
+            weights: *self.layer_starts.get(index)?,
         })
     }
 
     /// All layers, input first.
     pub fn layers(&self) -> impl Iterator<Item = LayerRef<'_>> + '_ {
         (0..self.layer_count()).filter_map(move |i| self.layer(i))
+    }
+
+    /// The real quantization scales of layer `index` (host side: reports, float reference).
+    pub fn scales(&self, index: usize) -> Option<LayerScales> {
+        if index >= self.layer_count() {
+            return None;
+        }
+        let mut b = [0u8; SCALES_LEN];
+        self.store.read(self.scales_at + index * SCALES_LEN, &mut b);
+        postcard::from_bytes(&b).ok()
     }
 
     /// Bias of output channel `o` of `layer`.
@@ -283,14 +293,14 @@ fn check_shapes(
     let mut starts = [0usize; MAX_LAYERS];
     let mut expected_inputs = obs.input_len();
     let mut offset = 0usize;
-    for (i, layer) in meta.layers.iter().enumerate() {
+    for (i, (layer, start)) in meta.layers.iter().zip(starts.iter_mut()).enumerate() {
         if layer.inputs as usize != expected_inputs {
             return Err(mismatch(i, expected_inputs, layer.inputs as usize));
         }
         if layer.outputs == 0 {
             return Err(mismatch(i, 1, 0));
         }
-        starts[i] = blob_start + offset;
+        *start = blob_start + offset;
         offset += layer.blob_len();
         expected_inputs = layer.outputs as usize;
     }

@@ -1,6 +1,6 @@
 //! Writing images (host only).
 
-use crate::meta::{Activation, ImageMeta, LayerDesc};
+use crate::meta::{Activation, ImageMeta, LayerDesc, LayerScales};
 use crate::{
     checksum::IMAGE_CRC, FormatError, PolicyView, FORMAT_VERSION, HEADER_LEN, LUT_LEN, MAGIC,
 };
@@ -10,6 +10,8 @@ use crate::{
 pub struct LayerData {
     /// Shape and quantization.
     pub desc: LayerDesc,
+    /// Real scales (informational).
+    pub scales: LayerScales,
     /// `outputs * inputs` int8, row-major per output channel.
     pub weights: Vec<i8>,
     /// Per output channel, at scale `in_scale * weight_scale[o]`, with `-in_zp * sum(W[o])` folded in.
@@ -46,7 +48,11 @@ impl PolicyImage {
                     capacity: crate::MAX_LAYERS as u32,
                 })?;
         }
-        let meta_bytes = postcard::to_stdvec(&meta).map_err(|_| FormatError::MalformedMeta)?;
+        let mut meta_bytes = postcard::to_stdvec(&meta).map_err(|_| FormatError::MalformedMeta)?;
+        for l in &self.layers {
+            let scales = postcard::to_stdvec(&l.scales).map_err(|_| FormatError::MalformedMeta)?;
+            meta_bytes.extend_from_slice(&scales);
+        }
         if meta_bytes.len() > u16::MAX as usize {
             return Err(FormatError::MalformedMeta);
         }
@@ -99,6 +105,11 @@ impl PolicyImage {
                 let o = l.desc.outputs as usize;
                 LayerData {
                     desc: *l.desc,
+                    scales: view.scales(l.index).unwrap_or(LayerScales {
+                        in_scale: 0.0,
+                        acc_scale: 0.0,
+                        out_scale: 0.0,
+                    }),
                     weights: view.weights(&l).to_vec(),
                     bias: (0..o).map(|c| view.bias(&l, c)).collect(),
                     multiplier: (0..o).map(|c| view.multiplier(&l, c)).collect(),

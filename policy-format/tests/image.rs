@@ -210,3 +210,74 @@ fn weights_are_read_in_place() {
     assert_eq!(start, layer.weights);
     assert_eq!(w.len(), 6 * view.meta().obs.input_len());
 }
+
+fn arb_meta() -> impl Strategy<Value = policy_format::ImageMeta> {
+    use policy_format::{Activation, ImageMeta, LayerDesc};
+    let layer = (
+        any::<u16>(),
+        any::<u16>(),
+        any::<bool>(),
+        any::<i8>(),
+        any::<i8>(),
+        any::<i8>(),
+    )
+        .prop_map(|(inputs, outputs, elu, in_zp, acc_zp, out_zp)| LayerDesc {
+            inputs,
+            outputs,
+            activation: if elu {
+                Activation::Elu
+            } else {
+                Activation::Linear
+            },
+            in_zp,
+            acc_zp,
+            out_zp,
+        });
+    (
+        any::<bool>(),
+        any::<[u8; 4]>(),
+        any::<[u16; 5]>(),
+        prop::collection::vec(layer, 0..=6),
+    )
+        .prop_map(|(loc, b, w, layers)| ImageMeta {
+            task: if loc {
+                TaskKind::Localization
+            } else {
+                TaskKind::Graph
+            },
+            obs: ObservationSpec {
+                bins: b[0],
+                history: b[1],
+                task_features: b[2],
+                action_features: b[3],
+                comm_radius_q8: w[0],
+                sigma_q8: w[1],
+                comm_radius_mm: w[2],
+            },
+            action: ActionSpec {
+                r_max_q8: w[3],
+                phi_max_mrad: w[4],
+            },
+            layers: layers.into_iter().collect(),
+        })
+}
+
+proptest! {
+    /// The robot's hand-written metadata reader decodes exactly what postcard writes.
+    #[test]
+    fn wire_reader_decodes_what_postcard_writes(meta in arb_meta()) {
+        let bytes = postcard::to_stdvec(&meta).unwrap();
+        let got = policy_format::decode_meta_for_tests(&bytes);
+        prop_assert_eq!(got, Some((meta, bytes.len())));
+    }
+
+    /// On arbitrary bytes it never accepts anything postcard would not decode identically.
+    #[test]
+    fn wire_reader_accepts_only_what_postcard_accepts(bytes in prop::collection::vec(any::<u8>(), 0..64)) {
+        if let Some((meta, used)) = policy_format::decode_meta_for_tests(&bytes) {
+            let (want, rest) = postcard::take_from_bytes::<policy_format::ImageMeta>(&bytes).unwrap();
+            prop_assert_eq!(meta, want);
+            prop_assert_eq!(used, bytes.len() - rest.len());
+        }
+    }
+}
