@@ -389,7 +389,7 @@ impl<S: WeightStore, const N: usize, const HIST: usize, const W: usize> Controll
 pub fn fault_led(code: u8, now: u32) -> Led {
     let period = 16 * code as u32 + 32;
     let t = now.checked_rem(period).unwrap_or(0);
-    if t < 16 * code as u32 && (t / 8) % 2 == 0 {
+    if t < 16 * code as u32 && (t / 8).is_multiple_of(2) {
         Led::RED
     } else {
         Led::OFF

@@ -153,9 +153,9 @@ pub fn forward<S: WeightStore, const W: usize>(
             }
             break;
         }
-        for o in 0..outputs.min(W) {
+        for (o, slot) in dst.iter_mut().enumerate().take(outputs) {
             let q = channel(view, &layer, o, x).clamp(-128, 127) as i8;
-            dst[o] = match layer.desc.activation {
+            *slot = match layer.desc.activation {
                 Activation::Linear => q,
                 Activation::Elu => view.lut(&layer, q),
             };

@@ -102,7 +102,7 @@ pub fn float_action(mlp: &FloatMlp, action: &ActionSpec, x: &[f32]) -> [f32; 2] 
 
 /// `real ≈ m * 2^(shift - 31)` with `m` in `[2^30, 2^31)`; `(0, 0)` for zero.
 pub fn quantize_multiplier(real: f64) -> (i32, i8) {
-    if !(real > 0.0) || !real.is_finite() {
+    if real.is_nan() || real <= 0.0 || !real.is_finite() {
         return (0, 0);
     }
     let mut exp = real.log2().floor() as i32 + 1; // real = f * 2^exp, f in [0.5, 1)
