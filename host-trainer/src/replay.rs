@@ -1,0 +1,374 @@
+//! The replay memory of guided DDPG: transitions `(s, h, a, r, s', h')` for a swarm, stored
+//! without copying histories.
+//!
+//! Environments are stepped in lockstep, so the memory is a ring of *slots*, one per world
+//! step, each holding for every environment the global state `s_t`, every agent's newest
+//! frame (int8, as the robot computes it), the joint action `a_t` and the reward `r_t`. An
+//! agent's history `h_t` is the frames of slots `t-η+1 ..= t` of the same episode (zeros
+//! before the episode started), and `(s', h')` is simply slot `t+1`. A transition therefore
+//! costs one state, one frame per agent and one action per agent: 500,000 transitions of 8
+//! graph agents take about 220 MB instead of the 3.9 GB that stored f32 histories would.
+
+use rand_core::RngCore;
+
+/// Sizes of everything a slot holds.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ReplayShape {
+    /// Environments stepped in lockstep.
+    pub envs: usize,
+    /// Agents per environment.
+    pub agents: usize,
+    /// Global state size per environment.
+    pub state_dim: usize,
+    /// Frame length (int8 elements).
+    pub frame_len: usize,
+    /// History length η in frames.
+    pub history: usize,
+}
+
+impl ReplayShape {
+    /// Actor input size: η frames.
+    pub fn history_dim(&self) -> usize {
+        self.frame_len * self.history
+    }
+
+    /// Bytes one stored transition costs.
+    pub fn bytes_per_transition(&self) -> usize {
+        self.state_dim * 4 + self.agents * (self.frame_len + 2 * 4) + 4 + 8
+    }
+}
+
+/// A sampled minibatch, flat row-major f32 as the networks take it.
+#[derive(Debug, Clone, Default)]
+pub struct Sample {
+    /// `[B × state_dim]`
+    pub s: Vec<f32>,
+    /// `[B × agents × history_dim]`
+    pub h: Vec<f32>,
+    /// `[B × agents × 2]`
+    pub a: Vec<f32>,
+    /// `[B]`
+    pub r: Vec<f32>,
+    /// `[B × state_dim]`
+    pub s2: Vec<f32>,
+    /// `[B × agents × history_dim]`
+    pub h2: Vec<f32>,
+    /// `[B]`: 1 where `s'` is terminal. Episodes end only by the time limit, which is not a
+    /// property of the state, so this stays 0 and the critic bootstraps through the end.
+    pub done: Vec<f32>,
+}
+
+/// Ring of lockstep slots. Invariants: `episode[k]`/`time[k]` describe what slot `k` holds
+/// (`u32::MAX` = never written); arrays are sized `capacity × per-slot size`.
+pub struct Replay {
+    shape: ReplayShape,
+    capacity: usize,
+    states: Vec<f32>,
+    frames: Vec<i8>,
+    actions: Vec<f32>,
+    rewards: Vec<f32>,
+    episode: Vec<u32>,
+    time: Vec<u32>,
+    head: usize,
+    written: usize,
+    /// Real value of one int8 step of each history element.
+    scales: Vec<f32>,
+}
+
+impl Replay {
+    /// A memory for at least `transitions` transitions (rounded up to whole slots).
+    /// `frame_scales` gives the real value of one step of each frame element.
+    pub fn new(shape: ReplayShape, transitions: usize, frame_scales: &[f32]) -> Self {
+        let capacity = transitions.div_ceil(shape.envs).max(2);
+        let e = shape.envs;
+        let scales = (0..shape.history_dim())
+            .map(|j| {
+                frame_scales
+                    .get(j % shape.frame_len)
+                    .copied()
+                    .unwrap_or(0.0)
+            })
+            .collect();
+        Replay {
+            shape,
+            capacity,
+            states: vec![0.0; capacity * e * shape.state_dim],
+            frames: vec![0; capacity * e * shape.agents * shape.frame_len],
+            actions: vec![0.0; capacity * e * shape.agents * 2],
+            rewards: vec![0.0; capacity * e],
+            episode: vec![u32::MAX; capacity],
+            time: vec![u32::MAX; capacity],
+            head: 0,
+            written: 0,
+            scales,
+        }
+    }
+
+    /// The shape this memory was built for.
+    pub fn shape(&self) -> &ReplayShape {
+        &self.shape
+    }
+
+    /// Slots held.
+    pub fn capacity_slots(&self) -> usize {
+        self.capacity
+    }
+
+    /// Bytes of the stored arrays.
+    pub fn bytes(&self) -> usize {
+        self.states.len() * 4 + self.frames.len() + self.actions.len() * 4 + self.rewards.len() * 4
+    }
+
+    /// Transitions that can be sampled now (approximately: slots with a successor × envs).
+    pub fn len(&self) -> usize {
+        self.written.min(self.capacity).saturating_sub(1) * self.shape.envs
+    }
+
+    /// True before two slots of one episode exist.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Stores world step `time` of batch-episode `episode`: `states [E×S]`, `frames [E×M×F]`
+    /// (each agent's newest frame), `actions [E×M×2]` taken from this state and `rewards [E]`
+    /// received for them (for the final state of an episode pass zeros).
+    pub fn push(
+        &mut self,
+        episode: u32,
+        time: u32,
+        states: &[f32],
+        frames: &[i8],
+        actions: &[f32],
+        rewards: &[f32],
+    ) {
+        let k = self.head;
+        let sh = self.shape;
+        let (e, m) = (sh.envs, sh.agents);
+        copy_row(&mut self.states, k, e * sh.state_dim, states);
+        copy_row(&mut self.frames, k, e * m * sh.frame_len, frames);
+        copy_row(&mut self.actions, k, e * m * 2, actions);
+        copy_row(&mut self.rewards, k, e, rewards);
+        self.episode[k] = episode;
+        self.time[k] = time;
+        self.head = (k + 1) % self.capacity;
+        self.written += 1;
+    }
+
+    /// Slot `back` steps before slot `k`, if it belongs to the same episode.
+    fn earlier(&self, k: usize, back: usize) -> Option<usize> {
+        if back > self.time[k] as usize {
+            return None;
+        }
+        let j = (k + self.capacity - back % self.capacity) % self.capacity;
+        (self.episode[j] == self.episode[k]
+            && self.time[j] as usize + back == self.time[k] as usize)
+            .then_some(j)
+    }
+
+    /// Writes agent `agent`'s dequantized history at slot `k`, env `env` into `out`.
+    fn history_into(&self, k: usize, env: usize, agent: usize, out: &mut [f32]) {
+        let sh = &self.shape;
+        let f = sh.frame_len;
+        for slot in 0..sh.history {
+            let dst = &mut out[slot * f..(slot + 1) * f];
+            let scales = &self.scales[slot * f..(slot + 1) * f];
+            match self.earlier(k, sh.history - 1 - slot) {
+                Some(j) => {
+                    let at = ((j * sh.envs + env) * sh.agents + agent) * f;
+                    for ((d, &q), &s) in dst.iter_mut().zip(&self.frames[at..at + f]).zip(scales) {
+                        *d = q as f32 * s;
+                    }
+                }
+                None => dst.fill(0.0),
+            }
+        }
+    }
+
+    /// Whether slot `k` has a successor in the same episode (a complete transition).
+    fn has_successor(&self, k: usize) -> bool {
+        if self.episode[k] == u32::MAX {
+            return false;
+        }
+        let next = (k + 1) % self.capacity;
+        next != self.head
+            && self.episode[next] == self.episode[k]
+            && self.time[next] == self.time[k] + 1
+    }
+
+    /// Draws `batch` transitions uniformly into `out`; `false` if there is nothing to draw.
+    pub fn sample(&self, batch: usize, rng: &mut impl RngCore, out: &mut Sample) -> bool {
+        if self.is_empty() {
+            return false;
+        }
+        let sh = self.shape;
+        let (s_dim, m, h_dim) = (sh.state_dim, sh.agents, sh.history_dim());
+        out.s.resize(batch * s_dim, 0.0);
+        out.s2.resize(batch * s_dim, 0.0);
+        out.h.resize(batch * m * h_dim, 0.0);
+        out.h2.resize(batch * m * h_dim, 0.0);
+        out.a.resize(batch * m * 2, 0.0);
+        out.r.resize(batch, 0.0);
+        out.done.clear();
+        out.done.resize(batch, 0.0);
+        let filled = self.written.min(self.capacity);
+        for b in 0..batch {
+            // Rejection sampling: almost every slot has a successor.
+            let (k, env) = loop {
+                let k = (rng.next_u64() % filled as u64) as usize;
+                if self.has_successor(k) {
+                    break (k, (rng.next_u64() % sh.envs as u64) as usize);
+                }
+            };
+            let k2 = (k + 1) % self.capacity;
+            let row = |buf: &[f32], slot: usize, width: usize| {
+                let at = (slot * sh.envs + env) * width;
+                buf[at..at + width].to_vec()
+            };
+            out.s[b * s_dim..(b + 1) * s_dim].copy_from_slice(&row(&self.states, k, s_dim));
+            out.s2[b * s_dim..(b + 1) * s_dim].copy_from_slice(&row(&self.states, k2, s_dim));
+            out.a[b * m * 2..(b + 1) * m * 2].copy_from_slice(&row(&self.actions, k, m * 2));
+            out.r[b] = self.rewards[k * sh.envs + env];
+            for i in 0..m {
+                let at = (b * m + i) * h_dim;
+                self.history_into(k, env, i, &mut out.h[at..at + h_dim]);
+                self.history_into(k2, env, i, &mut out.h2[at..at + h_dim]);
+            }
+        }
+        true
+    }
+}
+
+fn copy_row<T: Copy + Default>(buf: &mut [T], slot: usize, width: usize, src: &[T]) {
+    let dst = &mut buf[slot * width..(slot + 1) * width];
+    let n = src.len().min(width);
+    dst[..n].copy_from_slice(&src[..n]);
+    dst[n..].fill(T::default());
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand_xoshiro::rand_core::SeedableRng;
+    use rand_xoshiro::Xoshiro256PlusPlus;
+
+    fn shape() -> ReplayShape {
+        ReplayShape {
+            envs: 2,
+            agents: 2,
+            state_dim: 1,
+            frame_len: 1,
+            history: 3,
+        }
+    }
+
+    /// Frame value encodes (episode, time, env, agent) so histories can be checked exactly.
+    fn frame(ep: u32, t: u32, env: usize, agent: usize) -> i8 {
+        (ep * 40 + t * 4 + env as u32 * 2 + agent as u32 + 1) as i8
+    }
+
+    fn fill(replay: &mut Replay, ep: u32, steps: u32) {
+        for t in 0..=steps {
+            let states = [
+                t as f32 + 100.0 * ep as f32,
+                -(1.0 + t as f32 + 100.0 * ep as f32),
+            ];
+            let frames: Vec<i8> = (0..2)
+                .flat_map(|e| (0..2).map(move |a| frame(ep, t, e, a)))
+                .collect();
+            let actions = [t as f32; 8];
+            let rewards = [t as f32, 10.0 + t as f32];
+            replay.push(ep, t, &states, &frames, &actions, &rewards);
+        }
+    }
+
+    #[test]
+    fn histories_and_successors_come_from_the_same_episode() {
+        let mut replay = Replay::new(shape(), 2 * 50, &[1.0]);
+        fill(&mut replay, 0, 4);
+        fill(&mut replay, 1, 4);
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(3);
+        let mut out = Sample::default();
+        for _ in 0..200 {
+            assert!(replay.sample(4, &mut rng, &mut out));
+            for b in 0..4 {
+                let s = out.s[b];
+                let (env, code) = if s >= 0.0 { (0, s) } else { (1, -s - 1.0) };
+                let ep = (code / 100.0).floor() as u32;
+                let t = (code - 100.0 * ep as f32) as u32;
+                let next = if env == 0 { s + 1.0 } else { s - 1.0 };
+                assert_eq!(out.s2[b], next, "s' is the next step");
+                assert_eq!(out.r[b], t as f32 + 10.0 * env as f32);
+                for agent in 0..2 {
+                    let h = &out.h[(b * 2 + agent) * 3..(b * 2 + agent + 1) * 3];
+                    let h2 = &out.h2[(b * 2 + agent) * 3..(b * 2 + agent + 1) * 3];
+                    for slot in 0..3u32 {
+                        let back = 2 - slot;
+                        let want = if back <= t {
+                            frame(ep, t - back, env, agent) as f32
+                        } else {
+                            0.0
+                        };
+                        assert_eq!(h[slot as usize], want);
+                        let want2 = if back <= t + 1 {
+                            frame(ep, t + 1 - back, env, agent) as f32
+                        } else {
+                            0.0
+                        };
+                        assert_eq!(h2[slot as usize], want2);
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn the_final_state_of_an_episode_is_never_a_start() {
+        let mut replay = Replay::new(shape(), 2 * 50, &[1.0]);
+        fill(&mut replay, 0, 2);
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(1);
+        let mut out = Sample::default();
+        for _ in 0..100 {
+            replay.sample(8, &mut rng, &mut out);
+            for b in 0..8 {
+                assert!(out.r[b] == 0.0 || out.r[b] == 1.0 || out.r[b] >= 10.0);
+                assert!(
+                    out.r[b] != 2.0 && out.r[b] != 12.0,
+                    "sampled the terminal slot"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn overwritten_slots_break_transitions_cleanly() {
+        // Capacity 3 slots: after 5 pushes only the newest 3 remain, and the slot before the
+        // head has no successor.
+        let mut replay = Replay::new(shape(), 6, &[1.0]);
+        fill(&mut replay, 0, 4);
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(2);
+        let mut out = Sample::default();
+        for _ in 0..50 {
+            replay.sample(4, &mut rng, &mut out);
+            for b in 0..4 {
+                assert!(
+                    [2.0, 3.0, 12.0, 13.0].contains(&out.r[b]),
+                    "r = {}",
+                    out.r[b]
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn size_is_as_documented() {
+        let sh = ReplayShape {
+            envs: 16,
+            agents: 8,
+            state_dim: 48,
+            frame_len: 23,
+            history: 10,
+        };
+        let mb = sh.bytes_per_transition() * 500_000 / 1_000_000;
+        assert!((200..240).contains(&mb), "{mb} MB");
+    }
+}
