@@ -72,16 +72,48 @@ impl ActionQ {
     }
 }
 
-/// `round(acc * multiplier * 2^(shift - 31))`, saturated to i32; rounding half up.
+/// `acc * multiplier * 2^(shift - 31)`, rounded, saturated to i32.
+///
+/// The multiplier is stored Q31 (TFLM style); this uses its 16 most significant bits (rounded),
+/// so the whole computation is two 16×16→32 multiplies instead of a 64-bit product, which on
+/// the AVR is a 268-byte libgcc routine and a few hundred cycles per channel. The relative
+/// error of 2^-15 is far below an int8 step. Host and robot run this same function.
 pub fn requantize(acc: i32, multiplier: i32, shift: i8) -> i32 {
-    let right = 31 - shift as i32;
-    if right >= 63 || multiplier == 0 {
+    if multiplier <= 0 {
         return 0;
     }
-    let right = right.max(1) as u32;
-    let product = acc as i64 * multiplier as i64;
-    let rounded = (product + (1i64 << (right - 1))) >> right;
-    rounded.clamp(i32::MIN as i64, i32::MAX as i64) as i32
+    // Q15 mantissa in [2^14, 2^15]: fits u16, and hi * m16 fits i32.
+    let m16 = ((multiplier as u32 + (1 << 15)) >> 16) as i32;
+    let right = 15 - shift as i32; // y = acc * m16 / 2^right
+    let hi = acc >> 16; // in [-2^15, 2^15)
+    let lo = (acc & 0xFFFF) as u32;
+    let hi_part = hi * m16; // |.| <= 2^30
+    let lo_part = lo * m16 as u32; // < 2^31
+    if right >= 16 {
+        // acc * m16 / 2^16 = hi_part + lo_part / 2^16; then the rest of the shift, rounded.
+        let Some(extra) = u32::try_from(right - 16).ok().filter(|&e| e < 31) else {
+            return 0;
+        };
+        let whole = hi_part + (lo_part >> 16) as i32;
+        if extra == 0 {
+            return whole + ((lo_part >> 15) & 1) as i32;
+        }
+        (whole + (1 << (extra - 1))) >> extra
+    } else {
+        // Large multipliers (the action layer): only small accumulators stay in range.
+        let right = right.max(0) as u32;
+        let up = 16 - right; // 1..=16
+        let limit = 1i32 << (31 - up);
+        if hi_part >= limit || hi_part < -limit {
+            return if hi_part > 0 { i32::MAX } else { i32::MIN };
+        }
+        let low = if right > 0 {
+            (lo_part + (1 << (right - 1))) >> right
+        } else {
+            lo_part
+        };
+        (hi_part << up).saturating_add(low as i32)
+    }
 }
 
 /// Ping-pong activation buffers for layers up to `W` wide.

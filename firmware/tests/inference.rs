@@ -122,8 +122,8 @@ proptest! {
         let (m, s) = quantize_multiplier(real);
         let got = requantize(acc, m, s) as f64;
         let want = acc as f64 * real;
-        // The multiplier has 31 significant bits; the result is rounded once.
-        prop_assert!((got - want).abs() <= 0.5 + want.abs() * 1e-8, "{got} vs {want}");
+        // The robot uses the multiplier's top 16 bits (relative error <= 2^-15), then rounds.
+        prop_assert!((got - want).abs() <= 1.0 + want.abs() * 2f64.powi(-14), "{got} vs {want}");
     }
 
     #[test]

@@ -70,5 +70,11 @@ pub const SUPPORTED_VERSIONS: &[u16] = &[1];
 pub const HEADER_LEN: usize = 12;
 /// Bytes of the trailing CRC.
 pub const CRC_LEN: usize = 4;
+/// Hidden layer widths of the default robot actor (the trainer's `firmware` preset and the
+/// robot's benchmark image): the largest ELU actor over the paper's 230-element history whose
+/// image, with the firmware, fits a Kilobot's flash budget and whose control step fits the
+/// cycle budget (see `cargo xtask avr-report`).
+pub const FIRMWARE_ACTOR_HIDDEN: [usize; 2] = [32, 16];
+
 /// Entries of an ELU lookup table (one per int8 value).
 pub const LUT_LEN: usize = 256;

@@ -56,10 +56,11 @@ impl DdpgConfig {
         }
     }
 
-    /// The paper's settings with an actor small enough for a Kilobot (48, 32 hidden units).
+    /// The paper's settings with an actor small enough for a Kilobot
+    /// ([`policy_format::FIRMWARE_ACTOR_HIDDEN`]).
     pub fn firmware(agents: usize, state_dim: usize, history_dim: usize) -> Self {
         Self {
-            actor_hidden: vec![48, 32],
+            actor_hidden: policy_format::FIRMWARE_ACTOR_HIDDEN.to_vec(),
             ..Self::paper(agents, state_dim, history_dim)
         }
     }

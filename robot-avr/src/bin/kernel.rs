@@ -1,0 +1,68 @@
+//! The simavr check of the int8 kernel: `dot_selftest=PASS|FAIL` against a plain loop on random
+//! vectors (lengths 0..=512, random flash offsets, all-extreme and random inputs), then
+//! `kernel n=... cycles=...` for single dot products of a few lengths.
+#![no_std]
+#![no_main]
+
+use robot_avr::{cycles, dot, reg, stack, uart};
+
+robot_avr::progmem!(static IMAGE = robot_avr::DEFAULT_IMAGE;);
+
+#[inline(never)]
+fn selftest() {
+    let store = IMAGE.store();
+    let mut x = [0i8; 512];
+    let mut seed = 0x1234_5678u32;
+    let mut next = move || {
+        seed ^= seed << 13;
+        seed ^= seed >> 17;
+        seed ^= seed << 5;
+        seed
+    };
+    let (cases, mut fails) = (300u32, 0u32);
+    for case in 0..cases {
+        let n = (next() % (x.len() as u32 + 1)) as usize;
+        let off = (next() as usize) % (store.len() - n);
+        for v in x.iter_mut() {
+            *v = match case % 4 {
+                0 => -128,
+                1 => 127,
+                _ => next() as i8,
+            };
+        }
+        let xs = x.get(..n).unwrap_or(&[]);
+        if dot::dot_progmem(store.addr(off), xs) != dot::dot_reference(store.addr(off), xs) {
+            fails += 1;
+        }
+    }
+    uart::str(if fails == 0 {
+        "dot_selftest=PASS "
+    } else {
+        "dot_selftest=FAIL "
+    });
+    uart::field("cases", cases);
+    uart::field("fails", fails);
+    uart::newline();
+    let o = cycles::overhead();
+    for n in [8usize, 48, 230, 504] {
+        let xs = x.get(..n).unwrap_or(&[]);
+        let t0 = cycles::now();
+        core::hint::black_box(dot::dot_progmem(store.addr(0), core::hint::black_box(xs)));
+        let t1 = cycles::now();
+        uart::str("kernel ");
+        uart::field("n", n as u32);
+        uart::field("cycles", t1.wrapping_sub(t0).wrapping_sub(o));
+        uart::newline();
+    }
+}
+
+#[no_mangle]
+pub extern "C" fn main() -> ! {
+    stack::paint();
+    uart::init();
+    cycles::start();
+    reg::enable_interrupts();
+    selftest();
+    uart::str("done\n");
+    reg::halt()
+}

@@ -1,0 +1,125 @@
+//! Program-memory (flash) storage. Ordinary statics are copied into the 2 KB of SRAM at
+//! start-up, so anything large (the policy image) is placed in `.progmem.data` and read with
+//! `lpm`, never through a Rust reference.
+
+use core::arch::asm;
+
+/// Bytes in flash. Deliberately opaque: its contents are only reachable through
+/// [`Flash::store`], because an ordinary load from its address would read SRAM instead.
+#[repr(transparent)]
+pub struct Flash<const N: usize>(pub [u8; N]);
+
+/// Places bytes in flash: `progmem!(static NAME: N = EXPR);` with `EXPR: [u8; N]`.
+#[macro_export]
+macro_rules! progmem {
+    (static $name:ident = $bytes:expr;) => {
+        #[link_section = ".progmem.data"]
+        static $name: $crate::progmem::Flash<{ $bytes.len() }> = $crate::progmem::Flash(*$bytes);
+    };
+}
+
+impl<const N: usize> Flash<N> {
+    /// A read handle over these bytes.
+    pub fn store(&'static self) -> Progmem {
+        Progmem {
+            addr: self as *const Self as u16,
+            len: N as u16,
+        }
+    }
+}
+
+/// A byte range of flash: its byte address and length (the ATmega328P's 32 KB of flash fit
+/// a 16-bit address, so plain `lpm` reaches all of it).
+#[derive(Debug, Clone, Copy)]
+pub struct Progmem {
+    addr: u16,
+    len: u16,
+}
+
+/// One byte of flash at byte address `addr`.
+#[inline(always)]
+pub fn read_byte(addr: u16) -> u8 {
+    let b: u8;
+    // SAFETY: `lpm` reads flash, which is always mapped and never changes at run time.
+    unsafe {
+        asm!("lpm {b}, Z", b = out(reg) b, in("Z") addr,
+             options(pure, nomem, nostack, preserves_flags));
+    }
+    b
+}
+
+impl Progmem {
+    /// Flash address of byte `offset` (callers check the range).
+    pub fn addr(&self, offset: usize) -> u16 {
+        self.addr.wrapping_add(offset as u16)
+    }
+
+    /// Bytes stored.
+    pub fn len(&self) -> usize {
+        self.len as usize
+    }
+
+    /// True when no bytes are stored.
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    /// True when `offset..offset + n` lies inside the range.
+    pub fn contains(&self, offset: usize, n: usize) -> bool {
+        offset <= self.len() && n <= self.len() - offset
+    }
+
+    /// Copies flash bytes into `out`; zeros when the range is outside (see `ImageStore`).
+    pub fn copy_to(&self, offset: usize, out: &mut [u8]) {
+        if !self.contains(offset, out.len()) {
+            out.fill(0);
+            return;
+        }
+        let mut z = self.addr(offset);
+        for o in out.iter_mut() {
+            let b: u8;
+            // SAFETY: as in `read_byte`; `Z+` advances the address.
+            unsafe {
+                asm!("lpm {b}, Z+", b = out(reg) b, inout("Z") z,
+                     options(pure, nomem, nostack, preserves_flags));
+            }
+            *o = b;
+        }
+    }
+
+    /// One byte (0 outside the range).
+    pub fn get(&self, offset: usize) -> u8 {
+        if offset < self.len() {
+            read_byte(self.addr(offset))
+        } else {
+            0
+        }
+    }
+}
+
+impl policy_format::ImageStore for Progmem {
+    fn len(&self) -> usize {
+        Progmem::len(self)
+    }
+
+    fn read(&self, offset: usize, out: &mut [u8]) {
+        self.copy_to(offset, out)
+    }
+
+    fn byte(&self, offset: usize) -> u8 {
+        self.get(offset)
+    }
+}
+
+impl firmware::WeightStore for Progmem {
+    fn dot_i8(&self, offset: usize, x: &[i8]) -> i32 {
+        // Weights past the end read as zero, as the portable default does: only the part
+        // inside the range contributes.
+        let inside = self.len().saturating_sub(offset);
+        let x = x.get(..inside).unwrap_or(x);
+        if x.is_empty() {
+            return 0;
+        }
+        crate::dot::dot_progmem(self.addr(offset), x)
+    }
+}
