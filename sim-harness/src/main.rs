@@ -1,1 +1,292 @@
-fn main() {}
+//! The sim-harness command line.
+//!
+//! `sim-harness run` evaluates a policy image as firmware in the Kilobot world (every robot an
+//! unchanged `firmware::Robot`), with a progress bar on stderr and, with `--json`, one JSON
+//! object on stdout. `sim-harness random-image` writes a seeded random (untrained) image for
+//! smoke runs. Bad flags or a bad image: one line on stderr, exit code 2.
+
+use clap::{Parser, Subcommand, ValueEnum};
+use indicatif::{ProgressBar, ProgressStyle};
+use policy_format::TaskKind;
+use sim_harness::kilobot::{self, Boundary, EvalError, EvalReport, KilobotConfig};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "sim-harness",
+    about = "Swarm worlds: run policy images as Kilobot firmware"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Evaluate a policy image as firmware in the Kilobot world.
+    Run(RunArgs),
+    /// Write a seeded random (untrained) policy image, for smoke runs.
+    RandomImage(RandomImageArgs),
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+enum TaskArg {
+    Graph,
+    Localization,
+}
+
+impl From<TaskArg> for TaskKind {
+    fn from(t: TaskArg) -> Self {
+        match t {
+            TaskArg::Graph => TaskKind::Graph,
+            TaskArg::Localization => TaskKind::Localization,
+        }
+    }
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+enum ArenaArg {
+    /// Walled box (default).
+    Box,
+    /// The paper's torus.
+    Torus,
+}
+
+fn probability(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(p) if (0.0..=1.0).contains(&p) => Ok(p),
+        _ => Err(format!("`{s}` is not a probability in [0, 1]")),
+    }
+}
+
+fn non_negative(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(v) if v >= 0.0 && v.is_finite() => Ok(v),
+        _ => Err(format!("`{s}` is not a non-negative number")),
+    }
+}
+
+#[derive(clap::Args, Debug)]
+struct RunArgs {
+    /// Policy image file.
+    #[arg(long)]
+    policy: PathBuf,
+    /// Task the image was trained for.
+    #[arg(long, value_enum)]
+    task: TaskArg,
+    /// Robots per episode.
+    #[arg(long, default_value_t = 6, value_parser = clap::value_parser!(u16).range(1..))]
+    agents: u16,
+    /// Episodes.
+    #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u32).range(1..))]
+    episodes: u32,
+    /// Seed of the run.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Arena boundary.
+    #[arg(long, value_enum, default_value_t = ArenaArg::Box)]
+    arena: ArenaArg,
+    /// Arena side in mm (default: the paper's 20 u / 30 u at 17.5 mm per unit).
+    #[arg(long, value_parser = non_negative)]
+    arena_mm: Option<f64>,
+    /// Probability that a receiver drops a message (default 0.05).
+    #[arg(long, value_parser = probability)]
+    ir_loss: Option<f64>,
+    /// Distance-estimate noise σ at the edge of the IR range, mm (default 3).
+    #[arg(long, value_parser = non_negative)]
+    distance_noise: Option<f64>,
+    /// Probability that a received message has a flipped bit (default 0.01).
+    #[arg(long, value_parser = probability)]
+    corruption: Option<f64>,
+    /// Turn off IR contention.
+    #[arg(long)]
+    no_contention: bool,
+    /// Ideal world: no motor spread or noise, no loss, no corruption, exact distances, no
+    /// contention (explicit flags still apply on top).
+    #[arg(long)]
+    ideal: bool,
+    /// Control steps per episode (the paper's T).
+    #[arg(long, default_value_t = 500, value_parser = clap::value_parser!(u32).range(1..))]
+    episode_steps: u32,
+    /// Print one JSON object on stdout.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(clap::Args, Debug)]
+struct RandomImageArgs {
+    /// Task.
+    #[arg(long, value_enum)]
+    task: TaskArg,
+    /// Output file.
+    #[arg(long)]
+    out: PathBuf,
+    /// Seed of the weights.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Hidden layer sizes, comma separated (default: 32,16, the robot actor; the
+    /// paper's actor is 1024,512,256,128).
+    #[arg(long, value_delimiter = ',', num_args = 1..)]
+    hidden: Vec<usize>,
+}
+
+/// A failure with its exit code and one-line message.
+struct Failure(u8, String);
+
+fn config_for(args: &RunArgs) -> KilobotConfig {
+    let mut config = if args.ideal {
+        KilobotConfig::ideal()
+    } else {
+        KilobotConfig::default()
+    };
+    config.arena.boundary = match args.arena {
+        ArenaArg::Box => Boundary::Walls,
+        ArenaArg::Torus => Boundary::Torus,
+    };
+    config.arena.side_mm = args.arena_mm;
+    if let Some(p) = args.ir_loss {
+        config.channel.loss_probability = p;
+    }
+    if let Some(mm) = args.distance_noise {
+        config.channel.distance.sigma_mm = mm;
+    }
+    if let Some(p) = args.corruption {
+        config.channel.corruption_probability = p;
+    }
+    if args.no_contention {
+        config.channel.contention = false;
+    }
+    config.episode_steps = args.episode_steps;
+    config
+}
+
+fn run(args: &RunArgs) -> Result<(), Failure> {
+    let bytes = std::fs::read(&args.policy)
+        .map_err(|e| Failure(2, format!("cannot read {}: {e}", args.policy.display())))?;
+    let task = TaskKind::from(args.task);
+    let config = config_for(args);
+    let image_error = |e: EvalError| Failure(2, format!("{}: {e}", args.policy.display()));
+    kilobot::eval::check_image(&bytes, task).map_err(image_error)?;
+    let total = args.episodes as u64 * config.episode_steps as u64;
+    let bar = ProgressBar::new(total);
+    if let Ok(style) = ProgressStyle::with_template(
+        "{spinner} [{elapsed_precise}] {wide_bar} {pos}/{len} control steps (eta {eta})",
+    ) {
+        bar.set_style(style);
+    }
+    let report = kilobot::evaluate_with_progress(
+        &bytes,
+        &config,
+        task,
+        args.agents as usize,
+        args.episodes as usize,
+        args.seed,
+        &mut || bar.inc(1),
+    )
+    .map_err(image_error)?;
+    bar.finish_and_clear();
+    if args.json {
+        let mut value = serde_json::to_value(&report)
+            .map_err(|e| Failure(1, format!("cannot encode the report: {e}")))?;
+        if let Some(obj) = value.as_object_mut() {
+            obj.insert(
+                "channel".into(),
+                serde_json::to_value(config.channel).unwrap_or_default(),
+            );
+            obj.insert(
+                "motors".into(),
+                serde_json::to_value(config.motors).unwrap_or_default(),
+            );
+        }
+        println!("{value}");
+    } else {
+        print_summary(&report);
+    }
+    Ok(())
+}
+
+fn print_summary(r: &EvalReport) {
+    let boundary = match r.boundary {
+        Boundary::Walls => "box",
+        Boundary::Torus => "torus",
+    };
+    println!(
+        "Kilobot world: {:?}, {} robots, {} episodes x {} control steps, seed {} ({} {:.0} mm, 1 u = {:.2} mm)",
+        r.task, r.agents, r.episodes, r.episode_steps, r.seed, boundary, r.arena_side_mm, r.mm_per_unit
+    );
+    println!("return: mean {:.3}, std {:.3}", r.mean_return, r.std_return);
+    if let Some(edges) = &r.edges_per_step_at {
+        let mut cells: Vec<(u32, f64)> = edges
+            .iter()
+            .filter_map(|(t, e)| Some((t.parse().ok()?, *e)))
+            .collect();
+        cells.sort_by_key(|c| c.0);
+        let cells: Vec<String> = cells
+            .iter()
+            .map(|(t, e)| format!("t={t}: {e:.2}"))
+            .collect();
+        println!("mean edges: {}", cells.join(", "));
+    }
+    if let (Some(truth), Some(fw)) = (
+        r.localized_fraction_at_end,
+        r.firmware_localized_fraction_at_end,
+    ) {
+        println!("localized at end: {truth:.3} (firmware latch: {fw:.3})");
+    }
+    let m = &r.messages;
+    println!(
+        "messages: {} attempts, {} collided, {} sent; {} receptions: {} delivered, {} lost, {} corrupted ({} rejected by CRC)",
+        m.attempts, m.collided, m.sent, m.receptions, m.delivered, m.lost, m.corrupted, m.rejected
+    );
+    println!(
+        "collisions: {} body contacts, {} wall contacts, max overlap {:.3} mm",
+        r.collisions, r.wall_contacts, r.max_overlap_mm
+    );
+    println!(
+        "time: {:.0} ticks ({:.1} s) per episode, {} truncated",
+        r.mean_ticks_per_episode, r.mean_episode_seconds, r.truncated_episodes
+    );
+}
+
+fn random_image(args: &RandomImageArgs) -> Result<(), Failure> {
+    let hidden = if args.hidden.is_empty() {
+        kilobot::image::BUILTIN_HIDDEN.to_vec()
+    } else {
+        args.hidden.clone()
+    };
+    let bytes = kilobot::random_policy_image(args.task.into(), &hidden, args.seed)
+        .map_err(|e| Failure(2, format!("cannot build the image: {e}")))?;
+    std::fs::write(&args.out, &bytes)
+        .map_err(|e| Failure(1, format!("cannot write {}: {e}", args.out.display())))?;
+    eprintln!("wrote {} ({} bytes)", args.out.display(), bytes.len());
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) if !e.use_stderr() => {
+            // --help / --version.
+            print!("{e}");
+            return ExitCode::SUCCESS;
+        }
+        Err(e) => {
+            let text = e.render().to_string();
+            let line = text.lines().next().unwrap_or("error: bad arguments");
+            eprintln!("{line}");
+            return ExitCode::from(2);
+        }
+    };
+    let result = match &cli.command {
+        Command::Run(args) => run(args),
+        Command::RandomImage(args) => random_image(args),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(Failure(code, msg)) => {
+            eprintln!("error: {msg}");
+            ExitCode::from(code)
+        }
+    }
+}

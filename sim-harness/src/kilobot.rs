@@ -1,1 +1,0 @@
-//! Kilobot world (being written).

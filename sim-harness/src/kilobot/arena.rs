@@ -1,0 +1,164 @@
+//! Arena geometry and collisions: the square box or torus, distances in it, random placement,
+//! and the push-apart that keeps 33 mm bodies from overlapping.
+//!
+//! Positions are in mm with the origin at the arena's corner (`0..side` on both axes).
+
+use super::config::{Boundary, CollisionConfig};
+use crate::rng::{unit_f32, WorldRng};
+use nalgebra::Vector2;
+
+/// A point or displacement in the arena, mm.
+pub type Point = Vector2<f64>;
+
+/// The arena's shape.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Arena {
+    /// Walls or torus.
+    pub boundary: Boundary,
+    /// Side length in mm.
+    pub side_mm: f64,
+}
+
+/// A disc taking part in collision resolution.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Body {
+    /// Centre, mm.
+    pub pos: Point,
+    /// Fixed bodies (the beacon) are never moved.
+    pub fixed: bool,
+}
+
+/// What a resolution did.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Resolution {
+    /// Sweeps run.
+    pub sweeps: u32,
+    /// Largest pairwise overlap left, mm.
+    pub max_overlap_mm: f64,
+}
+
+impl Arena {
+    /// Displacement from `from` to `to` (the nearest image on a torus).
+    pub fn delta(&self, from: Point, to: Point) -> Point {
+        let mut d = to - from;
+        if self.boundary == Boundary::Torus && self.side_mm > 0.0 {
+            let s = self.side_mm;
+            d.x -= s * (d.x / s).round();
+            d.y -= s * (d.y / s).round();
+        }
+        d
+    }
+
+    /// Centre-to-centre distance.
+    pub fn distance(&self, a: Point, b: Point) -> f64 {
+        self.delta(a, b).norm()
+    }
+
+    /// Brings a disc of `radius` back inside: clamped off the walls, or wrapped on a torus.
+    /// Returns true when a wall stopped it.
+    pub fn confine(&self, p: &mut Point, radius: f64) -> bool {
+        match self.boundary {
+            Boundary::Torus => {
+                p.x = p.x.rem_euclid(self.side_mm);
+                p.y = p.y.rem_euclid(self.side_mm);
+                false
+            }
+            Boundary::Walls => {
+                let (lo, hi) = (radius, (self.side_mm - radius).max(radius));
+                let before = *p;
+                p.x = p.x.clamp(lo, hi);
+                p.y = p.y.clamp(lo, hi);
+                *p != before
+            }
+        }
+    }
+
+    /// Whether a disc of `radius` at `p` touches a wall (within `margin`); never on a torus.
+    pub fn touches_wall(&self, p: Point, radius: f64, margin: f64) -> bool {
+        match self.boundary {
+            Boundary::Torus => false,
+            Boundary::Walls => {
+                let lo = radius + margin;
+                let hi = self.side_mm - radius - margin;
+                p.x <= lo || p.y <= lo || p.x >= hi || p.y >= hi
+            }
+        }
+    }
+
+    /// A uniformly random centre for a disc of `radius` fully inside the arena.
+    pub fn random_point(&self, radius: f64, rng: &mut WorldRng) -> Point {
+        let (lo, span) = match self.boundary {
+            Boundary::Torus => (0.0, self.side_mm),
+            Boundary::Walls => (radius, (self.side_mm - 2.0 * radius).max(0.0)),
+        };
+        let x = lo + span * unit_f32(rng) as f64;
+        let y = lo + span * unit_f32(rng) as f64;
+        Point::new(x, y)
+    }
+
+    /// Largest pairwise overlap of discs of `diameter`, mm (0 when none overlap).
+    pub fn max_overlap(&self, bodies: &[Body], diameter: f64) -> f64 {
+        let mut worst: f64 = 0.0;
+        for (i, a) in bodies.iter().enumerate() {
+            for b in &bodies[i + 1..] {
+                worst = worst.max(diameter - self.distance(a.pos, b.pos));
+            }
+        }
+        worst
+    }
+
+    /// Pushes overlapping discs of `diameter` apart and confines them, sweep after sweep, until
+    /// no pair overlaps by more than `cfg.tolerance_mm` or `cfg.iterations` sweeps are done.
+    ///
+    /// Each sweep visits pairs in index order (deterministic) and separates an overlapping pair
+    /// along the line between the centres: half each, or all of it for the movable one when the
+    /// other is fixed. Coincident centres separate along a direction fixed by their indices.
+    pub fn resolve(&self, bodies: &mut [Body], diameter: f64, cfg: &CollisionConfig) -> Resolution {
+        let radius = diameter / 2.0;
+        let mut sweeps = 0;
+        while sweeps < cfg.iterations {
+            sweeps += 1;
+            let mut worst: f64 = 0.0;
+            for i in 0..bodies.len() {
+                for j in i + 1..bodies.len() {
+                    let (a, b) = (bodies[i], bodies[j]);
+                    if a.fixed && b.fixed {
+                        continue;
+                    }
+                    let d = self.delta(a.pos, b.pos);
+                    let dist = d.norm();
+                    let overlap = diameter - dist;
+                    if overlap <= 0.0 {
+                        continue;
+                    }
+                    worst = worst.max(overlap);
+                    let dir = if dist > 1e-9 {
+                        d / dist
+                    } else {
+                        // Golden-angle direction from the pair's indices: deterministic.
+                        let angle = (i as f64 + 2.0 * j as f64) * 2.399_963_229_728_653;
+                        Point::new(angle.cos(), angle.sin())
+                    };
+                    let (share_a, share_b) = match (a.fixed, b.fixed) {
+                        (true, _) => (0.0, 1.0),
+                        (_, true) => (1.0, 0.0),
+                        _ => (0.5, 0.5),
+                    };
+                    bodies[i].pos -= dir * (overlap * share_a);
+                    bodies[j].pos += dir * (overlap * share_b);
+                }
+            }
+            let mut clamped = false;
+            for b in bodies.iter_mut().filter(|b| !b.fixed) {
+                clamped |= self.confine(&mut b.pos, radius);
+            }
+            if worst <= cfg.tolerance_mm && !clamped {
+                break;
+            }
+        }
+        Resolution {
+            sweeps,
+            max_overlap_mm: self.max_overlap(bodies, diameter).max(0.0),
+        }
+    }
+}

@@ -1,0 +1,359 @@
+//! Episodes and firmware-in-the-loop evaluation: runs a policy image as firmware on every
+//! robot of a Kilobot world and scores it with the paper's reward in world units.
+//!
+//! # What an episode is
+//! Robots act asynchronously (each control step lasts as long as its action's motor
+//! schedule), so "control step t" of the swarm is defined by the slowest robot: the swarm has
+//! completed step `t` when every robot has finished `t` actions, i.e. started its `t+1`-th.
+//! The state reward (edges, or localized robots) for step `t` is measured at that moment, on
+//! the world the firmware just acted on; the action penalty is `0.05 Σ_i ‖a_i^t‖₂` over each
+//! robot's own first `T` actions (`a_r` in world units, `a_φ` in radians, decoded from the
+//! firmware's int8 action with the image's bounds). An episode ends when the swarm has
+//! completed `T = episode_steps` steps; a safety cap of `(T + 1) × (longest schedule + 1) +
+//! start jitter` ticks ends it otherwise (counted as truncated; the remaining steps score the
+//! last state).
+
+use super::channel::ChannelStats;
+use super::config::{Boundary, KilobotConfig, TICKS_PER_SECOND};
+use super::hal::{SharedImage, SimController};
+use super::world::{World, WorldError};
+use crate::rng::{stream, RngCore};
+use firmware::motion::MotorSchedule;
+use firmware::ActionQ;
+use policy_format::{ActionSpec, FormatError, PolicyView, TaskKind};
+use serde::Serialize;
+use std::collections::BTreeMap;
+
+/// The paper's action penalty weight.
+pub const ACTION_PENALTY: f64 = 0.05;
+/// Control steps at which edges (and localized counts) are reported.
+pub const REPORT_STEPS: [u32; 4] = [50, 150, 350, 500];
+
+/// Why an evaluation could not run.
+#[derive(Debug, Clone, PartialEq)]
+pub enum EvalError {
+    /// The image was refused (parse or capacity), with `policy_format`'s reason.
+    Image(FormatError),
+    /// The image was trained for another task.
+    TaskMismatch {
+        /// The image's task.
+        image: TaskKind,
+        /// The task asked for.
+        requested: TaskKind,
+    },
+    /// The world could not be built.
+    World(WorldError),
+    /// Zero episodes asked for.
+    NoEpisodes,
+}
+
+impl core::fmt::Display for EvalError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            EvalError::Image(e) => write!(f, "bad policy image: {e}"),
+            EvalError::TaskMismatch { image, requested } => write!(
+                f,
+                "the image is a {image:?} policy but the {requested:?} task was asked for"
+            ),
+            EvalError::World(e) => write!(f, "{e}"),
+            EvalError::NoEpisodes => write!(f, "at least one episode is needed"),
+        }
+    }
+}
+
+impl std::error::Error for EvalError {}
+
+impl From<WorldError> for EvalError {
+    fn from(e: WorldError) -> Self {
+        EvalError::World(e)
+    }
+}
+
+/// One episode's figures.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct EpisodeReport {
+    /// The paper's return: Σ_t state reward − 0.05 Σ_i Σ_t ‖a‖.
+    pub ret: f64,
+    /// State reward at each control step `1..=T` (edges, or localized robots).
+    pub state_at: Vec<f64>,
+    /// Summed action norms over every robot's first `T` actions.
+    pub action_norm_sum: f64,
+    /// Fraction of robots whose paper localization bit is set at the end.
+    pub localized_fraction: f64,
+    /// Fraction of robots whose firmware has latched "target found" at the end.
+    pub firmware_localized_fraction: f64,
+    /// Ticks simulated.
+    pub ticks: u32,
+    /// Whether the tick cap ended the episode.
+    pub truncated: bool,
+    /// Message counters.
+    pub messages: ChannelStats,
+    /// Body-pair contacts started.
+    pub collisions: u64,
+    /// Wall contacts started.
+    pub wall_contacts: u64,
+    /// Largest overlap after any tick, mm.
+    pub max_overlap_mm: f64,
+}
+
+/// An evaluation's figures (the CLI prints this as JSON).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct EvalReport {
+    /// Task.
+    pub task: TaskKind,
+    /// Robots per episode.
+    pub agents: usize,
+    /// Episodes run.
+    pub episodes: usize,
+    /// Seed of the run.
+    pub seed: u64,
+    /// Control steps per episode (T).
+    pub episode_steps: u32,
+    /// Mean return over episodes.
+    pub mean_return: f64,
+    /// Standard deviation of the return over episodes (population).
+    pub std_return: f64,
+    /// Each episode's return.
+    pub returns: Vec<f64>,
+    /// Graph: mean edges at control steps "50", "150", "350", "500" (those `<= T`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub edges_per_step_at: Option<BTreeMap<String, f64>>,
+    /// Localization: mean fraction of robots localized (paper bit) at the end.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub localized_fraction_at_end: Option<f64>,
+    /// Localization: the same by the firmware's own latch.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub firmware_localized_fraction_at_end: Option<f64>,
+    /// Localization: mean localized robots at the report steps.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub localized_per_step_at: Option<BTreeMap<String, f64>>,
+    /// Mean ticks per episode.
+    pub mean_ticks_per_episode: f64,
+    /// Mean simulated seconds per episode.
+    pub mean_episode_seconds: f64,
+    /// Episodes the tick cap ended.
+    pub truncated_episodes: usize,
+    /// Message counters summed over episodes.
+    pub messages: ChannelStats,
+    /// Body-pair contacts started, summed over episodes.
+    pub collisions: u64,
+    /// Wall contacts started, summed over episodes.
+    pub wall_contacts: u64,
+    /// Largest overlap after any tick of any episode, mm.
+    pub max_overlap_mm: f64,
+    /// The unit bridge used (mm per world unit).
+    pub mm_per_unit: f64,
+    /// Arena side, mm.
+    pub arena_side_mm: f64,
+    /// Arena boundary.
+    pub boundary: Boundary,
+}
+
+/// Longest schedule the firmware can plan, in ticks (full turn and full step).
+pub fn longest_schedule(config: &KilobotConfig) -> u32 {
+    let motion = &config.controller.motion;
+    [127i8, -127]
+        .iter()
+        .map(|&phi| MotorSchedule::plan(ActionQ { r: 127, phi }, motion).duration())
+        .max()
+        .unwrap_or(0)
+}
+
+/// The tick cap of an episode.
+pub fn tick_cap(config: &KilobotConfig) -> u32 {
+    let steps = config.episode_steps.saturating_add(1);
+    steps
+        .saturating_mul(longest_schedule(config) + 1)
+        .saturating_add(config.controller.start_jitter as u32 + 2)
+}
+
+/// Parses and checks an image for the harness; returns its action bounds.
+pub fn check_image(image: &[u8], task: TaskKind) -> Result<ActionSpec, EvalError> {
+    let view = PolicyView::parse(image).map_err(EvalError::Image)?;
+    view.check_capacity(&SimController::CAPACITY)
+        .map_err(EvalError::Image)?;
+    let meta = view.meta();
+    if meta.task != task {
+        return Err(EvalError::TaskMismatch {
+            image: meta.task,
+            requested: task,
+        });
+    }
+    Ok(meta.action)
+}
+
+fn state_reward(world: &World) -> f64 {
+    match world.task() {
+        TaskKind::Graph => world.edges() as f64,
+        TaskKind::Localization => world.localized_truth().iter().filter(|&&l| l).count() as f64,
+    }
+}
+
+/// Runs one episode of `agents` robots from `seed`; `on_step` is called once per completed
+/// swarm control step.
+pub fn run_episode(
+    image: &SharedImage,
+    bounds: &ActionSpec,
+    config: &KilobotConfig,
+    task: TaskKind,
+    agents: usize,
+    seed: u64,
+    on_step: &mut dyn FnMut(),
+) -> Result<EpisodeReport, EvalError> {
+    let mut world = World::new(image, config, task, agents, seed)?;
+    let steps = config.episode_steps;
+    let cap = tick_cap(config);
+    let mut seen = vec![0u32; agents];
+    let mut state_at = Vec::with_capacity(steps as usize);
+    let mut action_norm_sum = 0.0;
+    while (state_at.len() as u32) < steps && world.now() < cap {
+        world.step_firmware();
+        let mut completed = u32::MAX;
+        for (r, last) in world.robots().iter().zip(seen.iter_mut()) {
+            let c = &r.firmware.controller;
+            let now_steps = c.control_steps();
+            if now_steps > *last && now_steps <= steps {
+                let [a_r, a_phi] = c.action().to_real(bounds);
+                action_norm_sum += (a_r as f64).hypot(a_phi as f64);
+            }
+            *last = now_steps;
+            completed = completed.min(now_steps.saturating_sub(1));
+        }
+        while (state_at.len() as u32) < completed.min(steps) {
+            state_at.push(state_reward(&world));
+            on_step();
+        }
+        world.step_physics();
+    }
+    let truncated = (state_at.len() as u32) < steps;
+    while (state_at.len() as u32) < steps {
+        state_at.push(state_reward(&world));
+        on_step();
+    }
+    let ret = state_at.iter().sum::<f64>() - ACTION_PENALTY * action_norm_sum;
+    let m = agents.max(1) as f64;
+    let localized = world.localized_truth().iter().filter(|&&l| l).count() as f64;
+    Ok(EpisodeReport {
+        ret,
+        state_at,
+        action_norm_sum,
+        localized_fraction: localized / m,
+        firmware_localized_fraction: world.localized_firmware() as f64 / m,
+        ticks: world.now(),
+        truncated,
+        messages: world.channel_stats(),
+        collisions: world.collisions(),
+        wall_contacts: world.wall_contacts(),
+        max_overlap_mm: world.max_overlap_mm(),
+    })
+}
+
+/// Runs `episodes` episodes of the image as firmware on `agents` robots; the library entry
+/// point the trainer's exporter calls.
+pub fn evaluate(
+    image_bytes: &[u8],
+    config: &KilobotConfig,
+    task: TaskKind,
+    agents: usize,
+    episodes: usize,
+    seed: u64,
+) -> Result<EvalReport, EvalError> {
+    evaluate_with_progress(
+        image_bytes,
+        config,
+        task,
+        agents,
+        episodes,
+        seed,
+        &mut || {},
+    )
+}
+
+/// [`evaluate`] with `on_step` called once per completed swarm control step (for progress bars:
+/// `episodes × episode_steps` calls in all).
+pub fn evaluate_with_progress(
+    image_bytes: &[u8],
+    config: &KilobotConfig,
+    task: TaskKind,
+    agents: usize,
+    episodes: usize,
+    seed: u64,
+    on_step: &mut dyn FnMut(),
+) -> Result<EvalReport, EvalError> {
+    let bounds = check_image(image_bytes, task)?;
+    if episodes == 0 {
+        return Err(EvalError::NoEpisodes);
+    }
+    let image = SharedImage::new(image_bytes);
+    let reports = (0..episodes)
+        .map(|e| {
+            let episode_seed = stream(seed, e as u64).next_u64();
+            run_episode(&image, &bounds, config, task, agents, episode_seed, on_step)
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    Ok(summarize(&reports, config, task, agents, seed, image_bytes))
+}
+
+fn mean(v: impl Iterator<Item = f64>) -> f64 {
+    let (sum, n) = v.fold((0.0, 0usize), |(s, n), x| (s + x, n + 1));
+    if n == 0 {
+        0.0
+    } else {
+        sum / n as f64
+    }
+}
+
+fn summarize(
+    reports: &[EpisodeReport],
+    config: &KilobotConfig,
+    task: TaskKind,
+    agents: usize,
+    seed: u64,
+    image: &[u8],
+) -> EvalReport {
+    let returns: Vec<f64> = reports.iter().map(|r| r.ret).collect();
+    let mean_return = mean(returns.iter().copied());
+    let std_return = mean(returns.iter().map(|r| (r - mean_return).powi(2))).sqrt();
+    let steps = config.episode_steps;
+    let at = || -> BTreeMap<String, f64> {
+        REPORT_STEPS
+            .iter()
+            .filter(|&&t| t >= 1 && t <= steps)
+            .map(|&t| {
+                let idx = t as usize - 1;
+                (t.to_string(), mean(reports.iter().map(|r| r.state_at[idx])))
+            })
+            .collect()
+    };
+    let mut messages = ChannelStats::default();
+    reports.iter().for_each(|r| messages.add(&r.messages));
+    let units = super::config::Units::from_obs(&super::world::image_obs(image, task));
+    let mean_ticks = mean(reports.iter().map(|r| r.ticks as f64));
+    let localization = task == TaskKind::Localization;
+    EvalReport {
+        task,
+        agents,
+        episodes: reports.len(),
+        seed,
+        episode_steps: steps,
+        mean_return,
+        std_return,
+        returns,
+        edges_per_step_at: (!localization).then(at),
+        localized_fraction_at_end: localization
+            .then(|| mean(reports.iter().map(|r| r.localized_fraction))),
+        firmware_localized_fraction_at_end: localization
+            .then(|| mean(reports.iter().map(|r| r.firmware_localized_fraction))),
+        localized_per_step_at: localization.then(at),
+        mean_ticks_per_episode: mean_ticks,
+        mean_episode_seconds: mean_ticks / TICKS_PER_SECOND,
+        truncated_episodes: reports.iter().filter(|r| r.truncated).count(),
+        messages,
+        collisions: reports.iter().map(|r| r.collisions).sum(),
+        wall_contacts: reports.iter().map(|r| r.wall_contacts).sum(),
+        max_overlap_mm: reports.iter().map(|r| r.max_overlap_mm).fold(0.0, f64::max),
+        mm_per_unit: units.mm_per_unit,
+        arena_side_mm: config.arena.side_for(task, &units),
+        boundary: config.arena.boundary,
+    }
+}

@@ -1,0 +1,42 @@
+//! The Kilobot world: every robot is an unchanged `firmware::Robot` over a simulated HAL, in an
+//! arena with 33 mm bodies, two-vibration-motor kinematics and an IR channel with contention,
+//! loss, corruption and noisy distance estimates.
+//!
+//! This module owns the realism side of the harness: the world ([`world`]), its pieces
+//! ([`arena`] geometry and collisions, [`motion`] motor model, [`channel`] IR channel, [`hal`]
+//! simulated hardware), its settings and units ([`config`]), and firmware-in-the-loop
+//! evaluation with the paper's reward ([`eval`], entry point [`evaluate`]). It must not
+//! re-implement robot logic: histograms, history, inference and motor schedules are the
+//! firmware's, run as they run on a robot.
+//!
+//! # Time and units
+//! The world advances in kilo_ticks (31 per second). One paper control step is one firmware
+//! control step (its motor schedule). Positions are mm; the bridge to the paper's units is
+//! `1 u = comm_radius_mm / comm_radius` from the image (17.5 mm by default), used for edges,
+//! the localization radius and the default arena sides (20 u graph, 30 u localization).
+//!
+//! # Determinism
+//! Everything random is drawn from `crate::rng` streams derived from one seed (placement,
+//! channel, motor traits, per-robot motion noise, per-robot `rand_hard`), in index order, on
+//! one thread: the same seed gives bit-identical results.
+
+pub mod arena;
+pub mod channel;
+pub mod config;
+pub mod eval;
+pub mod hal;
+pub mod image;
+pub mod motion;
+pub mod world;
+
+pub use arena::{Arena, Body, Point};
+pub use channel::{Channel, ChannelStats, Node, Reception};
+pub use config::{
+    ArenaConfig, BeaconConfig, Boundary, ChannelConfig, CollisionConfig, DistanceNoise,
+    KilobotConfig, MotorModel, Units, BODY_DIAMETER_MM, TICKS_PER_SECOND,
+};
+pub use eval::{evaluate, evaluate_with_progress, EpisodeReport, EvalError, EvalReport};
+pub use hal::{SharedImage, SimController, SimFirmware, SimHal};
+pub use image::random_policy_image;
+pub use motion::{Pose, RobotTraits};
+pub use world::{Layout, SimRobot, World, WorldError};

@@ -1,0 +1,459 @@
+//! The Kilobot world: M firmware robots (and, for localization, a target beacon) in an arena,
+//! advanced one kilo_tick at a time.
+//!
+//! Each tick: (1) the IR channel runs and hands receptions to the firmware
+//! (`Robot::on_message`), (2) every robot's firmware runs one main-loop pass
+//! (`Robot::tick`), (3) the motor model moves each body by its duties, (4) collisions are
+//! resolved and walls applied, (5) ground truth (the paper's localization bit) is updated.
+//! [`World::tick`] does all five; [`World::step_firmware`] and [`World::step_physics`] split it
+//! so an observer can sample the state the firmware acted on.
+
+use super::arena::{Arena, Body, Point};
+use super::channel::{Channel, ChannelStats, Node};
+use super::config::{KilobotConfig, Units, BEACON_ID, BODY_DIAMETER_MM, BODY_RADIUS_MM};
+use super::hal::{SharedImage, SimFirmware, SimHal};
+use super::motion::{MotorState, Pose, RobotTraits};
+use crate::rng::{stream, unit_f32, WorldRng};
+use firmware::message::{KiloMessage, Payload, FLAG_TARGET_BEACON};
+use firmware::{ControllerConfig, MotorCommand};
+use policy_format::{ObservationSpec, PolicyView, TaskKind};
+
+/// Tries per body when placing a swarm at random.
+const PLACEMENT_TRIES: usize = 20_000;
+/// Generator streams of a world (robots add their index).
+const STREAM_PLACEMENT: u64 = 1;
+const STREAM_CHANNEL: u64 = 2;
+const STREAM_TRAITS: u64 = 3;
+const STREAM_MOTION: u64 = 1_000;
+const STREAM_HAL: u64 = 100_000;
+
+/// The paper's edge band in world units: a pair at distance in `[1.5, 3]` is an edge.
+pub const EDGE_BAND_UNITS: (f64, f64) = (1.5, 3.0);
+
+/// One simulated robot: the unchanged firmware over its HAL, plus its body.
+pub struct SimRobot {
+    /// Firmware and HAL.
+    pub firmware: SimFirmware,
+    /// Body pose.
+    pub pose: Pose,
+    /// Motor differences from the nominal robot.
+    pub traits: RobotTraits,
+    /// The last motor command the firmware returned.
+    pub command: MotorCommand,
+    motors: MotorState,
+    rng: WorldRng,
+    on_wall: bool,
+}
+
+/// The localization target: a fixed emitter of `FLAG_TARGET_BEACON` messages.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Beacon {
+    /// Position, mm.
+    pub pos: Point,
+    /// What it broadcasts.
+    pub message: KiloMessage,
+}
+
+/// Where things start.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Layout {
+    /// Robot poses.
+    pub robots: Vec<Pose>,
+    /// Beacon position (localization).
+    pub beacon: Option<Point>,
+}
+
+/// Why a world could not be built.
+#[derive(Debug, Clone, PartialEq)]
+pub enum WorldError {
+    /// No robots asked for.
+    NoRobots,
+    /// Random placement failed: the arena is too small for the swarm.
+    ArenaTooSmall {
+        /// Robots asked for.
+        robots: usize,
+        /// Arena side, mm.
+        side_mm: f64,
+    },
+}
+
+impl core::fmt::Display for WorldError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            WorldError::NoRobots => write!(f, "a world needs at least one robot"),
+            WorldError::ArenaTooSmall { robots, side_mm } => write!(
+                f,
+                "cannot place {robots} robots without overlap in a {side_mm:.0} mm arena"
+            ),
+        }
+    }
+}
+
+impl std::error::Error for WorldError {}
+
+/// The world.
+pub struct World {
+    config: KilobotConfig,
+    task: TaskKind,
+    units: Units,
+    obs: ObservationSpec,
+    arena: Arena,
+    robots: Vec<SimRobot>,
+    beacon: Option<Beacon>,
+    channel: Channel,
+    now: u32,
+    touching: Vec<bool>,
+    collisions: u64,
+    wall_contacts: u64,
+    max_overlap_mm: f64,
+    localized: Vec<bool>,
+    nodes: Vec<Node>,
+    bodies: Vec<Body>,
+}
+
+/// The observation spec of an image, or the paper's when the image does not parse (a faulted
+/// robot still needs a world to sit in).
+pub fn image_obs(image: &[u8], task: TaskKind) -> ObservationSpec {
+    PolicyView::parse(image)
+        .map(|v| v.meta().obs)
+        .unwrap_or(ObservationSpec::paper(task))
+}
+
+impl World {
+    /// A world with `agents` robots placed uniformly at random without overlap, random
+    /// headings, and (localization) a beacon at a random position; everything from `seed`.
+    pub fn new(
+        image: &SharedImage,
+        config: &KilobotConfig,
+        task: TaskKind,
+        agents: usize,
+        seed: u64,
+    ) -> Result<World, WorldError> {
+        let units = Units::from_obs(&image_obs(image.bytes(), task));
+        let arena = Arena {
+            boundary: config.arena.boundary,
+            side_mm: config.arena.side_for(task, &units),
+        };
+        let layout = random_layout(&arena, task, agents, config, seed)?;
+        World::with_layout(image, config, task, &layout, seed)
+    }
+
+    /// A world with robots at given poses (tests, scripted scenes).
+    pub fn with_layout(
+        image: &SharedImage,
+        config: &KilobotConfig,
+        task: TaskKind,
+        layout: &Layout,
+        seed: u64,
+    ) -> Result<World, WorldError> {
+        if layout.robots.is_empty() {
+            return Err(WorldError::NoRobots);
+        }
+        let obs = image_obs(image.bytes(), task);
+        let units = Units::from_obs(&obs);
+        let arena = Arena {
+            boundary: config.arena.boundary,
+            side_mm: config.arena.side_for(task, &units),
+        };
+        let mut traits_rng = stream(seed, STREAM_TRAITS);
+        let robots: Vec<SimRobot> = layout
+            .robots
+            .iter()
+            .enumerate()
+            .map(|(i, pose)| {
+                let controller = ControllerConfig {
+                    robot_id: i as u16 + 1,
+                    ..config.controller
+                };
+                let hal = SimHal::new(stream(seed, STREAM_HAL + i as u64));
+                let firmware = SimFirmware::new(hal, image.clone(), controller);
+                let stored = config.controller.motion.calibration;
+                SimRobot {
+                    firmware,
+                    pose: *pose,
+                    traits: RobotTraits::draw(&config.motors, &stored, &mut traits_rng),
+                    command: MotorCommand::default(),
+                    motors: MotorState::default(),
+                    rng: stream(seed, STREAM_MOTION + i as u64),
+                    on_wall: false,
+                }
+            })
+            .collect();
+        let beacon = match task {
+            TaskKind::Localization => layout.beacon.map(|pos| Beacon {
+                pos,
+                message: KiloMessage::encode(Payload {
+                    sender: BEACON_ID,
+                    flags: FLAG_TARGET_BEACON,
+                }),
+            }),
+            TaskKind::Graph => None,
+        };
+        let emitters = robots.len() + beacon.is_some() as usize;
+        let bodies = emitters;
+        let mut world = World {
+            config: *config,
+            task,
+            units,
+            obs,
+            arena,
+            localized: vec![false; robots.len()],
+            robots,
+            beacon,
+            channel: Channel::new(config.channel, emitters, stream(seed, STREAM_CHANNEL)),
+            now: 0,
+            touching: vec![false; bodies * bodies],
+            collisions: 0,
+            wall_contacts: 0,
+            max_overlap_mm: 0.0,
+            nodes: Vec::with_capacity(emitters),
+            bodies: Vec::with_capacity(bodies),
+        };
+        world.sync_bodies();
+        world.update_truth();
+        world.update_contacts(false);
+        Ok(world)
+    }
+
+    /// One kilo_tick: channel, firmware, motion, collisions, truth.
+    pub fn tick(&mut self) {
+        self.step_firmware();
+        self.step_physics();
+    }
+
+    /// Channel and firmware for the current tick (the world does not move).
+    pub fn step_firmware(&mut self) {
+        let now = self.now;
+        let mut nodes = core::mem::take(&mut self.nodes);
+        nodes.clear();
+        nodes.extend(self.robots.iter().map(|r| Node {
+            pos: r.pose.pos,
+            message: r.firmware.hal.outgoing,
+            receives: true,
+        }));
+        if let Some(b) = &self.beacon {
+            nodes.push(Node {
+                pos: b.pos,
+                message: b.message,
+                receives: false,
+            });
+        }
+        let robots = &mut self.robots;
+        self.channel.tick(now, &self.arena, &nodes, |rx| {
+            robots
+                .get_mut(rx.to)
+                .is_some_and(|r| r.firmware.on_message(&rx.message, rx.distance_mm))
+        });
+        self.nodes = nodes;
+        for r in &mut self.robots {
+            r.firmware.hal.now = now;
+            r.command = r.firmware.tick();
+        }
+    }
+
+    /// Motion, collisions and ground truth for the current tick; then the clock advances.
+    pub fn step_physics(&mut self) {
+        let model = self.config.motors;
+        for r in &mut self.robots {
+            let duties = (r.firmware.hal.left, r.firmware.hal.right);
+            model.step(&r.traits, &mut r.motors, &mut r.pose, duties, &mut r.rng);
+        }
+        self.sync_bodies();
+        let mut bodies = core::mem::take(&mut self.bodies);
+        let res = self
+            .arena
+            .resolve(&mut bodies, BODY_DIAMETER_MM, &self.config.collision);
+        self.max_overlap_mm = self.max_overlap_mm.max(res.max_overlap_mm);
+        for (r, b) in self.robots.iter_mut().zip(&bodies) {
+            r.pose.pos = b.pos;
+        }
+        self.bodies = bodies;
+        self.update_contacts(true);
+        self.update_truth();
+        self.now = self.now.wrapping_add(1);
+    }
+
+    /// Copies the robots' (and the beacon body's) positions into the collision bodies.
+    fn sync_bodies(&mut self) {
+        self.bodies.clear();
+        self.bodies.extend(self.robots.iter().map(|r| Body {
+            pos: r.pose.pos,
+            fixed: false,
+        }));
+        if let Some(b) = self.beacon.filter(|_| self.config.beacon.is_body) {
+            self.bodies.push(Body {
+                pos: b.pos,
+                fixed: true,
+            });
+        }
+    }
+
+    fn update_contacts(&mut self, count: bool) {
+        let n = self.bodies.len();
+        let reach = BODY_DIAMETER_MM + self.config.collision.contact_margin_mm;
+        for i in 0..n {
+            for j in i + 1..n {
+                let touching = self.arena.distance(self.bodies[i].pos, self.bodies[j].pos) < reach;
+                let slot = i * n + j;
+                if let Some(was) = self.touching.get_mut(slot) {
+                    if touching && !*was && count {
+                        self.collisions += 1;
+                    }
+                    *was = touching;
+                }
+            }
+        }
+        let margin = self.config.collision.contact_margin_mm;
+        for r in &mut self.robots {
+            let on = self.arena.touches_wall(r.pose.pos, BODY_RADIUS_MM, margin);
+            if on && !r.on_wall && count {
+                self.wall_contacts += 1;
+            }
+            r.on_wall = on;
+        }
+    }
+
+    fn update_truth(&mut self) {
+        let Some(b) = self.beacon else { return };
+        let radius = self.units.to_mm(self.obs.comm_radius_q8 as f64 / 256.0);
+        for (l, r) in self.localized.iter_mut().zip(&self.robots) {
+            *l |= self.arena.distance(r.pose.pos, b.pos) <= radius;
+        }
+    }
+
+    /// kilo_ticks elapsed.
+    pub fn now(&self) -> u32 {
+        self.now
+    }
+
+    /// The task.
+    pub fn task(&self) -> TaskKind {
+        self.task
+    }
+
+    /// The unit bridge in use.
+    pub fn units(&self) -> Units {
+        self.units
+    }
+
+    /// The arena.
+    pub fn arena(&self) -> &Arena {
+        &self.arena
+    }
+
+    /// The robots, in id order (robot `i` has firmware id `i + 1`).
+    pub fn robots(&self) -> &[SimRobot] {
+        &self.robots
+    }
+
+    /// Mutable robots (tests: move bodies, inspect firmware).
+    pub fn robots_mut(&mut self) -> &mut [SimRobot] {
+        &mut self.robots
+    }
+
+    /// The beacon, if any.
+    pub fn beacon(&self) -> Option<&Beacon> {
+        self.beacon.as_ref()
+    }
+
+    /// The channel.
+    pub fn channel(&self) -> &Channel {
+        &self.channel
+    }
+
+    /// The channel, mutable (tests: synchronise senders).
+    pub fn channel_mut(&mut self) -> &mut Channel {
+        &mut self.channel
+    }
+
+    /// Message counters so far.
+    pub fn channel_stats(&self) -> ChannelStats {
+        *self.channel.stats()
+    }
+
+    /// Pairs (robots and beacon body) that started touching so far.
+    pub fn collisions(&self) -> u64 {
+        self.collisions
+    }
+
+    /// Times a robot started touching a wall so far.
+    pub fn wall_contacts(&self) -> u64 {
+        self.wall_contacts
+    }
+
+    /// Largest overlap left after any tick's resolution, mm.
+    pub fn max_overlap_mm(&self) -> f64 {
+        self.max_overlap_mm
+    }
+
+    /// Distance between robots `i` and `j` in world units.
+    pub fn distance_units(&self, i: usize, j: usize) -> f64 {
+        let (a, b) = (self.robots[i].pose.pos, self.robots[j].pose.pos);
+        self.units.to_units(self.arena.distance(a, b))
+    }
+
+    /// The paper's edge count: robot pairs at a distance in [`EDGE_BAND_UNITS`].
+    pub fn edges(&self) -> usize {
+        let (lo, hi) = EDGE_BAND_UNITS;
+        let n = self.robots.len();
+        (0..n)
+            .flat_map(|i| (i + 1..n).map(move |j| (i, j)))
+            .filter(|&(i, j)| (lo..=hi).contains(&self.distance_units(i, j)))
+            .count()
+    }
+
+    /// The paper's localization bits (latched once the target was within the comm radius).
+    pub fn localized_truth(&self) -> &[bool] {
+        &self.localized
+    }
+
+    /// Robots whose firmware has latched "target found".
+    pub fn localized_firmware(&self) -> usize {
+        self.robots
+            .iter()
+            .filter(|r| r.firmware.controller.localized())
+            .count()
+    }
+}
+
+/// Random non-overlapping start: the beacon first (localization), then each robot by
+/// rejection sampling; headings uniform.
+pub fn random_layout(
+    arena: &Arena,
+    task: TaskKind,
+    agents: usize,
+    config: &KilobotConfig,
+    seed: u64,
+) -> Result<Layout, WorldError> {
+    if agents == 0 {
+        return Err(WorldError::NoRobots);
+    }
+    let mut rng = stream(seed, STREAM_PLACEMENT);
+    let too_small = WorldError::ArenaTooSmall {
+        robots: agents,
+        side_mm: arena.side_mm,
+    };
+    let beacon = match task {
+        TaskKind::Localization => Some(arena.random_point(BODY_RADIUS_MM, &mut rng)),
+        TaskKind::Graph => None,
+    };
+    let mut placed: Vec<Point> = beacon
+        .filter(|_| config.beacon.is_body)
+        .into_iter()
+        .collect();
+    let mut robots = Vec::with_capacity(agents);
+    for _ in 0..agents {
+        let pos = (0..PLACEMENT_TRIES)
+            .map(|_| arena.random_point(BODY_RADIUS_MM, &mut rng))
+            .find(|p| {
+                placed
+                    .iter()
+                    .all(|q| arena.distance(*p, *q) >= BODY_DIAMETER_MM)
+            })
+            .ok_or(too_small.clone())?;
+        placed.push(pos);
+        let heading = (unit_f32(&mut rng) as f64 * 2.0 - 1.0) * core::f64::consts::PI;
+        robots.push(Pose { pos, heading });
+    }
+    Ok(Layout { robots, beacon })
+}

@@ -1,1 +1,0 @@
-//! Paper world (being written).

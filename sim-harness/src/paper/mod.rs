@@ -1,0 +1,194 @@
+//! The paper world (Section 4 of the paper): both tasks on a torus, many environments stepped
+//! as one batch at training speed.
+//!
+//! This module owns the paper's dynamics, rewards and observations, the batch of environments
+//! the trainer steps ([`BatchEnv`]), a one-environment convenience ([`PaperEnv`]), the
+//! evaluation loop ([`run_episodes`]) and the speed measurement ([`bench_env`]). Observations are
+//! built by the firmware crate's histogram, frame builder and history ring (no second
+//! implementation here), so every number the actor sees is what a robot would compute.
+//!
+//! # The world, exactly
+//! - Graph task: torus `20 × 20`, coordinates in `[-10, 10)`. Localization: torus `30 × 30`,
+//!   coordinates in `[-15, 15)`, one target at a uniformly random position.
+//! - Actions are clipped to `a_r ∈ [0, r_max]`, `a_φ ∈ [-φ_max, φ_max]` (the paper: `[0, 1]`,
+//!   `[-π, π]`; a non-finite component counts as 0) and then executed:
+//!   `φ' = wrap_angle(φ + a_φ)`, `x' = wrap(x + a_r cos φ')`, `y' = wrap(y + a_r sin φ')`.
+//!   The paper's `y` formula has a misplaced parenthesis; both coordinates wrap. Headings are
+//!   kept in `[-π, π)` (the same direction as the paper's unbounded `φ + a_φ`).
+//! - Distances are torus distances: per axis the shorter way round the seam.
+//! - A neighbour (or the target) is *in range* when its distance in Q8.8 world units
+//!   ([`firmware::histogram::units_to_q8`]) is at most the communication radius `d = 4`
+//!   (`1024` in Q8.8): the same test the firmware histogram applies.
+//! - Rewards are computed on the post-step state, with the clipped (executed) action:
+//!   graph `Σ_{i<m} 1[1.5, 3](d_im) − 0.05 Σ_i ‖a^i‖₂` (an edge is `2.25 ≤ d² ≤ 9` on the f32
+//!   torus offsets), localization `Σ_i l^i − 0.05 Σ_i ‖a^i‖₂`.
+//! - Localization: `l^i` latches once the target is in range (also at reset: an agent that
+//!   starts in range is localized from step 0); `b^i` is true when a neighbour in range is
+//!   *currently* in range of the target. The observation is `[l, d_T (or -1), b, u]`.
+//! - An episode is `T = 500` steps; initial positions are uniform on the torus and headings
+//!   uniform in `[-π, π)`, drawn from the environment's own stream
+//!   `crate::rng::stream(seed, env_index)` (successive resets continue that stream).
+//!
+//! # Frames and histories
+//! The frame at step `t` is `[task features, histogram u_t, a_{t-1}]` as int8
+//! ([`firmware::frame::build_frame`]); at reset it holds `o_0` and a zero action. Each agent's
+//! [`History`] (η frames, oldest first, unfilled slots zero) receives one frame per reset and per
+//! step. The recorded action is `ActionQ::from_real` of the executed (clipped) action: what the
+//! robot would record. The actor input is the history dequantized element by element:
+//! `q * ObservationSpec::feature_scale(j, &action)`.
+//!
+//! # Global state (critic input), no jump at the torus seam
+//! Per environment, agents in order, `L` the torus side:
+//! `[cos(2πx/L), sin(2πx/L), cos(2πy/L), sin(2πy/L), cos φ, sin φ]` per agent, plus `l^i`
+//! (0 or 1) as a 7th element per agent for localization; localization then appends the target's
+//! `[cos(2πx_T/L), sin(2πx_T/L), cos(2πy_T/L), sin(2πy_T/L)]`. So [`state_dim`] is `6 M`
+//! (graph) or `7 M + 4` (localization).
+//!
+//! # Neighbour search
+//! All pairs (each pair once) for small swarms; a uniform grid of cells (side `≥` the in-range
+//! cull radius, at least 3 cells per axis, each pair once via a half stencil) for large ones,
+//! chosen by [`NeighbourSearch::Auto`]. Both give bit-identical results (tested).
+
+mod batch;
+mod bench;
+mod cells;
+mod eval;
+mod torus;
+mod world;
+
+#[cfg(test)]
+mod tests;
+
+pub use batch::{AgentView, BatchEnv};
+pub use bench::{bench_env, bench_env_spec, scaling_table, ScalingRow};
+pub use eval::{
+    run_episodes, run_episodes_i8, run_episodes_spec, EvalReport, FloatPolicy, Int8Policy,
+    PaperEnv, StepInfo, EVAL_BATCH_ENVS,
+};
+pub use torus::Torus;
+
+pub use firmware::history::History;
+pub use policy_format::{ActionSpec, ObservationSpec, TaskKind};
+
+/// Bytes of each agent's history ring: enough for the paper's `η = 10` frames of 26 elements
+/// and for smaller robot presets.
+pub const HISTORY_CAP: usize = 512;
+
+/// From this many agents on, [`NeighbourSearch::Auto`] uses the cell list. Measured with
+/// `bench_env --scaling` (README table): below it scanning all pairs (vectorized, each pair
+/// once) is as fast or faster on both tori; at 256 agents the two are at parity or the grid
+/// wins, and beyond it the pair scan grows faster. On these small tori the firmware histogram,
+/// not the search, dominates the cost of large swarms (in-range neighbours grow with M too).
+pub const CELL_LIST_MIN_AGENTS: usize = 256;
+
+/// How neighbours are found each step.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum NeighbourSearch {
+    /// The cell list from [`CELL_LIST_MIN_AGENTS`] agents on, all pairs below.
+    #[default]
+    Auto,
+    /// Every agent against every other.
+    AllPairs,
+    /// A uniform grid (falls back to all pairs where the torus has fewer than 3 cells a side).
+    CellList,
+}
+
+/// Everything that defines one environment of the paper world.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WorldSpec {
+    /// Which task.
+    pub task: TaskKind,
+    /// Agents M per environment.
+    pub agents: usize,
+    /// Torus side L in world units (coordinates in `[-L/2, L/2)`).
+    pub side: f32,
+    /// Steps per episode T.
+    pub horizon: usize,
+    /// What the agents observe (frame layout, histogram, history length, comm radius).
+    pub obs: ObservationSpec,
+    /// Action bounds.
+    pub action: ActionSpec,
+    /// Graph task: an edge is a pair at distance within `[edge_band.0, edge_band.1]`.
+    pub edge_band: (f32, f32),
+    /// Weight of `Σ_i ‖a^i‖₂` in the reward.
+    pub action_penalty: f32,
+    /// Neighbour search strategy.
+    pub search: NeighbourSearch,
+}
+
+impl WorldSpec {
+    /// The paper's setting for `task` with `agents` agents: L = 20 (graph) or 30
+    /// (localization), T = 500, K = 21, η = 10, d = 4, σ = 0.25, band [1.5, 3], penalty 0.05.
+    pub fn paper(task: TaskKind, agents: usize) -> Self {
+        WorldSpec {
+            task,
+            agents,
+            side: match task {
+                TaskKind::Graph => 20.0,
+                TaskKind::Localization => 30.0,
+            },
+            horizon: 500,
+            obs: ObservationSpec::paper(task),
+            action: ActionSpec::PAPER,
+            edge_band: (1.5, 3.0),
+            action_penalty: 0.05,
+            search: NeighbourSearch::Auto,
+        }
+    }
+
+    /// The critic's state length for this spec ([`state_dim`]).
+    pub fn state_dim(&self) -> usize {
+        state_dim(self.task, self.agents)
+    }
+
+    /// The actor's input length (η × frame length).
+    pub fn input_len(&self) -> usize {
+        self.obs.input_len()
+    }
+
+    /// Checks the spec can be simulated.
+    pub fn validate(&self) -> anyhow::Result<()> {
+        anyhow::ensure!(self.agents >= 1, "at least one agent");
+        anyhow::ensure!(self.agents <= u32::MAX as usize, "too many agents");
+        anyhow::ensure!(
+            self.side.is_finite() && self.side > 0.0,
+            "torus side must be positive"
+        );
+        anyhow::ensure!(self.horizon >= 1, "horizon must be at least one step");
+        anyhow::ensure!(
+            self.obs.task_features == self.task.task_features(),
+            "observation spec has {} task features, task {:?} needs {}",
+            self.obs.task_features,
+            self.task,
+            self.task.task_features()
+        );
+        anyhow::ensure!(
+            self.obs.action_features == 2,
+            "frames end with [a_r, a_phi]"
+        );
+        anyhow::ensure!(
+            (2..=firmware::histogram::MAX_BINS as u8).contains(&self.obs.bins),
+            "histogram bins must be within 2..={}",
+            firmware::histogram::MAX_BINS
+        );
+        anyhow::ensure!(
+            self.obs.history >= 1 && self.obs.input_len() <= HISTORY_CAP,
+            "history of {} elements does not fit {HISTORY_CAP}",
+            self.obs.input_len()
+        );
+        anyhow::ensure!(
+            self.obs.comm_radius_q8 > 0,
+            "communication radius must be positive"
+        );
+        Ok(())
+    }
+}
+
+/// The critic's global state length: `6 M` for the graph task, `7 M + 4` for localization
+/// (layout in the module documentation).
+pub fn state_dim(task: TaskKind, agents: usize) -> usize {
+    match task {
+        TaskKind::Graph => 6 * agents,
+        TaskKind::Localization => 7 * agents + 4,
+    }
+}

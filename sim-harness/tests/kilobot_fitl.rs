@@ -1,0 +1,125 @@
+//! Firmware in the loop: a small built-in image runs on six robots (all Running, motors
+//! commanded, messages exchanged, frames built from them); a corrupted or missing image
+//! leaves every robot stopped with the fault LED; evaluation refuses bad images.
+
+use firmware::controller::fault_led;
+use firmware::{Fault, Led, Status};
+use policy_format::{FormatError, TaskKind};
+use sim_harness::kilobot::{
+    evaluate, random_policy_image, EvalError, KilobotConfig, SharedImage, World,
+};
+
+fn small_world_config() -> KilobotConfig {
+    let mut config = KilobotConfig::default();
+    // A 160 mm box keeps six robots within IR range of each other most of the time.
+    config.arena.side_mm = Some(160.0);
+    config
+}
+
+#[test]
+fn six_robots_run_a_builtin_policy() {
+    let bytes = random_policy_image(TaskKind::Graph, &[24, 16], 8).unwrap();
+    let image = SharedImage::new(&bytes);
+    let mut world = World::new(&image, &small_world_config(), TaskKind::Graph, 6, 42).unwrap();
+    let n = world.robots().len();
+    let mut moved = vec![false; n];
+    let mut heard = vec![false; n];
+    let mut nonzero_histogram = vec![false; n];
+    let start: Vec<_> = world.robots().iter().map(|r| r.pose.pos).collect();
+    for _ in 0..400 {
+        world.tick();
+        for (i, r) in world.robots().iter().enumerate() {
+            let c = &r.firmware.controller;
+            assert_eq!(c.status(), Status::Running);
+            moved[i] |= r.command.left > 0 || r.command.right > 0;
+            heard[i] |= !c.neighbours().is_empty();
+            if let Some(h) = c.history() {
+                nonzero_histogram[i] |= h.newest()[..21].iter().any(|&b| b != 0);
+            }
+        }
+    }
+    for (i, r) in world.robots().iter().enumerate() {
+        assert!(moved[i], "robot {i} never drove its motors");
+        assert!(heard[i], "robot {i} never heard a neighbour");
+        assert!(
+            nonzero_histogram[i],
+            "robot {i} never saw a neighbour in its histogram"
+        );
+        assert!(r.firmware.controller.control_steps() > 0);
+        assert_ne!(r.pose.pos, start[i], "robot {i} did not move");
+        // The HAL carries the firmware's message: its own id.
+        let p = r.firmware.hal.outgoing.decode().unwrap();
+        assert_eq!(p.sender, i as u16 + 1);
+    }
+    let s = world.channel_stats();
+    assert!(s.sent > 100 && s.delivered > 100, "{s:?}");
+}
+
+fn corrupted() -> Vec<u8> {
+    let mut bytes = random_policy_image(TaskKind::Graph, &[16], 9).unwrap();
+    let mid = bytes.len() / 2;
+    bytes[mid] ^= 0x40;
+    bytes
+}
+
+#[test]
+fn a_corrupted_image_leaves_robots_stopped_with_the_fault_led() {
+    let bytes = corrupted();
+    let image = SharedImage::new(&bytes);
+    let mut world = World::new(&image, &KilobotConfig::default(), TaskKind::Graph, 4, 1).unwrap();
+    let start: Vec<_> = world.robots().iter().map(|r| r.pose).collect();
+    let mut saw_red = false;
+    for _ in 0..300 {
+        world.tick();
+        for (i, r) in world.robots().iter().enumerate() {
+            let status = r.firmware.controller.status();
+            assert!(
+                matches!(
+                    status,
+                    Status::Fault(Fault::BadImage(FormatError::CrcMismatch { .. }))
+                ),
+                "{status:?}"
+            );
+            assert_eq!((r.firmware.hal.left, r.firmware.hal.right), (0, 0));
+            let code = Fault::BadImage(FormatError::CrcMismatch {
+                stored: 0,
+                computed: 0,
+            })
+            .code();
+            assert_eq!(r.firmware.hal.led, fault_led(code, world.now() - 1));
+            saw_red |= r.firmware.hal.led == Led::RED;
+            assert_eq!(r.pose, start[i], "a faulted robot moved");
+        }
+    }
+    assert!(saw_red, "the fault LED should blink red");
+}
+
+#[test]
+fn a_missing_image_is_fault_code_one() {
+    let image = SharedImage::new(&[]);
+    let mut world = World::new(&image, &KilobotConfig::default(), TaskKind::Graph, 2, 1).unwrap();
+    world.tick();
+    for r in world.robots() {
+        assert_eq!(
+            r.firmware.controller.status(),
+            Status::Fault(Fault::MissingImage)
+        );
+        assert_eq!((r.command.left, r.command.right), (0, 0));
+    }
+}
+
+#[test]
+fn evaluation_refuses_bad_images_and_wrong_tasks() {
+    let config = KilobotConfig::default();
+    let err = evaluate(&corrupted(), &config, TaskKind::Graph, 3, 1, 0).unwrap_err();
+    assert!(matches!(
+        err,
+        EvalError::Image(FormatError::CrcMismatch { .. })
+    ));
+    assert!(err.to_string().contains("CRC mismatch"));
+    let err = evaluate(b"nope", &config, TaskKind::Graph, 3, 1, 0).unwrap_err();
+    assert!(matches!(err, EvalError::Image(_)), "{err:?}");
+    let graph = random_policy_image(TaskKind::Graph, &[8], 1).unwrap();
+    let err = evaluate(&graph, &config, TaskKind::Localization, 3, 1, 0).unwrap_err();
+    assert!(matches!(err, EvalError::TaskMismatch { .. }));
+}
