@@ -10,4 +10,5 @@
 
 pub mod kilobot;
 pub mod paper;
+pub mod render;
 pub mod rng;

@@ -1,0 +1,291 @@
+//! Episode rendering: one episode of a policy image in the paper world or the Kilobot world,
+//! drawn like the paper's Figures 2 and 3, as PNG frames and a looping animated GIF.
+//!
+//! This module owns the pictures only: it drives the worlds through their public interfaces
+//! (the paper world on the int8 firmware path, the Kilobot world with every robot the unchanged
+//! firmware) and never changes what they compute. Entry point: [`render_episode`]; the
+//! `sim-harness render` command (and the trainer's `render`) forward to it.
+//!
+//! # What a frame shows
+//! - Robots as dots with a heading arrow: green for the graph task; for localization red until
+//!   the robot has found the target (the paper's latched `l^i`, ground truth in the Kilobot
+//!   world), green after. The target is a blue dot.
+//! - Around each robot the communication radius as a red circle and, for the graph task, the
+//!   edge band `[1.5, 3]` as a translucent light green ring (overlaps show darker).
+//! - Valid edges (pairs at a distance in the band, the worlds' own test) as black lines.
+//! - Text: the world, task and swarm size, then the step and the edge count (graph) or the
+//!   localized count (localization).
+//!
+//! # Geometry
+//! The paper world is drawn in its units on `[-L/2, L/2)²` (L = 20 graph, 30 localization).
+//! The Kilobot world is drawn in mm on `[0, side]²` with 33 mm bodies to scale and the walls
+//! of the box as a dark frame; circles use the image's unit bridge (70 mm comm radius,
+//! 1 u = 17.5 mm by default). On a torus (the paper world, or a Kilobot torus arena) every
+//! element is drawn wrapped: a body, circle or ring near the seam also appears at the opposite
+//! side, and an edge across the seam is drawn from each end towards the other's nearest image,
+//! so both halves of it show, each leaving the picture at the seam.
+//!
+//! # Frames
+//! Frames are taken at steps `0, K, 2K, …` and at the last step `T` (see [`frame_steps`]);
+//! step 0 is the initial state, step `s` the state after `s` control steps. In the Kilobot
+//! world one step is one swarm control step (every robot has finished it), sampled at the tick
+//! the firmware acts on. PNGs are `frame-<step>.png` in the output folder; the GIF holds the
+//! same frames in order.
+
+mod encode;
+pub mod kilobot;
+pub mod paper;
+pub mod scene;
+
+pub use encode::write_png;
+pub use scene::{Mark, Scene, Tint};
+
+use crate::kilobot::KilobotConfig;
+use policy_format::TaskKind;
+use serde::Serialize;
+use std::path::PathBuf;
+
+/// Which world to run the episode in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum RenderWorld {
+    /// The paper world (torus, point agents, int8 firmware inference).
+    Paper,
+    /// The Kilobot world (firmware robots, IR channel, motor model).
+    Kilobot,
+}
+
+/// Smallest and largest frame side in pixels.
+pub const SIZE_RANGE: (u32, u32) = (64, 2048);
+
+/// What to render and where.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RenderOptions {
+    /// World.
+    pub world: RenderWorld,
+    /// Task (must match the image).
+    pub task: TaskKind,
+    /// Robots.
+    pub agents: usize,
+    /// Seed of the episode (paper world: stream 0; Kilobot world: episode 0 of `sim-harness
+    /// run` with the same seed).
+    pub seed: u64,
+    /// Steps of the episode; `None`: the world's (T = 500, or `kilobot.episode_steps`).
+    pub steps: Option<usize>,
+    /// A frame every this many steps (at least 1).
+    pub every: usize,
+    /// Frame side in pixels (frames are square), within [`SIZE_RANGE`].
+    pub size: u32,
+    /// Folder for the PNG frames (`None`: no PNGs).
+    pub frames_dir: Option<PathBuf>,
+    /// The animated GIF (`None`: no GIF).
+    pub gif: Option<PathBuf>,
+    /// GIF frame delay, centiseconds.
+    pub gif_delay_cs: u16,
+    /// Kilobot world settings (arena, channel, motors; ignored by the paper world).
+    pub kilobot: KilobotConfig,
+}
+
+impl RenderOptions {
+    /// Paper world, seed 0, T = 500, a frame every 10 steps, 480 px, nothing written yet.
+    pub fn new(task: TaskKind, agents: usize) -> Self {
+        RenderOptions {
+            world: RenderWorld::Paper,
+            task,
+            agents,
+            seed: 0,
+            steps: None,
+            every: 10,
+            size: 480,
+            frames_dir: None,
+            gif: None,
+            gif_delay_cs: 10,
+            kilobot: KilobotConfig::default(),
+        }
+    }
+}
+
+/// Counts shown in one frame.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub struct FrameStats {
+    /// Step of the frame.
+    pub step: usize,
+    /// Valid edges drawn.
+    pub edges: usize,
+    /// Localized robots (localization only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub localized: Option<usize>,
+}
+
+/// What [`render_episode`] wrote.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RenderOutput {
+    /// World.
+    pub world: RenderWorld,
+    /// Task, `graph` or `localization`.
+    pub task: &'static str,
+    /// Robots.
+    pub agents: usize,
+    /// Seed.
+    pub seed: u64,
+    /// Steps of the episode.
+    pub steps: usize,
+    /// Frame interval.
+    pub every: usize,
+    /// Frame side, pixels.
+    pub size: u32,
+    /// PNG files, in step order.
+    pub frames: Vec<PathBuf>,
+    /// The GIF, if written.
+    pub gif: Option<PathBuf>,
+    /// Frames in the GIF.
+    pub gif_frames: usize,
+    /// Counts of each frame, in step order.
+    pub frame_stats: Vec<FrameStats>,
+}
+
+/// Why rendering failed.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum RenderError {
+    /// Bad options or a bad image (the command's exit code 2).
+    Input(String),
+    /// A file could not be written (or a frame drawn).
+    Io(String),
+}
+
+impl core::fmt::Display for RenderError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            RenderError::Input(m) | RenderError::Io(m) => f.write_str(m),
+        }
+    }
+}
+
+impl std::error::Error for RenderError {}
+
+/// The steps at which frames are taken: `0, every, 2·every, …` up to `steps`, and `steps`.
+pub fn frame_steps(steps: usize, every: usize) -> Vec<usize> {
+    let every = every.max(1);
+    let mut v: Vec<usize> = (0..=steps).step_by(every).collect();
+    if v.last() != Some(&steps) {
+        v.push(steps);
+    }
+    v
+}
+
+/// Collects a world driver's frames: draws each scheduled [`Scene`] and writes it out.
+pub struct Recorder {
+    size: u32,
+    every: usize,
+    steps: usize,
+    buf: Vec<u8>,
+    writer: encode::FrameWriter,
+    stats: Vec<FrameStats>,
+}
+
+impl Recorder {
+    /// Sets the episode length (the last step always gets a frame).
+    pub fn schedule(&mut self, steps: usize) {
+        self.steps = steps;
+    }
+
+    /// Whether step `step` gets a frame.
+    pub fn wants(&self, step: usize) -> bool {
+        step.is_multiple_of(self.every) || step == self.steps
+    }
+
+    /// Draws and writes one frame.
+    pub fn record(&mut self, scene: &Scene, stats: FrameStats) -> Result<(), RenderError> {
+        self.buf.fill(255);
+        scene
+            .draw(&mut self.buf, self.size)
+            .map_err(RenderError::Io)?;
+        self.writer.write(stats.step, &self.buf)?;
+        self.stats.push(stats);
+        Ok(())
+    }
+}
+
+fn validate(opts: &RenderOptions) -> Result<(), RenderError> {
+    let bad = |m: String| Err(RenderError::Input(m));
+    if opts.agents == 0 {
+        return bad("at least one agent".into());
+    }
+    if opts.every == 0 {
+        return bad("--every must be at least 1".into());
+    }
+    if opts.steps == Some(0) {
+        return bad("--steps must be at least 1".into());
+    }
+    let (lo, hi) = SIZE_RANGE;
+    if !(lo..=hi).contains(&opts.size) {
+        return bad(format!("size {} px is outside {lo}..={hi}", opts.size));
+    }
+    if opts.frames_dir.is_none() && opts.gif.is_none() {
+        return bad("nothing to write: give a frames folder or a GIF path".into());
+    }
+    Ok(())
+}
+
+/// Runs one episode of `policy` (image bytes) as `opts` says and writes its frames; `on_step`
+/// is called once per step (for a progress bar).
+pub fn render_episode(
+    policy: &[u8],
+    opts: &RenderOptions,
+    on_step: &mut dyn FnMut(),
+) -> Result<RenderOutput, RenderError> {
+    validate(opts)?;
+    // A bad image fails before any file is created.
+    match opts.world {
+        RenderWorld::Paper => paper::check_image(policy, opts.task).map(|_| ())?,
+        RenderWorld::Kilobot => crate::kilobot::eval::check_image(policy, opts.task)
+            .map(|_| ())
+            .map_err(|e| RenderError::Input(e.to_string()))?,
+    }
+    // Zero-padded step numbers so the PNGs sort in order.
+    let longest = opts.steps.unwrap_or(match opts.world {
+        RenderWorld::Paper => 500,
+        RenderWorld::Kilobot => opts.kilobot.episode_steps as usize,
+    });
+    let digits = longest.to_string().len().max(3);
+    let writer = encode::FrameWriter::new(
+        opts.size,
+        opts.frames_dir.as_deref(),
+        digits,
+        opts.gif.as_deref(),
+        opts.gif_delay_cs,
+    )?;
+    let side = opts.size as usize;
+    let mut rec = Recorder {
+        size: opts.size,
+        every: opts.every,
+        steps: 0,
+        buf: vec![255; 3 * side * side],
+        writer,
+        stats: Vec::new(),
+    };
+    let steps = match opts.world {
+        RenderWorld::Paper => paper::run(policy, opts, &mut rec, on_step)?,
+        RenderWorld::Kilobot => kilobot::run(policy, opts, &mut rec, on_step)?,
+    };
+    let Recorder { writer, stats, .. } = rec;
+    let frames = writer.pngs.clone();
+    let gif_frames = writer.gif_frames;
+    let gif = writer.finish()?;
+    Ok(RenderOutput {
+        world: opts.world,
+        task: match opts.task {
+            TaskKind::Graph => "graph",
+            TaskKind::Localization => "localization",
+        },
+        agents: opts.agents,
+        seed: opts.seed,
+        steps,
+        every: opts.every,
+        size: opts.size,
+        frames,
+        gif,
+        gif_frames,
+        frame_stats: stats,
+    })
+}
