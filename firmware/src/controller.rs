@@ -36,6 +36,28 @@ pub struct ControllerConfig {
 }
 
 impl ControllerConfig {
+    /// Every field zero: only a placeholder for a controller built in a `static` (an all-zero
+    /// controller lands in `.bss` rather than costing its size twice, in flash and in SRAM),
+    /// which [`Controller::configure`] then gives its real configuration before
+    /// [`Controller::load`].
+    pub const ZERO: ControllerConfig = ControllerConfig {
+        robot_id: 0,
+        neighbour_max_age: 0,
+        motion: MotionConfig {
+            turn_ticks_per_step_q8: 0,
+            forward_ticks_per_step_q8: 0,
+            spinup_ticks: 0,
+            calibration: crate::motion::Calibration {
+                turn_left: 0,
+                turn_right: 0,
+                straight_left: 0,
+                straight_right: 0,
+            },
+        },
+        seed: 0,
+        start_jitter: 0,
+    };
+
     /// The defaults, usable in a `static` initializer.
     pub const DEFAULT: ControllerConfig = ControllerConfig {
         robot_id: 0,
@@ -53,7 +75,11 @@ impl Default for ControllerConfig {
 }
 
 /// Why the robot will not run its policy. The LED blinks red `code()` times, then pauses.
+///
+/// `repr(C, u8)`: an explicit tag, so [`Fault::MissingImage`] is a zero byte (rather than a
+/// niche value inside `FormatError`) and an empty controller is all zeros.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(C, u8)]
 pub enum Fault {
     /// No image at all (empty or erased region).
     MissingImage,
@@ -85,6 +111,17 @@ pub enum Status {
     Fault(Fault),
 }
 
+/// The validated policy, if any. `repr(C, u8)`: the empty state is a zero tag byte (an
+/// `Option` would put `None` in a niche of the view, a non-zero byte), so
+/// [`Controller::empty`] is all zero bytes and a `static` controller lands in `.bss`.
+/// The inner `Option` is only there so the view can be parsed in place
+/// ([`PolicyView::parse_into`]); `Loaded(None)` exists only during `load`.
+#[repr(C, u8)]
+enum Slot<S> {
+    Empty,
+    Loaded(Option<PolicyView<S>>),
+}
+
 /// A robot's logic: up to `N` neighbours, `HIST` bytes of history, layers up to `W` wide.
 ///
 /// Built in place: [`Controller::empty`] is a `const fn` so the robot can keep the controller
@@ -92,7 +129,7 @@ pub enum Status {
 /// (on an AVR a by-value construction costs several copies of it on a 2 KB stack).
 pub struct Controller<S, const N: usize, const HIST: usize, const W: usize> {
     config: ControllerConfig,
-    policy: Option<PolicyView<S>>,
+    policy: Slot<S>,
     fault: Fault,
     history: History<HIST>,
     scratch: Scratch<W>,
@@ -127,14 +164,15 @@ impl<S: WeightStore, const N: usize, const HIST: usize, const W: usize> Controll
     }
 
     /// A controller without a policy (faulted: [`Fault::MissingImage`]) until [`load`](Self::load).
+    /// With [`ControllerConfig::ZERO`] it is all zero bytes (a `static` of it lands in `.bss`).
     pub const fn empty(config: ControllerConfig) -> Self {
         Controller {
             config,
-            policy: None,
+            policy: Slot::Empty,
             fault: Fault::MissingImage,
             history: History::empty(),
             scratch: Scratch::new(),
-            histogram: HistogramSpec::EMPTY,
+            histogram: HistogramSpec::ZERO,
             neighbours: NeighbourTable::new(),
             now: 0,
             schedule_start: None,
@@ -143,7 +181,7 @@ impl<S: WeightStore, const N: usize, const HIST: usize, const W: usize> Controll
             action: ActionQ { r: 0, phi: 0 },
             localized: false,
             sees_target: false,
-            outgoing_changed: true,
+            outgoing_changed: false,
             steps: 0,
         }
     }
@@ -156,7 +194,7 @@ impl<S: WeightStore, const N: usize, const HIST: usize, const W: usize> Controll
     /// Validates `image` and starts over with it, in place. An invalid image leaves the robot
     /// stopped with the fault's LED code.
     pub fn load(&mut self, image: S) {
-        self.policy = None;
+        self.policy = Slot::Empty;
         self.neighbours.clear();
         self.schedule_start = None;
         self.schedule = MotorSchedule::IDLE;
@@ -175,41 +213,44 @@ impl<S: WeightStore, const N: usize, const HIST: usize, const W: usize> Controll
             self.fault = Fault::MissingImage;
             return;
         }
-        match self.validate(image) {
-            Ok(()) => {}
-            Err(e) => {
-                self.policy = None;
-                self.fault = Fault::BadImage(e);
-            }
+        if let Err(e) = self.validate(image) {
+            self.policy = Slot::Empty;
+            self.fault = Fault::BadImage(e);
         }
     }
 
     fn validate(&mut self, image: S) -> Result<(), FormatError> {
-        let view = PolicyView::parse(image)?;
+        self.policy = Slot::Loaded(None);
+        let Slot::Loaded(slot) = &mut self.policy else {
+            return Err(FormatError::MalformedMeta);
+        };
+        let view = PolicyView::parse_into(image, slot)?;
         view.check_capacity(&Self::CAPACITY)?;
         let obs = view.meta().obs;
         self.history.reset(obs.frame_len(), obs.history as usize)?;
         self.histogram = HistogramSpec::new(&obs);
-        self.policy = Some(view);
         Ok(())
     }
 
     /// Running or faulted.
     pub fn status(&self) -> Status {
         match &self.policy {
-            Some(_) => Status::Running,
-            None => Status::Fault(self.fault),
+            Slot::Loaded(Some(_)) => Status::Running,
+            _ => Status::Fault(self.fault),
         }
     }
 
     /// The validated policy, if any.
     pub fn policy(&self) -> Option<&PolicyView<S>> {
-        self.policy.as_ref()
+        match &self.policy {
+            Slot::Loaded(Some(view)) => Some(view),
+            _ => None,
+        }
     }
 
     /// The history the network saw at the last control step (oldest first).
     pub fn history(&self) -> Option<&History<HIST>> {
-        self.policy.as_ref().map(|_| &self.history)
+        self.policy().map(|_| &self.history)
     }
 
     /// The action of the last control step.
@@ -280,7 +321,7 @@ impl<S: WeightStore, const N: usize, const HIST: usize, const W: usize> Controll
     /// and returns what the motors and LED should do.
     pub fn step(&mut self, now: u32) -> MotorCommand {
         self.now = now;
-        if self.policy.is_none() {
+        if self.policy().is_none() {
             return MotorCommand {
                 left: 0,
                 right: 0,
@@ -316,7 +357,7 @@ impl<S: WeightStore, const N: usize, const HIST: usize, const W: usize> Controll
     }
 
     fn status_led(&self) -> Led {
-        let Some(view) = &self.policy else {
+        let Some(view) = self.policy() else {
             return Led::RED;
         };
         match view.meta().task {
@@ -337,7 +378,7 @@ impl<S: WeightStore, const N: usize, const HIST: usize, const W: usize> Controll
     fn control_step(&mut self) {
         self.neighbours
             .expire(self.now, self.config.neighbour_max_age);
-        let Some(view) = &self.policy else {
+        let Slot::Loaded(Some(view)) = &self.policy else {
             return;
         };
         let obs = view.meta().obs;

@@ -30,13 +30,20 @@ pub fn gaussian_q16(t_q8: u32) -> u32 {
     if t_q8 >= T_END_Q8 {
         return 0;
     }
-    let i = (t_q8 / T_STEP_Q8) as usize;
-    let frac = t_q8 % T_STEP_Q8;
+    gaussian16(t_q8 as u16) as u32
+}
+
+/// [`gaussian_q16`] in 16-bit arithmetic, bit for bit: `t_q8 < T_END_Q8` (1152) and table
+/// steps below 2^13, so `(a - b) * frac` is split into `((a - b) >> 5) * frac` (< 2^13) and
+/// the rounded `((a - b) & 31) * frac / 32`, which add up to the same rounded quotient.
+fn gaussian16(t_q8: u16) -> u16 {
+    let i = (t_q8 >> 5) as usize;
+    let frac = t_q8 & 31;
     let (Some(&a), Some(&b)) = (GAUSSIAN_Q16.get(i), GAUSSIAN_Q16.get(i + 1)) else {
         return 0;
     };
-    let (a, b) = (a as u32, b as u32);
-    a - ((a - b) * frac + T_STEP_Q8 / 2) / T_STEP_Q8
+    let step = a - b;
+    a - ((step >> 5) * frac + (((step & 31) * frac + 16) >> 5))
 }
 
 /// The histogram's parameters, precomputed from an observation spec.
@@ -48,6 +55,9 @@ pub struct HistogramSpec {
     inv_sigma_q8: u32,
     /// Centre spacing `d / (K - 1)` in Q16 world units.
     spacing_q16: u32,
+    /// The smallest `Δ_q8` whose `t_q8` is past the table (4.5σ), saturated to u16: bins
+    /// this far from a distance get exactly zero and are skipped.
+    reach_q8: u16,
 }
 
 impl HistogramSpec {
@@ -57,6 +67,16 @@ impl HistogramSpec {
         radius_q8: 0,
         inv_sigma_q8: 0,
         spacing_q16: 0,
+        reach_q8: 0,
+    };
+
+    /// All zeros (no bins): what a controller holds before its first image.
+    pub(crate) const ZERO: HistogramSpec = HistogramSpec {
+        bins: 0,
+        radius_q8: 0,
+        inv_sigma_q8: 0,
+        spacing_q16: 0,
+        reach_q8: 0,
     };
 
     /// Parameters for `obs` (bins are clamped to [`MAX_BINS`]).
@@ -67,13 +87,19 @@ impl HistogramSpec {
         let spacing_q16 = (obs.comm_radius_q8 as u32 * 256)
             .checked_div(bins as u32 - 1)
             .unwrap_or(0);
+        let inv_sigma_q8 = (65536 + sigma / 2)
+            .checked_div(sigma)
+            .unwrap_or(u32::MAX >> 16);
+        // ceil(T_END * 256 / inv): the first Δ with (Δ * inv) >> 8 >= T_END.
+        let reach = (T_END_Q8 * 256 + inv_sigma_q8 - 1)
+            .checked_div(inv_sigma_q8)
+            .unwrap_or(0);
         HistogramSpec {
             bins,
             radius_q8: obs.comm_radius_q8,
-            inv_sigma_q8: (65536 + sigma / 2)
-                .checked_div(sigma)
-                .unwrap_or(u32::MAX >> 16),
+            inv_sigma_q8,
             spacing_q16,
+            reach_q8: reach.min(u16::MAX as u32) as u16,
         }
     }
 
@@ -89,8 +115,14 @@ impl HistogramSpec {
 
     /// Fills `out[..K]` with the Q7 histogram of `distances_q8` (Q8 world units). Distances
     /// beyond the radius are ignored; with none in range the bins are all zero.
+    ///
+    /// Per distance, only the bins within 4.5σ get the kernel computed (the others get exactly
+    /// zero from the table, so they are skipped after one compare).
+    /// Ranges: `Δ_q8 <= 65535` (distance and centres are at most the radius), `t_q8 < 1152`
+    /// in reach, kernel values are Q11 (`<= 2048`) in u16 bins.
+    #[inline(never)]
     pub fn fill(&self, distances_q8: impl IntoIterator<Item = u16>, out: &mut [i8]) {
-        let k = self.bins().min(out.len());
+        let k = self.bins().min(out.len()).min(MAX_BINS);
         // u16 bins of Q11 kernel mass: 48 bytes of stack (AVR reaches frame slots past 63
         // bytes only expensively), and room for 32 neighbours on one bin centre.
         let mut acc = [0u16; MAX_BINS];
@@ -102,15 +134,24 @@ impl HistogramSpec {
             let d_q16 = (d as u32) << 8;
             let mut centre_q16: u32 = 0;
             for slot in acc.iter_mut().take(k) {
-                let delta_q8 = (d_q16.abs_diff(centre_q16) + 128) >> 8;
-                let t_q8 = (delta_q8 * self.inv_sigma_q8) >> 8;
-                let psi = (gaussian_q16(t_q8) + 16) >> 5;
-                *slot = slot.saturating_add(psi as u16);
-                total = total.saturating_add(psi);
+                let delta_q8 = ((d_q16.abs_diff(centre_q16) + 128) >> 8) as u16;
                 centre_q16 += self.spacing_q16;
+                if delta_q8 >= self.reach_q8 {
+                    continue;
+                }
+                let t_q8 = (delta_q8 as u32 * self.inv_sigma_q8) >> 8;
+                let g = if t_q8 >= T_END_Q8 {
+                    0
+                } else {
+                    gaussian16(t_q8 as u16)
+                };
+                // (g + 16) >> 5 without overflowing u16 at g = 65535.
+                let psi = (g >> 5) + ((g & 31) >= 16) as u16;
+                *slot = slot.saturating_add(psi);
+                total = total.saturating_add(psi as u32);
             }
         }
-        let out = &mut out[..k];
+        let out = out.get_mut(..k).unwrap_or(&mut []);
         // One division, then a multiply per bin: acc <= total keeps acc * recip < 2^32.
         let Some(recip) = (127u32 << 24).checked_div(total) else {
             out.fill(0);

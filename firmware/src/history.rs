@@ -23,13 +23,13 @@ impl<const CAP: usize> History<CAP> {
         Ok(h)
     }
 
-    /// A one-frame, one-element history, for building in place (`static` on the robot) and
-    /// [`reset`](Self::reset)ting later.
+    /// A history of no frames (all zero bytes, so a `static` holding it lands in `.bss`), for
+    /// building in place (`static` on the robot) and [`reset`](Self::reset)ting later.
     pub const fn empty() -> Self {
         History {
             buf: [0; CAP],
-            frame_len: 1,
-            frames: 1,
+            frame_len: 0,
+            frames: 0,
             head: 0,
         }
     }
@@ -66,7 +66,7 @@ impl<const CAP: usize> History<CAP> {
         self.frame_len * self.frames
     }
 
-    /// True for a zero-length history (never, by construction).
+    /// True for a zero-length history (only [`History::empty`], before a `reset`).
     pub fn is_empty(&self) -> bool {
         self.len() == 0
     }
@@ -121,7 +121,7 @@ impl<const CAP: usize> History<CAP> {
     /// The newest frame.
     pub fn newest(&self) -> &[i8] {
         let slot = if self.head == 0 {
-            self.frames - 1
+            self.frames.saturating_sub(1)
         } else {
             self.head - 1
         };

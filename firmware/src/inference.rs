@@ -23,6 +23,18 @@ pub trait WeightStore: ImageStore {
         }
         acc
     }
+
+    /// One weight row over an input held in two pieces (the history ring, oldest first):
+    /// `dot_i8(offset, a) + dot_i8(offset + a.len(), b)`, wrapping. The robot overrides it
+    /// with one kernel call per row.
+    fn dot2_i8(&self, offset: usize, a: &[i8], b: &[i8]) -> i32 {
+        let acc = self.dot_i8(offset, a);
+        if b.is_empty() {
+            acc
+        } else {
+            acc.wrapping_add(self.dot_i8(offset + a.len(), b))
+        }
+    }
 }
 
 impl WeightStore for &[u8] {
@@ -38,6 +50,9 @@ impl WeightStore for &[u8] {
 impl<S: WeightStore + ?Sized> WeightStore for &S {
     fn dot_i8(&self, offset: usize, x: &[i8]) -> i32 {
         (**self).dot_i8(offset, x)
+    }
+    fn dot2_i8(&self, offset: usize, a: &[i8], b: &[i8]) -> i32 {
+        (**self).dot2_i8(offset, a, b)
     }
 }
 
@@ -78,42 +93,50 @@ impl ActionQ {
 /// so the whole computation is two 16×16→32 multiplies instead of a 64-bit product, which on
 /// the AVR is a 268-byte libgcc routine and a few hundred cycles per channel. The relative
 /// error of 2^-15 is far below an int8 step. Host and robot run this same function.
+///
+/// Ranges (why 16-bit operands suffice): `m16 = round(multiplier / 2^16)` is at most 2^15
+/// (a u16); `acc = hi * 2^16 + lo` with `hi` an i16 and `lo` a u16, so `hi * m16` and
+/// `lo * m16` are 16×16→32 products with `|hi * m16| <= 2^30` and `lo * m16 < 2^31`.
 pub fn requantize(acc: i32, multiplier: i32, shift: i8) -> i32 {
     if multiplier <= 0 {
         return 0;
     }
-    // Q15 mantissa in [2^14, 2^15]: fits u16, and hi * m16 fits i32.
-    let m16 = ((multiplier as u32 + (1 << 15)) >> 16) as i32;
-    let right = 15 - shift as i32; // y = acc * m16 / 2^right
-    let hi = acc >> 16; // in [-2^15, 2^15)
-    let lo = (acc & 0xFFFF) as u32;
-    let hi_part = hi * m16; // |.| <= 2^30
-    let lo_part = lo * m16 as u32; // < 2^31
+    let m16 = ((multiplier as u32 + (1 << 15)) >> 16) as u16;
+    let right = 15 - shift as i16; // y = acc * m16 / 2^right
+    let hi = (acc >> 16) as i16;
+    let lo = acc as u16;
+    let hi_part = hi as i32 * m16 as i32;
+    let lo_part = lo as u32 * m16 as u32;
     if right >= 16 {
         // acc * m16 / 2^16 = hi_part + lo_part / 2^16; then the rest of the shift, rounded.
-        let Some(extra) = u32::try_from(right - 16).ok().filter(|&e| e < 31) else {
+        let extra = (right - 16) as u16;
+        if extra >= 31 {
             return 0;
-        };
+        }
         let whole = hi_part + (lo_part >> 16) as i32;
         if extra == 0 {
             return whole + ((lo_part >> 15) & 1) as i32;
         }
         (whole + (1 << (extra - 1))) >> extra
     } else {
-        // Large multipliers (the action layer): only small accumulators stay in range.
-        let right = right.max(0) as u32;
-        let up = 16 - right; // 1..=16
-        let limit = 1i32 << (31 - up);
-        if hi_part >= limit || hi_part < -limit {
-            return if hi_part > 0 { i32::MAX } else { i32::MIN };
-        }
-        let low = if right > 0 {
-            (lo_part + (1 << (right - 1))) >> right
-        } else {
-            lo_part
-        };
-        (hi_part << up).saturating_add(low as i32)
+        requantize_large(hi_part, lo_part, right)
     }
+}
+
+/// The `right < 16` half of [`requantize`]: large multipliers (the action layer), where only
+/// small accumulators stay in range. Out of line: two channels per control step take it.
+#[inline(never)]
+fn requantize_large(hi_part: i32, lo_part: u32, right: i16) -> i32 {
+    let right = right.max(0) as u32; // 0..=15
+    let p = 1u32 << right;
+    // hi_part << (16 - right) stays in i32 for |hi_part| below 2^(15 + right).
+    let limit = (p << 15) as i32;
+    if hi_part >= limit || hi_part < -limit {
+        return if hi_part > 0 { i32::MAX } else { i32::MIN };
+    }
+    // Rounded lo_part >> right (half = 0 for right = 0); lo_part < 2^31 leaves room for it.
+    let low = (lo_part + (p >> 1)) >> right;
+    (hi_part << (16 - right)).saturating_add(low as i32)
 }
 
 /// Ping-pong activation buffers for layers up to `W` wide.
@@ -139,22 +162,74 @@ impl<const W: usize> Default for Scratch<W> {
     }
 }
 
-/// One output channel: inner product, bias, requantization, activation.
-fn channel<S: WeightStore>(
-    view: &PolicyView<S>,
-    layer: &LayerRef<'_>,
-    o: usize,
-    input: (&[i8], &[i8]),
-) -> i32 {
-    let store = view.store();
-    let row = layer.row(o);
-    let mut acc = store.dot_i8(row, input.0);
-    if !input.1.is_empty() {
-        acc = acc.wrapping_add(store.dot_i8(row + input.0.len(), input.1));
+/// A layer's per-channel arrays as running store offsets: computed once per layer, then
+/// advanced by one channel at a time (no per-channel `o * inputs` or `4 * o` products).
+struct Channels {
+    row: usize,
+    inputs: usize,
+    bias: usize,
+    multiplier: usize,
+    shift: usize,
+    acc_zp: i32,
+}
+
+/// A little-endian i32 from the store (one out-of-line copy for both per-channel words).
+fn read_i32<S: ImageStore>(store: &S, at: usize) -> i32 {
+    let mut word = [0u8; 4];
+    store.read(at, &mut word);
+    i32::from_le_bytes(word)
+}
+
+impl Channels {
+    /// Offsets as [`LayerRef::bias`], [`LayerRef::multiplier`] and [`LayerRef::shift`] give
+    /// them, each from the previous one.
+    fn new(layer: &LayerRef<'_>) -> Self {
+        let outputs = layer.desc.outputs as usize;
+        let inputs = layer.desc.inputs as usize;
+        let bias = layer.weights + outputs * inputs;
+        let multiplier = bias + 4 * outputs;
+        Channels {
+            row: layer.weights,
+            inputs,
+            bias,
+            multiplier,
+            shift: multiplier + 4 * outputs,
+            acc_zp: layer.desc.acc_zp as i32,
+        }
     }
-    acc = acc.wrapping_add(view.bias(layer, o));
-    let scaled = requantize(acc, view.multiplier(layer, o), view.shift(layer, o));
-    scaled.saturating_add(layer.desc.acc_zp as i32)
+
+    /// The next output channel: inner product, bias, requantization, accumulator zero point.
+    fn next<S: WeightStore>(&mut self, store: &S, input: (&[i8], &[i8])) -> i32 {
+        let acc = store
+            .dot2_i8(self.row, input.0, input.1)
+            .wrapping_add(read_i32(store, self.bias));
+        let multiplier = read_i32(store, self.multiplier);
+        let shift = store.byte(self.shift) as i8;
+        self.row += self.inputs;
+        self.bias += 4;
+        self.multiplier += 4;
+        self.shift += 1;
+        requantize(acc, multiplier, shift).saturating_add(self.acc_zp)
+    }
+}
+
+/// One layer into `out[..outputs]`: each channel clamped to int8, then through the ELU table
+/// for ELU layers. The last layer (linear, the action) goes through here too: clamping its
+/// accumulators to int8 first changes nothing, as the action bounds lie inside int8.
+#[inline(never)]
+fn run_layer<S: WeightStore>(store: &S, layer: &LayerRef<'_>, x: (&[i8], &[i8]), out: &mut [i8]) {
+    let mut channels = Channels::new(layer);
+    // The ELU table follows the shifts.
+    let lut = channels.shift + layer.desc.outputs as usize;
+    let elu = layer.desc.activation == Activation::Elu;
+    for slot in out.iter_mut().take(layer.desc.outputs as usize) {
+        let q = channels.next(store, x).clamp(-128, 127) as i8;
+        *slot = if elu {
+            store.byte(lut + (q as u8 ^ 0x80) as usize) as i8
+        } else {
+            q
+        };
+    }
 }
 
 /// Runs the network on `input` (the history, oldest first, as two slices that concatenate) and
@@ -167,35 +242,22 @@ pub fn forward<S: WeightStore, const W: usize>(
     input: (&[i8], &[i8]),
     scratch: &mut Scratch<W>,
 ) -> ActionQ {
+    let store = view.store();
     let Scratch { a, b } = scratch;
     let (mut src, mut dst): (&mut [i8; W], &mut [i8; W]) = (a, b);
-    let mut out = [0i32; 2];
-    let last = view.layer_count().saturating_sub(1);
     for layer in view.layers() {
-        let outputs = layer.desc.outputs as usize;
-        let inputs = layer.desc.inputs as usize;
         let x: (&[i8], &[i8]) = if layer.index == 0 {
             input
         } else {
-            (src.get(..inputs).unwrap_or(&[]), &[])
+            (src.get(..layer.desc.inputs as usize).unwrap_or(&[]), &[])
         };
-        if layer.index == last {
-            for (o, slot) in out.iter_mut().enumerate().take(outputs) {
-                *slot = channel(view, &layer, o, x);
-            }
-            break;
-        }
-        for (o, slot) in dst.iter_mut().enumerate().take(outputs) {
-            let q = channel(view, &layer, o, x).clamp(-128, 127) as i8;
-            *slot = match layer.desc.activation {
-                Activation::Linear => q,
-                Activation::Elu => view.lut(&layer, q),
-            };
-        }
+        run_layer(store, &layer, x, dst);
         core::mem::swap(&mut src, &mut dst);
     }
+    // `src` now holds the last layer's output: the frame-encoded action.
+    let out = |i: usize| src.get(i).copied().unwrap_or(0);
     ActionQ {
-        r: out[0].clamp(0, 127) as i8,
-        phi: out[1].clamp(-127, 127) as i8,
+        r: out(0).max(0),
+        phi: out(1).max(-127),
     }
 }

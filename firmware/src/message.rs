@@ -9,10 +9,6 @@ pub const MESSAGE_LEN: usize = 12;
 /// kilolib's `NORMAL` message type; user types are below 0x80.
 pub const MSG_TYPE_NORMAL: u8 = 0;
 
-/// CRC of kilolib messages, table-free (no SRAM spent on a table).
-const MESSAGE_CRC: crc::Crc<u16, crc::NoTable> =
-    crc::Crc::<u16, crc::NoTable>::new(&crc::CRC_16_MCRF4XX);
-
 /// The sender has latched "target found".
 pub const FLAG_LOCALIZED: u8 = 1 << 0;
 /// The sender currently has the target within its range.
@@ -33,9 +29,17 @@ pub struct Payload {
     pub flags: u8,
 }
 
-/// kilolib's message CRC over the first 10 bytes.
+/// kilolib's message CRC over the first 10 bytes: avr-libc's `_crc_ccitt_update` byte step
+/// (CRC-16/MCRF4XX) written out, a dozen instructions per byte and no table; the tests hold it
+/// equal to the documented algorithm and to `crc::CRC_16_MCRF4XX`.
 pub fn message_crc(bytes: &[u8; MESSAGE_LEN]) -> u16 {
-    MESSAGE_CRC.checksum(&bytes[..MESSAGE_LEN - 2])
+    let mut crc = 0xFFFFu16;
+    for &b in bytes.iter().take(MESSAGE_LEN - 2) {
+        let mut d = b ^ (crc as u8);
+        d ^= d << 4;
+        crc = ((d as u16) << 8 | (crc >> 8)) ^ ((d >> 4) as u16) ^ ((d as u16) << 3);
+    }
+    crc
 }
 
 impl KiloMessage {

@@ -68,6 +68,7 @@ impl Default for MotionConfig {
 
 /// What the motors do during one phase.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u8)]
 pub enum Phase {
     /// Both motors off.
     Stop,
@@ -80,18 +81,27 @@ pub enum Phase {
 }
 
 /// The plan for one control step: a turn phase, then a forward phase, in ticks.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+///
+/// `turn` is [`Phase::Stop`] when there is no turn phase (so [`MotorSchedule::IDLE`] is all
+/// zero bytes and a controller `static` lands in `.bss`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct MotorSchedule {
-    turn: Option<Phase>,
+    turn: Phase,
     turn_ticks: u16,
     forward_ticks: u16,
     spinup: u8,
 }
 
+impl Default for MotorSchedule {
+    fn default() -> Self {
+        Self::IDLE
+    }
+}
+
 impl MotorSchedule {
     /// Nothing to do.
     pub const IDLE: MotorSchedule = MotorSchedule {
-        turn: None,
+        turn: Phase::Stop,
         turn_ticks: 0,
         forward_ticks: 0,
         spinup: 0,
@@ -104,9 +114,9 @@ impl MotorSchedule {
         let turn_ticks = ((steps_phi * cfg.turn_ticks_per_step_q8 as u32 + 128) >> 8) as u16;
         let forward_ticks = ((steps_r * cfg.forward_ticks_per_step_q8 as u32 + 128) >> 8) as u16;
         let turn = match action.phi {
-            p if p > 0 && turn_ticks > 0 => Some(Phase::TurnLeft),
-            p if p < 0 && turn_ticks > 0 => Some(Phase::TurnRight),
-            _ => None,
+            p if p > 0 && turn_ticks > 0 => Phase::TurnLeft,
+            p if p < 0 && turn_ticks > 0 => Phase::TurnRight,
+            _ => Phase::Stop,
         };
         MotorSchedule {
             turn,
@@ -118,8 +128,8 @@ impl MotorSchedule {
 
     fn turn_span(&self) -> u32 {
         match self.turn {
-            Some(_) => self.spinup as u32 + self.turn_ticks as u32,
-            None => 0,
+            Phase::Stop => 0,
+            _ => self.spinup as u32 + self.turn_ticks as u32,
         }
     }
 
@@ -151,7 +161,7 @@ impl MotorSchedule {
     pub fn phase_at(&self, elapsed: u32) -> Option<(Phase, bool)> {
         let turn = self.turn_span();
         if elapsed < turn {
-            return self.turn.map(|p| (p, elapsed < self.spinup as u32));
+            return Some((self.turn, elapsed < self.spinup as u32));
         }
         let into_forward = elapsed - turn;
         if into_forward < self.forward_span() {

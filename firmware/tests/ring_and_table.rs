@@ -79,6 +79,8 @@ fn message_crc_is_kilolibs() {
         .iter()
         .fold(0xFFFF, |c, &b| crc_ccitt_update(c, b));
     assert_eq!(message_crc(&msg.0), want);
+    let crate_crc = crc::Crc::<u16>::new(&crc::CRC_16_MCRF4XX).checksum(&msg.0[..10]);
+    assert_eq!(message_crc(&msg.0), crate_crc);
     assert_eq!(u16::from_le_bytes([msg.0[10], msg.0[11]]), want);
 }
 

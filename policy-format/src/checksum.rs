@@ -7,18 +7,20 @@ use crate::ImageStore;
 pub type Crc32 = crc::Crc<u32, crc::NoTable>;
 
 /// The image CRC algorithm, table-free.
+#[cfg_attr(not(feature = "std"), allow(dead_code))]
 pub const IMAGE_CRC: Crc32 = crc::Crc::<u32, crc::NoTable>::new(&crc::CRC_32_ISO_HDLC);
 
-/// CRC-32 of `len` bytes of `store` starting at `offset`, read in small chunks.
+/// CRC-32 of `len` bytes of `store` starting at `offset`, bit by bit (reflected polynomial
+/// 0xEDB88320, init and final xor all ones: the same function as [`IMAGE_CRC`], written out so
+/// the robot's copy is a few dozen instructions and needs no table).
 pub fn crc32_of_store<S: ImageStore + ?Sized>(store: &S, offset: usize, len: usize) -> u32 {
-    let mut digest = IMAGE_CRC.digest();
-    let mut chunk = [0u8; 16];
-    let mut done = 0;
-    while done < len {
-        let n = core::cmp::min(chunk.len(), len - done);
-        store.read(offset + done, &mut chunk[..n]);
-        digest.update(&chunk[..n]);
-        done += n;
+    let mut crc = !0u32;
+    for i in 0..len {
+        crc ^= store.byte(offset + i) as u32;
+        for _ in 0..8 {
+            let mask = (crc & 1).wrapping_neg();
+            crc = (crc >> 1) ^ (0xEDB8_8320 & mask);
+        }
     }
-    digest.finalize()
+    !crc
 }

@@ -69,60 +69,114 @@ impl LayerRef<'_> {
     }
 }
 
-fn read_u16<S: ImageStore + ?Sized>(s: &S, at: usize) -> u16 {
-    let mut b = [0u8; 2];
-    s.read(at, &mut b);
-    u16::from_le_bytes(b)
-}
-
 fn read_u32<S: ImageStore + ?Sized>(s: &S, at: usize) -> u32 {
     let mut b = [0u8; 4];
     s.read(at, &mut b);
     u32::from_le_bytes(b)
 }
 
+/// The error constructors are out of line and cold: on the robot each `Err` site is then a
+/// call, not an inlined 12-byte struct build, and `parse` keeps a small stack frame.
+#[cold]
+#[inline(never)]
+fn truncated(needed: usize, found: usize) -> FormatError {
+    FormatError::Truncated { needed, found }
+}
+
+#[cold]
+#[inline(never)]
+fn malformed() -> FormatError {
+    FormatError::MalformedMeta
+}
+
+#[cold]
+#[inline(never)]
+fn mismatch(layer: usize, expected: usize, found: usize) -> FormatError {
+    FormatError::ShapeMismatch {
+        layer: layer as u8,
+        expected: expected as u32,
+        found: found as u32,
+    }
+}
+
+#[cold]
+#[inline(never)]
+fn exceeded(what: &'static str, needed: usize, capacity: usize) -> FormatError {
+    FormatError::CapacityExceeded {
+        what,
+        needed: needed as u32,
+        capacity: capacity as u32,
+    }
+}
+
 impl<S: ImageStore> PolicyView<S> {
     /// Checks an image and returns a view of it. Never panics, whatever the bytes.
     pub fn parse(store: S) -> Result<Self, FormatError> {
+        let mut slot = None;
+        Self::parse_into(store, &mut slot)?;
+        slot.ok_or(FormatError::MalformedMeta)
+    }
+
+    /// [`parse`](Self::parse) in place: the view is built inside `slot` and checked there, so
+    /// it is never moved (on a 16-bit MCU every by-value move of the ~80-byte view is a copy
+    /// through a small stack). On success `slot` holds the view; on an error it is `None`.
+    pub fn parse_into(store: S, slot: &mut Option<Self>) -> Result<&mut Self, FormatError> {
+        let view = slot.insert(PolicyView {
+            store,
+            meta: ImageMeta {
+                task: crate::TaskKind::Graph,
+                obs: crate::ObservationSpec::paper(crate::TaskKind::Graph),
+                action: crate::ActionSpec::PAPER,
+                layers: heapless::Vec::new(),
+            },
+            layer_starts: [0; MAX_LAYERS],
+            scales_at: 0,
+        });
+        if let Err(e) = view.check() {
+            *slot = None;
+            return Err(e);
+        }
+        match slot {
+            Some(view) => Ok(view),
+            None => Err(malformed()),
+        }
+    }
+
+    /// The checks of [`parse`](Self::parse), filling `self.meta`, `self.layer_starts` and
+    /// `self.scales_at` in place (no by-value metadata moves on a 16-bit target).
+    #[inline(never)]
+    fn check(&mut self) -> Result<(), FormatError> {
+        let store = &self.store;
         let found = store.len();
         if found < HEADER_LEN + CRC_LEN {
-            return Err(FormatError::Truncated {
-                needed: HEADER_LEN + CRC_LEN,
-                found,
-            });
+            return Err(truncated(HEADER_LEN + CRC_LEN, found));
         }
-        let mut magic = [0u8; 4];
-        store.read(0, &mut magic);
-        if magic != MAGIC {
+        let mut h = [0u8; HEADER_LEN];
+        store.read(0, &mut h);
+        let [m0, m1, m2, m3, v0, v1, l0, l1, b0, b1, b2, b3] = h;
+        if [m0, m1, m2, m3] != MAGIC {
             return Err(FormatError::BadMagic);
         }
-        let version = read_u16(&store, 4);
+        let version = u16::from_le_bytes([v0, v1]);
         if !SUPPORTED_VERSIONS.contains(&version) {
             return Err(FormatError::UnsupportedVersion {
                 found: version,
                 supported: FORMAT_VERSION,
             });
         }
-        let meta_len = read_u16(&store, 6) as usize;
-        let blob_len = read_u32(&store, 8) as usize;
-        let body_end = HEADER_LEN
-            .checked_add(meta_len)
-            .and_then(|n| n.checked_add(blob_len))
-            .ok_or(FormatError::Truncated {
-                needed: usize::MAX,
-                found,
-            })?;
-        let total = body_end
-            .checked_add(CRC_LEN)
-            .ok_or(FormatError::Truncated {
-                needed: usize::MAX,
-                found,
-            })?;
+        let meta_len = u16::from_le_bytes([l0, l1]) as usize;
+        // A blob length past the address space (on a 16-bit target: 64 KB) cannot fit the store.
+        let Ok(blob_len) = usize::try_from(u32::from_le_bytes([b0, b1, b2, b3])) else {
+            return Err(truncated(usize::MAX, found));
+        };
+        let Some(body_end) = (HEADER_LEN + meta_len).checked_add(blob_len) else {
+            return Err(truncated(usize::MAX, found));
+        };
+        let Some(total) = body_end.checked_add(CRC_LEN) else {
+            return Err(truncated(usize::MAX, found));
+        };
         if found < total {
-            return Err(FormatError::Truncated {
-                needed: total,
-                found,
-            });
+            return Err(truncated(total, found));
         }
         if found > total {
             return Err(FormatError::TrailingBytes {
@@ -130,55 +184,50 @@ impl<S: ImageStore> PolicyView<S> {
                 found,
             });
         }
-        let stored = read_u32(&store, body_end);
-        let computed = crc32_of_store(&store, 0, body_end);
+        let mut c = [0u8; CRC_LEN];
+        store.read(body_end, &mut c);
+        let stored = u32::from_le_bytes(c);
+        let computed = crc32_of_store(store, 0, body_end);
         if stored != computed {
             return Err(FormatError::CrcMismatch { stored, computed });
         }
         // The layer scales after the metadata are fixed-size and only checked for length
         // (the robot never reads them).
-        let Some((meta, used)) =
-            crate::wire::decode_meta(&store, HEADER_LEN, HEADER_LEN + meta_len)
+        let meta_end = HEADER_LEN + meta_len;
+        let Some(used) = crate::wire::decode_meta_into(store, HEADER_LEN, meta_end, &mut self.meta)
         else {
-            return Err(FormatError::MalformedMeta);
+            return Err(malformed());
         };
-        if meta_len - used != SCALES_LEN * meta.layers.len() {
-            return Err(FormatError::MalformedMeta);
+        if meta_len - used != SCALES_LEN * self.meta.layers.len() {
+            return Err(malformed());
         }
-        let layer_starts = check_shapes(&meta, HEADER_LEN + meta_len, blob_len)?;
-        let scales_at = HEADER_LEN + used;
-        Ok(PolicyView {
-            store,
-            meta,
-            layer_starts,
-            scales_at,
-        })
+        self.scales_at = HEADER_LEN + used;
+        check_shapes(&self.meta, meta_end, blob_len, &mut self.layer_starts)
     }
 
     /// Refuses the image if it needs more room than `cap`.
     pub fn check_capacity(&self, cap: &Capacity) -> Result<(), FormatError> {
-        let exceeded = |what, needed: usize, capacity: usize| {
-            if needed > capacity {
-                Err(FormatError::CapacityExceeded {
-                    what,
-                    needed: needed as u32,
-                    capacity: capacity as u32,
-                })
-            } else {
-                Ok(())
-            }
-        };
-        exceeded("layers", self.meta.layers.len(), cap.layers)?;
-        exceeded("network input", self.meta.obs.input_len(), cap.input)?;
-        exceeded("frame length", self.meta.obs.frame_len(), cap.frame)?;
-        let widest = self
-            .meta
-            .layers
-            .iter()
-            .map(|l| l.outputs as usize)
-            .max()
-            .unwrap_or(0);
-        exceeded("layer width", widest, cap.width)
+        let meta = &self.meta;
+        let layers = meta.layers.len();
+        if layers > cap.layers {
+            return Err(exceeded("layers", layers, cap.layers));
+        }
+        let input = meta.obs.input_len();
+        if input > cap.input {
+            return Err(exceeded("network input", input, cap.input));
+        }
+        let frame = meta.obs.frame_len();
+        if frame > cap.frame {
+            return Err(exceeded("frame length", frame, cap.frame));
+        }
+        let mut widest = 0;
+        for l in meta.layers.iter() {
+            widest = widest.max(l.outputs as usize);
+        }
+        if widest > cap.width {
+            return Err(exceeded("layer width", widest, cap.width));
+        }
+        Ok(())
     }
 
     /// The decoded metadata.
@@ -269,30 +318,27 @@ impl<'a> PolicyView<&'a [u8]> {
     }
 }
 
-/// Checks the layer chain against the observation spec and the blob; returns layer offsets.
+/// Checks the layer chain against the observation spec and the blob; writes layer offsets.
 fn check_shapes(
     meta: &ImageMeta,
     blob_start: usize,
     blob_len: usize,
-) -> Result<[usize; MAX_LAYERS], FormatError> {
+    starts: &mut [usize; MAX_LAYERS],
+) -> Result<(), FormatError> {
     let obs = &meta.obs;
-    let mismatch = |layer: usize, expected: usize, found: usize| FormatError::ShapeMismatch {
-        layer: layer as u8,
-        expected: expected as u32,
-        found: found as u32,
-    };
     if obs.bins == 0 || obs.history == 0 || obs.comm_radius_q8 == 0 || obs.sigma_q8 == 0 {
-        return Err(FormatError::MalformedMeta);
+        return Err(malformed());
     }
     if obs.task_features != meta.task.task_features() || obs.action_features != 2 {
-        return Err(FormatError::MalformedMeta);
+        return Err(malformed());
     }
     let Some(last) = meta.layers.last() else {
         return Err(mismatch(0, 1, 0));
     };
-    let mut starts = [0usize; MAX_LAYERS];
     let mut expected_inputs = obs.input_len();
-    let mut offset = 0usize;
+    // Blob bytes in u32 (saturating): on a 16-bit target `usize` products of u16 shapes
+    // would wrap, and a wrapped sum could match the blob length.
+    let mut offset = 0u32;
     for (i, (layer, start)) in meta.layers.iter().zip(starts.iter_mut()).enumerate() {
         if layer.inputs as usize != expected_inputs {
             return Err(mismatch(i, expected_inputs, layer.inputs as usize));
@@ -300,8 +346,14 @@ fn check_shapes(
         if layer.outputs == 0 {
             return Err(mismatch(i, 1, 0));
         }
-        *start = blob_start + offset;
-        offset += layer.blob_len();
+        *start = blob_start.wrapping_add(offset as usize);
+        let lut = match layer.activation {
+            Activation::Linear => 0,
+            Activation::Elu => crate::LUT_LEN as u32,
+        };
+        // Per output: a weight row, bias and multiplier (4 bytes each), a shift byte.
+        let len = layer.outputs as u32 * (layer.inputs as u32 + 9) + lut;
+        offset = offset.saturating_add(len);
         expected_inputs = layer.outputs as usize;
     }
     let final_index = meta.layers.len() - 1;
@@ -313,10 +365,10 @@ fn check_shapes(
         ));
     }
     if last.activation != Activation::Linear {
-        return Err(FormatError::MalformedMeta);
+        return Err(malformed());
     }
-    if offset != blob_len {
-        return Err(mismatch(u8::MAX as usize, offset, blob_len));
+    if usize::try_from(offset) != Ok(blob_len) {
+        return Err(mismatch(u8::MAX as usize, offset as usize, blob_len));
     }
-    Ok(starts)
+    Ok(())
 }

@@ -4,8 +4,10 @@
 //! cost several KB of flash and a RAM copy of the bytes, so this module decodes the same wire
 //! format by hand: unsigned integers as LEB128 varints (at most 3 bytes for u16, no overlong
 //! high bits), u8/i8 as one byte, enums as a varint variant index, sequences as a varint
-//! length then the elements. A property test holds it equal to postcard's own decoder on
-//! arbitrary bytes.
+//! length then the elements. Variant indices and the layer count are small, so only their
+//! one-byte (canonical) encodings are accepted: stricter than postcard, never looser. Property
+//! tests hold it equal to postcard's own decoder on every image and never accepting bytes
+//! postcard would decode differently.
 
 use crate::meta::{ActionSpec, Activation, ImageMeta, LayerDesc, ObservationSpec, TaskKind};
 use crate::ImageStore;
@@ -18,6 +20,7 @@ struct Cursor<'s, S: ?Sized> {
 }
 
 impl<S: ImageStore + ?Sized> Cursor<'_, S> {
+    #[inline(never)]
     fn u8(&mut self) -> Option<u8> {
         if self.at >= self.end {
             return None;
@@ -27,53 +30,68 @@ impl<S: ImageStore + ?Sized> Cursor<'_, S> {
         Some(b)
     }
 
-    fn i8(&mut self) -> Option<i8> {
-        self.u8().map(|b| b as i8)
-    }
-
-    /// LEB128 varint of at most `max_bytes` bytes whose value fits `bits` bits.
-    fn varint(&mut self, max_bytes: u32, bits: u32) -> Option<u32> {
-        let mut value: u32 = 0;
-        for i in 0..max_bytes {
+    /// A u16 varint: up to 3 bytes, the third carrying at most 2 bits (what postcard accepts,
+    /// overlong forms included).
+    #[inline(never)]
+    fn u16(&mut self) -> Option<u16> {
+        let mut value: u16 = 0;
+        let mut shift = 0u8;
+        loop {
             let b = self.u8()?;
-            value |= ((b & 0x7F) as u32) << (7 * i);
+            if shift == 14 && b > 3 {
+                return None;
+            }
+            value |= ((b & 0x7F) as u16) << shift;
             if b & 0x80 == 0 {
-                // postcard refuses a last byte carrying bits past the type's width.
-                if i == max_bytes - 1 && (b as u32) >> (bits - 7 * i) != 0 {
-                    return None;
-                }
                 return Some(value);
             }
+            shift += 7;
         }
-        None
     }
 
-    fn u16(&mut self) -> Option<u16> {
-        self.varint(3, 16).map(|v| v as u16)
-    }
-
-    fn variant(&mut self) -> Option<u32> {
-        self.varint(5, 32)
+    /// A varint that must be a single byte below `limit` (enum variants, the layer count):
+    /// stricter than postcard, which also takes overlong encodings no writer produces.
+    #[inline(never)]
+    fn small(&mut self, limit: u8) -> Option<u8> {
+        self.u8().filter(|&b| b < limit)
     }
 }
 
 /// Decodes the metadata at `start..end` of `store`; returns it and the bytes it used.
+#[cfg(feature = "std")]
 pub(crate) fn decode_meta<S: ImageStore + ?Sized>(
     store: &S,
     start: usize,
     end: usize,
 ) -> Option<(ImageMeta, usize)> {
+    let mut meta = ImageMeta {
+        task: TaskKind::Graph,
+        obs: ObservationSpec::paper(TaskKind::Graph),
+        action: ActionSpec::PAPER,
+        layers: heapless::Vec::new(),
+    };
+    let used = decode_meta_into(store, start, end, &mut meta)?;
+    Some((meta, used))
+}
+
+/// Decodes the metadata at `start..end` of `store` into `meta`; returns the bytes it used.
+/// On `None`, `meta` holds whatever was decoded so far.
+pub(crate) fn decode_meta_into<S: ImageStore + ?Sized>(
+    store: &S,
+    start: usize,
+    end: usize,
+    meta: &mut ImageMeta,
+) -> Option<usize> {
     let mut c = Cursor {
         store,
         at: start,
         end,
     };
-    let task = match c.variant()? {
+    meta.task = match c.small(2)? {
         0 => TaskKind::Graph,
-        1 => TaskKind::Localization,
-        _ => return None,
+        _ => TaskKind::Localization,
     };
-    let obs = ObservationSpec {
+    meta.obs = ObservationSpec {
         bins: c.u8()?,
         history: c.u8()?,
         task_features: c.u8()?,
@@ -82,36 +100,27 @@ pub(crate) fn decode_meta<S: ImageStore + ?Sized>(
         sigma_q8: c.u16()?,
         comm_radius_mm: c.u16()?,
     };
-    let action = ActionSpec {
+    meta.action = ActionSpec {
         r_max_q8: c.u16()?,
         phi_max_mrad: c.u16()?,
     };
-    let count = c.varint(5, 32)?;
-    let mut layers = heapless::Vec::new();
+    let count = c.small(crate::MAX_LAYERS as u8 + 1)?;
+    meta.layers.clear();
     for _ in 0..count {
         let layer = LayerDesc {
             inputs: c.u16()?,
             outputs: c.u16()?,
-            activation: match c.variant()? {
+            activation: match c.small(2)? {
                 0 => Activation::Linear,
-                1 => Activation::Elu,
-                _ => return None,
+                _ => Activation::Elu,
             },
-            in_zp: c.i8()?,
-            acc_zp: c.i8()?,
-            out_zp: c.i8()?,
+            in_zp: c.u8()? as i8,
+            acc_zp: c.u8()? as i8,
+            out_zp: c.u8()? as i8,
         };
-        layers.push(layer).ok()?;
+        meta.layers.push(layer).ok()?;
     }
-    Some((
-        ImageMeta {
-            task,
-            obs,
-            action,
-            layers,
-        },
-        c.at - start,
-    ))
+    Some(c.at - start)
 }
 
 /// [`decode_meta`] over a byte slice, for the property test against postcard.

@@ -21,11 +21,13 @@ use progmem::Progmem;
 
 /// Neighbours the table holds (a Kilobot rarely hears more than a handful).
 pub const NEIGHBOURS: usize = 8;
-/// History bytes: η = 10 frames of 23 int8 (the graph task's frame; localization's 26 would
-/// need 260, which costs RAM the default policy does not use).
-pub const HISTORY_BYTES: usize = 230;
-/// Widest layer the activation buffers hold (the firmware preset: hidden [48, 32]).
-pub const WIDTH: usize = 48;
+/// History bytes: η = 10 frames of 26 int8, so the robot runs default-size policies of both
+/// tasks (graph frames are 23 int8: 230 bytes; localization frames 26: 260). The 30 bytes
+/// for localization are RAM the graph policy leaves unused.
+pub const HISTORY_BYTES: usize = 260;
+/// Widest layer the activation buffers hold (the firmware preset's widest, hidden
+/// `policy_format::FIRMWARE_ACTOR_HIDDEN` = [32, 16]; two buffers of `WIDTH` bytes).
+pub const WIDTH: usize = 32;
 
 /// The controller as the robot and the bench build it, so the bench measures the robot's
 /// code and RAM.

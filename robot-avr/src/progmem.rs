@@ -113,13 +113,39 @@ impl policy_format::ImageStore for Progmem {
 
 impl firmware::WeightStore for Progmem {
     fn dot_i8(&self, offset: usize, x: &[i8]) -> i32 {
-        // Weights past the end read as zero, as the portable default does: only the part
-        // inside the range contributes.
-        let inside = self.len().saturating_sub(offset);
-        let x = x.get(..inside).unwrap_or(x);
-        if x.is_empty() {
-            return 0;
+        self.dot2_i8(offset, x, &[])
+    }
+
+    #[inline(always)]
+    fn dot2_i8(&self, offset: usize, a: &[i8], b: &[i8]) -> i32 {
+        // The usual case in one test: both pieces fit one kernel call and lie inside the range.
+        let n = a.len() + b.len();
+        match self.len.checked_sub(offset as u16) {
+            // usize is 16 bits on the AVR, so `offset as u16` and `n as u16` are exact.
+            Some(inside) if crate::dot::fits(a, b) && n as u16 <= inside => {
+                crate::dot::dot2_fitting(self.addr(offset), a, b)
+            }
+            _ => self.dot2_clipped(offset, a, b),
         }
-        crate::dot::dot_progmem(self.addr(offset), x)
+    }
+}
+
+impl Progmem {
+    /// Weights past the end read as zero, as the portable default does: only the part
+    /// inside the range contributes.
+    #[cold]
+    #[inline(never)]
+    fn dot2_clipped(&self, offset: usize, a: &[i8], b: &[i8]) -> i32 {
+        let inside = self.len().saturating_sub(offset);
+        let a = a.get(..inside).unwrap_or(a);
+        let b = b.get(..inside - a.len()).unwrap_or(b);
+        let w = self.addr(offset);
+        if crate::dot::fits(a, b) {
+            crate::dot::dot2_fitting(w, a, b)
+        } else {
+            // Longer than any firmware-size layer: the plain loop (small, slow, exact).
+            crate::dot::dot_reference(w, a)
+                .wrapping_add(crate::dot::dot_reference(w.wrapping_add(a.len() as u16), b))
+        }
     }
 }

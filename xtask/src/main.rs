@@ -10,13 +10,14 @@
 //! - `flash_bytes` (text + data of the robot ELF, code plus built-in policy) ≤ 20480;
 //! - `ram_static_bytes + stack_peak_bytes` ≤ 1024;
 //! - no symbol containing "panic" in any ELF;
-//! - the kernel self-test passed and the bench reported its figures.
+//! - the kernel self-test passed and the bench reported its figures;
+//! - `step_cycles` (the worst control step of the bench, everything included) ≤ 200000;
+//! - `cycles_per_mac` ≤ 12.
 //!
-//! `step_cycles` ≤ 200000 and `cycles_per_mac` ≤ 12 are goals: they are reported, and fail the
-//! run only when more than 2x off, because the cycle counts move with every change of the
-//! firmware while the memory limits are the chip's own. `cycles_per_mac` is the cycles spent
-//! inside the dot products of one control step divided by that step's MACs (call overhead
-//! included; requantization, activation and the rest of the step excluded).
+//! `cycles_per_mac` is the cycles spent inside the dot products of one control step (each
+//! `WeightStore::dot2_i8` call timed with Timer1, the timer's own cost taken out) divided by
+//! that step's MACs: the kernel, its per-row call and range checks included; requantization,
+//! activation and the rest of the step excluded (they are in `step_cycles`).
 //!
 //! Missing tools (avr-gcc, simavr, binutils-avr) exit with code 2 and name the apt packages.
 
@@ -29,10 +30,8 @@ use std::time::{Duration, Instant};
 
 const FLASH_BUDGET: u64 = 20480;
 const RAM_BUDGET: u64 = 1024;
-const STEP_CYCLES_GOAL: u64 = 200_000;
-const CYCLES_PER_MAC_GOAL: f64 = 12.0;
-/// Goals fail the run only beyond this factor.
-const GOAL_SLACK: f64 = 2.0;
+const STEP_CYCLES_BUDGET: u64 = 200_000;
+const CYCLES_PER_MAC_BUDGET: f64 = 12.0;
 /// Both programs halt in well under a second of host time; a crashed one waits for gdb.
 const SIMAVR_TIMEOUT: Duration = Duration::from_secs(30);
 
@@ -301,7 +300,6 @@ fn avr_report(json: bool) -> Result<bool, Failure> {
     let selftest = kernel_out.get("dot_selftest").cloned();
 
     let mut broken = Vec::new();
-    let mut goals_missed = Vec::new();
     if flash > FLASH_BUDGET {
         broken.push(format!("flash {flash} B > {FLASH_BUDGET} B"));
     }
@@ -325,23 +323,19 @@ fn avr_report(json: bool) -> Result<bool, Failure> {
             selftest.as_deref().unwrap_or("no result")
         ));
     }
-    if let Some(c) = step_cycles {
-        if c as f64 > STEP_CYCLES_GOAL as f64 * GOAL_SLACK {
-            broken.push(format!(
-                "step_cycles {c} > {GOAL_SLACK}x the goal {STEP_CYCLES_GOAL}"
-            ));
-        } else if c > STEP_CYCLES_GOAL {
-            goals_missed.push(format!("step_cycles {c} > goal {STEP_CYCLES_GOAL}"));
+    match step_cycles {
+        Some(c) if c > STEP_CYCLES_BUDGET => {
+            broken.push(format!("step_cycles {c} > {STEP_CYCLES_BUDGET}"))
         }
+        Some(_) => {}
+        None => broken.push("bench did not report step_cycles".to_string()),
     }
-    if let Some(c) = cycles_per_mac {
-        if c > CYCLES_PER_MAC_GOAL * GOAL_SLACK {
-            broken.push(format!(
-                "cycles_per_mac {c} > {GOAL_SLACK}x the goal {CYCLES_PER_MAC_GOAL}"
-            ));
-        } else if c > CYCLES_PER_MAC_GOAL {
-            goals_missed.push(format!("cycles_per_mac {c} > goal {CYCLES_PER_MAC_GOAL}"));
+    match cycles_per_mac {
+        Some(c) if c > CYCLES_PER_MAC_BUDGET => {
+            broken.push(format!("cycles_per_mac {c} > {CYCLES_PER_MAC_BUDGET}"))
         }
+        Some(_) => {}
+        None => broken.push("bench did not report dot_cycles and macs".to_string()),
     }
     let ok = broken.is_empty();
 
@@ -358,6 +352,7 @@ fn avr_report(json: bool) -> Result<bool, Failure> {
         "flash_bytes": flash,
         "ram_static_bytes": ram_static,
         "stack_peak_bytes": stack_peak,
+        "stack_peak_boot_bytes": number(&bench_out, "stack_peak_boot"),
         "step_cycles": step_cycles,
         "step_cycles_mean": number(&bench_out, "step_cycles_mean"),
         "macs": macs,
@@ -373,7 +368,9 @@ fn avr_report(json: bool) -> Result<bool, Failure> {
         "panic_symbols": panics.len(),
         "budgets_ok": ok,
         "budget_failures": broken,
-        "goals_missed": goals_missed,
+        // Kept for consumers of the JSON: the cycle goals are budgets now, so nothing is
+        // ever only "missed".
+        "goals_missed": Vec::<String>::new(),
     });
     if json {
         println!("{report}");
@@ -382,9 +379,6 @@ fn avr_report(json: bool) -> Result<bool, Failure> {
     }
     for b in &broken {
         eprintln!("budget exceeded: {b}");
-    }
-    for g in &goals_missed {
-        eprintln!("goal missed (not failing): {g}");
     }
     Ok(ok)
 }
@@ -402,11 +396,12 @@ fn print_table(report: &Value) {
             format!("with stack, budget {RAM_BUDGET}"),
         ),
         ("stack_peak_bytes", String::new()),
-        ("step_cycles", format!("goal {STEP_CYCLES_GOAL}")),
+        ("stack_peak_boot_bytes", "during boot".to_string()),
+        ("step_cycles", format!("budget {STEP_CYCLES_BUDGET}")),
         ("step_cycles_mean", String::new()),
         ("macs", String::new()),
         ("dot_cycles", "per step".to_string()),
-        ("cycles_per_mac", format!("goal {CYCLES_PER_MAC_GOAL}")),
+        ("cycles_per_mac", format!("budget {CYCLES_PER_MAC_BUDGET}")),
         ("rx_cycles", "one message".to_string()),
         ("boot_cycles", "image check".to_string()),
         ("dot_selftest", String::new()),

@@ -42,13 +42,17 @@ impl ImageStore for Timed {
 
 impl WeightStore for Timed {
     fn dot_i8(&self, offset: usize, x: &[i8]) -> i32 {
+        self.dot2_i8(offset, x, &[])
+    }
+
+    fn dot2_i8(&self, offset: usize, a: &[i8], b: &[i8]) -> i32 {
         // SAFETY: single-threaded; the interrupt never touches these.
         unsafe {
             if !addr_of!(TIMING).read_volatile() {
-                return self.0.dot_i8(offset, x);
+                return self.0.dot2_i8(offset, a, b);
             }
             let t0 = cycles::now();
-            let r = self.0.dot_i8(offset, x);
+            let r = self.0.dot2_i8(offset, a, b);
             let t1 = cycles::now();
             let p = addr_of_mut!(DOT_CYCLES);
             p.write(p.read() + t1.wrapping_sub(t0));
@@ -86,7 +90,7 @@ impl Hal for BenchHal {
     }
 }
 
-static mut CONTROLLER: KiloController<Timed> = KiloController::empty(ControllerConfig::DEFAULT);
+static mut CONTROLLER: KiloController<Timed> = KiloController::empty(ControllerConfig::ZERO);
 
 /// Runs `STEPS` control steps; returns the worst and total cycles of the ticks that ran one,
 /// and the worst cycles of one received message.
@@ -139,6 +143,7 @@ pub extern "C" fn main() -> ! {
     );
     let controller = slot;
     let boot_cycles = cycles::now().wrapping_sub(t0);
+    let boot_peak = stack::peak();
     if let Status::Fault(fault) = controller.status() {
         uart::str("error=policy_refused ");
         uart::field("fault_code", fault.code() as u32);
@@ -163,6 +168,7 @@ pub extern "C" fn main() -> ! {
     uart::field("rx_cycles", rx);
     uart::field("boot_cycles", boot_cycles);
     uart::field("stack_peak", peak as u32);
+    uart::field("stack_peak_boot", boot_peak as u32);
     uart::field("ram_static", stack::static_bytes() as u32);
     uart::newline();
     uart::str("done\n");

@@ -1,5 +1,6 @@
 //! The simavr check of the int8 kernel: `dot_selftest=PASS|FAIL` against a plain loop on random
-//! vectors (lengths 0..=512, random flash offsets, all-extreme and random inputs), then
+//! vectors (lengths 0..=512, random flash offsets, all-extreme and random inputs; each whole
+//! and split in two pieces at a random point), then
 //! `kernel n=... cycles=...` for single dot products of a few lengths.
 #![no_std]
 #![no_main]
@@ -31,7 +32,14 @@ fn selftest() {
             };
         }
         let xs = x.get(..n).unwrap_or(&[]);
-        if dot::dot_progmem(store.addr(off), xs) != dot::dot_reference(store.addr(off), xs) {
+        let want = dot::dot_reference(store.addr(off), xs);
+        if dot::dot_progmem(store.addr(off), xs) != want {
+            fails += 1;
+        }
+        // The same input in two pieces (as the history ring hands it over).
+        let split = (next() as usize) % (n + 1);
+        let (a, b) = xs.split_at_checked(split).unwrap_or((xs, &[]));
+        if dot::dot2_progmem(store.addr(off), a, b) != want {
             fails += 1;
         }
     }

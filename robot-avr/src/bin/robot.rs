@@ -14,7 +14,7 @@ robot_avr::progmem!(static IMAGE = robot_avr::DEFAULT_IMAGE;);
 // The controller lives in .bss, not in main's frame: AVR reaches stack slots past 63 bytes
 // only through long pointer arithmetic, and a by-value controller was copied several times
 // over in the frame (2 KB of stack, more than the chip has).
-static mut CONTROLLER: KiloController = KiloController::empty(ControllerConfig::DEFAULT);
+static mut CONTROLLER: KiloController = KiloController::empty(ControllerConfig::ZERO);
 
 #[no_mangle]
 pub extern "C" fn main() -> ! {
