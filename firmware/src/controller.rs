@@ -47,6 +47,7 @@ impl ControllerConfig {
             turn_ticks_per_step_q8: 0,
             forward_ticks_per_step_q8: 0,
             spinup_ticks: 0,
+            min_period_ticks: 0,
             calibration: crate::motion::Calibration {
                 turn_left: 0,
                 turn_right: 0,
@@ -333,7 +334,11 @@ impl<S: WeightStore, const N: usize, const HIST: usize, const W: usize> Controll
             None if now < self.first_step_at => return self.idle(),
             None => u32::MAX,
         };
-        if elapsed >= self.schedule.duration() {
+        let period = self
+            .schedule
+            .duration()
+            .max(self.config.motion.min_period_ticks as u32);
+        if elapsed >= period {
             self.control_step();
             self.schedule_start = Some(now);
         }

@@ -46,6 +46,10 @@ pub struct MotionConfig {
     pub forward_ticks_per_step_q8: u16,
     /// Full-power kick before each phase (kilolib's `spinup_motors` is 15 ms: one tick).
     pub spinup_ticks: u8,
+    /// Shortest control step in ticks (default 16, one tx period): a policy that stands still
+    /// re-decides twice a second instead of every tick, and its neighbours have been heard
+    /// again by then.
+    pub min_period_ticks: u8,
     /// Motor duties.
     pub calibration: Calibration,
 }
@@ -56,6 +60,7 @@ impl MotionConfig {
         turn_ticks_per_step_q8: 250,
         forward_ticks_per_step_q8: 109,
         spinup_ticks: 1,
+        min_period_ticks: 16,
         calibration: Calibration::TYPICAL,
     };
 }

@@ -198,3 +198,36 @@ fn robot_drives_its_hal() {
     }
     assert!(seen_motion);
 }
+
+#[test]
+fn a_standing_policy_still_waits_one_period_between_steps() {
+    let task = TaskKind::Graph;
+    let obs = ObservationSpec::paper(task);
+    let mut mlp = random_mlp(&obs, &[4], 1);
+    for layer in &mut mlp.layers {
+        layer.weights.iter_mut().for_each(|w| *w = 0.0);
+        layer.bias.iter_mut().for_each(|b| *b = 0.0);
+    }
+    let zero = vec![0i8; obs.input_len()];
+    let x = dequantize_input(&obs, &ActionSpec::PAPER, &zero);
+    let calib = Calibration::record(&mlp, [x.as_slice()]);
+    let bytes = quantize(&mlp, task, obs, ActionSpec::PAPER, &calib)
+        .unwrap()
+        .to_bytes()
+        .unwrap();
+    let config = ControllerConfig {
+        start_jitter: 0,
+        ..Default::default()
+    };
+    let mut bot = Bot::new(&bytes, config);
+    for t in 0..160 {
+        let cmd = bot.step(t);
+        assert_eq!((cmd.left, cmd.right), (0, 0));
+    }
+    assert_eq!(bot.action(), firmware::ActionQ { r: 0, phi: 0 });
+    assert_eq!(
+        bot.control_steps(),
+        10,
+        "one control step per 16-tick period"
+    );
+}
