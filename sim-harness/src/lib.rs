@@ -4,7 +4,9 @@
 //! trainer steps many environments as a batch at training speed, and the Kilobot world
 //! ([`kilobot`]), where every robot is an instance of the firmware controller, unchanged, against
 //! a simulated IR channel and motor model. Both build observations with the firmware crate's
-//! histogram and history code (there is no second implementation here).
+//! histogram and history code (there is no second implementation here). [`testkit`] makes
+//! the Kilobot world a test tool: a scenario builder with assertion helpers for users' own
+//! tests, the CI gate behind `sim-harness check`, and tick-by-tick traces.
 //!
 //! It must not learn (that is the trainer's) or re-implement robot logic.
 
@@ -12,3 +14,4 @@ pub mod kilobot;
 pub mod paper;
 pub mod render;
 pub mod rng;
+pub mod testkit;

@@ -4,14 +4,22 @@
 //! unchanged `firmware::Robot`), with a progress bar on stderr and, with `--json`, one JSON
 //! object on stdout. `sim-harness random-image` writes a seeded random (untrained) image for
 //! smoke runs. `sim-harness render` runs one episode (paper or Kilobot world) and writes PNG
-//! frames and an animated GIF of it (`sim_harness::render`). Bad flags or a bad image: one line
-//! on stderr, exit code 2.
+//! frames and an animated GIF of it (`sim_harness::render`). `sim-harness check` is `run` as a
+//! CI gate (`sim_harness::testkit`): thresholds on its figures, exit 0 when all hold, 1 with a
+//! table of the failures, `--junit FILE` for CI. `--trace FILE` on `run` and `check` records
+//! every tick (`sim_harness::testkit::trace`). Bad flags or a bad image: one line on stderr,
+//! exit code 2.
 
 use clap::{Parser, Subcommand, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
 use policy_format::TaskKind;
-use sim_harness::kilobot::{self, Boundary, EvalError, EvalReport, KilobotConfig};
+use sim_harness::kilobot::{
+    self, Boundary, EpisodeObserver, EpisodeReport, EvalError, EvalReport, KilobotConfig, World,
+};
 use sim_harness::render::{self, RenderError, RenderOptions, RenderWorld};
+use sim_harness::testkit::{junit_xml, parse_step_value, GateReport, Threshold, TraceWriter};
+use std::fs::File;
+use std::io::BufWriter;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -29,6 +37,8 @@ struct Cli {
 enum Command {
     /// Evaluate a policy image as firmware in the Kilobot world.
     Run(RunArgs),
+    /// `run` as a CI gate: exit 0 when every threshold holds, 1 with a table of the failures.
+    Check(CheckArgs),
     /// Write a seeded random (untrained) policy image, for smoke runs.
     RandomImage(RandomImageArgs),
     /// Render one episode as PNG frames and an animated GIF (the paper's Figures 2 and 3).
@@ -117,6 +127,31 @@ struct RunArgs {
     /// Print one JSON object on stdout.
     #[arg(long)]
     json: bool,
+    /// Record every tick (poses, messages, motor commands) to this file
+    /// (format: sim_harness::testkit::trace).
+    #[arg(long)]
+    trace: Option<PathBuf>,
+}
+
+#[derive(clap::Args, Debug)]
+struct CheckArgs {
+    #[command(flatten)]
+    run: RunArgs,
+    /// Graph: mean edges at control step STEP at least N, as STEP=N (repeatable).
+    #[arg(long = "min-edges-at", value_name = "STEP=N", value_parser = parse_step_value)]
+    min_edges_at: Vec<(u32, f64)>,
+    /// Mean return at least this.
+    #[arg(long, allow_negative_numbers = true)]
+    min_return: Option<f64>,
+    /// Body contacts started per control step at most this.
+    #[arg(long, value_parser = non_negative)]
+    max_collisions_per_step: Option<f64>,
+    /// Localization: mean fraction localized at the end at least this.
+    #[arg(long, value_parser = probability)]
+    min_localized_at_end: Option<f64>,
+    /// Write a JUnit XML report (one testcase per threshold) to this file.
+    #[arg(long)]
+    junit: Option<PathBuf>,
 }
 
 #[derive(clap::Args, Debug)]
@@ -223,13 +258,51 @@ fn config_for(args: &RunArgs) -> KilobotConfig {
     config
 }
 
-fn run(args: &RunArgs) -> Result<(), Failure> {
+/// The progress bar and, with `--trace`, the trace writer, over every episode.
+struct CliObserver {
+    bar: ProgressBar,
+    trace: Option<TraceWriter<BufWriter<File>>>,
+}
+
+impl EpisodeObserver for CliObserver {
+    fn start(&mut self, episode: usize, seed: u64, world: &mut World) {
+        if let Some(t) = &mut self.trace {
+            t.start(episode, seed, world);
+        }
+    }
+
+    fn step(&mut self, _step: u32, _world: &World) {
+        self.bar.inc(1);
+    }
+
+    fn tick(&mut self, world: &mut World) {
+        if let Some(t) = &mut self.trace {
+            t.tick(world);
+        }
+    }
+
+    fn end(&mut self, report: &EpisodeReport) {
+        if let Some(t) = &mut self.trace {
+            t.end(report);
+        }
+    }
+}
+
+/// Reads and checks the image, evaluates it (with a progress bar and the trace, if asked).
+fn evaluate(args: &RunArgs) -> Result<(EvalReport, Vec<EpisodeReport>), Failure> {
     let bytes = std::fs::read(&args.policy)
         .map_err(|e| Failure(2, format!("cannot read {}: {e}", args.policy.display())))?;
     let task = TaskKind::from(args.task);
     let config = config_for(args);
     let image_error = |e: EvalError| Failure(2, format!("{}: {e}", args.policy.display()));
     kilobot::eval::check_image(&bytes, task).map_err(image_error)?;
+    let trace = match &args.trace {
+        Some(p) => Some(
+            TraceWriter::create(p, args.seed, config.episode_steps)
+                .map_err(|e| Failure(2, format!("cannot create {}: {e}", p.display())))?,
+        ),
+        None => None,
+    };
     let total = args.episodes as u64 * config.episode_steps as u64;
     let bar = ProgressBar::new(total);
     if let Ok(style) = ProgressStyle::with_template(
@@ -237,17 +310,23 @@ fn run(args: &RunArgs) -> Result<(), Failure> {
     ) {
         bar.set_style(style);
     }
-    let report = kilobot::evaluate_with_progress(
-        &bytes,
-        &config,
-        task,
-        args.agents as usize,
-        args.episodes as usize,
-        args.seed,
-        &mut || bar.inc(1),
-    )
-    .map_err(image_error)?;
-    bar.finish_and_clear();
+    let mut observer = CliObserver { bar, trace };
+    let run = (args.agents as usize, args.episodes as usize, args.seed);
+    let result = kilobot::evaluate_observed(&bytes, &config, task, run, &mut observer)
+        .map_err(image_error)?;
+    observer.bar.finish_and_clear();
+    if let (Some(t), Some(p)) = (observer.trace, &args.trace) {
+        let n = t
+            .finish()
+            .map_err(|e| Failure(1, format!("cannot write {}: {e}", p.display())))?;
+        eprintln!("trace: {} ({n} bytes)", p.display());
+    }
+    Ok(result)
+}
+
+fn run(args: &RunArgs) -> Result<(), Failure> {
+    let config = config_for(args);
+    let (report, _) = evaluate(args)?;
     if args.json {
         let mut value = serde_json::to_value(&report)
             .map_err(|e| Failure(1, format!("cannot encode the report: {e}")))?;
@@ -266,6 +345,67 @@ fn run(args: &RunArgs) -> Result<(), Failure> {
         print_summary(&report);
     }
     Ok(())
+}
+
+fn thresholds(args: &CheckArgs) -> Result<Vec<Threshold>, Failure> {
+    let mut t: Vec<Threshold> = args
+        .min_edges_at
+        .iter()
+        .map(|&(step, edges)| Threshold::MinEdgesAt { step, edges })
+        .collect();
+    t.extend(args.min_return.map(Threshold::MinReturn));
+    t.extend(
+        args.max_collisions_per_step
+            .map(Threshold::MaxCollisionsPerStep),
+    );
+    t.extend(args.min_localized_at_end.map(Threshold::MinLocalizedAtEnd));
+    if t.is_empty() {
+        return Err(Failure(
+            2,
+            "check needs at least one threshold (--min-edges-at, --min-return, --max-collisions-per-step, --min-localized-at-end)".into(),
+        ));
+    }
+    let task = TaskKind::from(args.run.task);
+    for x in &t {
+        x.validate(task, args.run.episode_steps)
+            .map_err(|m| Failure(2, m))?;
+    }
+    Ok(t)
+}
+
+fn check(args: &CheckArgs) -> Result<(), Failure> {
+    let thresholds = thresholds(args)?;
+    let started = std::time::Instant::now();
+    let (report, episodes) = evaluate(&args.run)?;
+    let gate = GateReport::judge(&thresholds, report, &episodes, args.run.trace.clone());
+    if let Some(path) = &args.junit {
+        let xml = junit_xml(&gate, started.elapsed().as_secs_f64());
+        std::fs::write(path, xml)
+            .map_err(|e| Failure(2, format!("cannot write {}: {e}", path.display())))?;
+    }
+    if args.run.json {
+        let value = serde_json::to_string(&gate)
+            .map_err(|e| Failure(1, format!("cannot encode the report: {e}")))?;
+        println!("{value}");
+    } else {
+        println!("check: {}", gate.describe());
+        print!("{}", gate.table(false));
+    }
+    if gate.passed {
+        return Ok(());
+    }
+    eprintln!(
+        "check failed: {} of {} thresholds ({})",
+        gate.failed,
+        gate.thresholds.len(),
+        gate.describe()
+    );
+    eprint!("{}", gate.table(true));
+    match &args.run.trace {
+        Some(p) => eprintln!("trace of the run: {}", p.display()),
+        None => eprintln!("no trace recorded (rerun with --trace FILE)"),
+    }
+    Err(Failure(1, String::new()))
 }
 
 fn print_summary(r: &EvalReport) {
@@ -403,13 +543,16 @@ fn main() -> ExitCode {
     };
     let result = match &cli.command {
         Command::Run(args) => run(args),
+        Command::Check(args) => check(args),
         Command::RandomImage(args) => random_image(args),
         Command::Render(args) => render(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(Failure(code, msg)) => {
-            eprintln!("error: {msg}");
+            if !msg.is_empty() {
+                eprintln!("error: {msg}");
+            }
             ExitCode::from(code)
         }
     }

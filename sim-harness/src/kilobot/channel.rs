@@ -87,6 +87,36 @@ impl ChannelStats {
     }
 }
 
+/// What happened to one broadcast attempt or one reception.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, serde::Deserialize)]
+pub enum ChannelEventKind {
+    /// The attempt lost contention (the sender retries later).
+    Collided,
+    /// The broadcast went out.
+    Sent,
+    /// A receiver in range dropped it.
+    Lost,
+    /// The receiver's firmware accepted it.
+    Delivered,
+    /// The receiver's firmware rejected it (bad CRC or foreign type).
+    Rejected,
+}
+
+/// One entry of the channel's event log ([`Channel::record_events`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ChannelEvent {
+    /// What happened.
+    pub kind: ChannelEventKind,
+    /// Sending node (robots by index, then the beacon).
+    pub from: usize,
+    /// Receiving node; `None` for `Collided` and `Sent`.
+    pub to: Option<usize>,
+    /// Distance estimate handed to the firmware, mm (0 for `Collided`, `Sent`, `Lost`).
+    pub distance_mm: u16,
+    /// Whether the channel flipped a bit (`Delivered` or `Rejected` only).
+    pub corrupted: bool,
+}
+
 /// The channel's state: each emitter's next attempt, each receiver's distance gain.
 #[derive(Debug, Clone)]
 pub struct Channel {
@@ -96,6 +126,7 @@ pub struct Channel {
     rng: WorldRng,
     stats: ChannelStats,
     attempting: Vec<bool>,
+    events: Option<Vec<ChannelEvent>>,
 }
 
 impl Channel {
@@ -115,6 +146,32 @@ impl Channel {
             rng,
             stats: ChannelStats::default(),
             attempting: vec![false; nodes],
+            events: None,
+        }
+    }
+
+    /// Starts (or stops) logging every attempt and reception as a [`ChannelEvent`]; off by
+    /// default. Logging draws nothing, so it does not change a seeded run.
+    pub fn record_events(&mut self, on: bool) {
+        self.events = on.then(Vec::new);
+    }
+
+    /// Moves the events logged since the last call into `out` (nothing when logging is off).
+    pub fn take_events(&mut self, out: &mut Vec<ChannelEvent>) {
+        if let Some(events) = &mut self.events {
+            out.append(events);
+        }
+    }
+
+    fn log(&mut self, kind: ChannelEventKind, from: usize, to: Option<usize>, d: u16, c: bool) {
+        if let Some(events) = &mut self.events {
+            events.push(ChannelEvent {
+                kind,
+                from,
+                to,
+                distance_mm: d,
+                corrupted: c,
+            });
         }
     }
 
@@ -174,11 +231,13 @@ impl Channel {
                 || self.rng.next_u64().is_multiple_of(k as u64 + 1);
             if !wins {
                 self.stats.collided += 1;
+                self.log(ChannelEventKind::Collided, i, None, 0, false);
                 self.next_tx[i] = now + self.config.retry_ticks.max(1);
                 continue;
             }
             self.stats.sent += 1;
             self.stats.sent_by_contenders[bucket] += 1;
+            self.log(ChannelEventKind::Sent, i, None, 0, false);
             self.next_tx[i] = now + self.config.tx_period_ticks.max(1);
             for j in 0..n {
                 if j == i || !nodes[j].receives {
@@ -191,6 +250,7 @@ impl Channel {
                 self.stats.receptions += 1;
                 if self.draw(self.config.loss_probability) {
                     self.stats.lost += 1;
+                    self.log(ChannelEventKind::Lost, i, Some(j), 0, false);
                     continue;
                 }
                 let distance_mm = self.estimate(j, d);
@@ -209,11 +269,14 @@ impl Channel {
                     true_distance_mm: d,
                     corrupted,
                 };
-                if deliver(&rx) {
+                let kind = if deliver(&rx) {
                     self.stats.delivered += 1;
+                    ChannelEventKind::Delivered
                 } else {
                     self.stats.rejected += 1;
-                }
+                    ChannelEventKind::Rejected
+                };
+                self.log(kind, i, Some(j), distance_mm, corrupted);
             }
         }
     }

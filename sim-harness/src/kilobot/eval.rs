@@ -189,6 +189,114 @@ fn state_reward(world: &World) -> f64 {
     }
 }
 
+/// Watches an episode as it runs: per-step metrics, traces, progress bars. Every method has
+/// an empty default, so an observer implements only what it needs.
+pub trait EpisodeObserver {
+    /// Called once per episode before its first tick (`episode` counts from 0; `seed` is the
+    /// episode's own seed, the one its world was built from).
+    fn start(&mut self, _episode: usize, _seed: u64, _world: &mut World) {}
+    /// The swarm completed control step `step` (1-based), measured on the world the firmware
+    /// just acted on; also called for the steps a truncated episode pads with its last state.
+    fn step(&mut self, _step: u32, _world: &World) {}
+    /// After each tick's physics (the world's clock has advanced).
+    fn tick(&mut self, _world: &mut World) {}
+    /// The episode is over.
+    fn end(&mut self, _report: &EpisodeReport) {}
+}
+
+/// The observer that watches nothing.
+impl EpisodeObserver for () {}
+
+/// A progress callback as an observer: called once per completed swarm step.
+struct Progress<'a>(&'a mut dyn FnMut());
+
+impl EpisodeObserver for Progress<'_> {
+    fn step(&mut self, _step: u32, _world: &World) {
+        (self.0)()
+    }
+}
+
+/// What [`drive_episode`] measured so far: the state reward per completed swarm step and the
+/// summed action norms.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct EpisodeProgress {
+    /// State reward at each completed control step `1..`.
+    pub state_at: Vec<f64>,
+    /// Summed action norms over every robot's first `steps` actions.
+    pub action_norm_sum: f64,
+}
+
+/// Advances `world` tick by tick until the swarm has completed `steps` control steps or the
+/// clock reaches `tick_limit`, scoring each completed step (see the module docs).
+pub fn drive_episode(
+    world: &mut World,
+    bounds: &ActionSpec,
+    steps: u32,
+    tick_limit: u32,
+    observer: &mut dyn EpisodeObserver,
+) -> EpisodeProgress {
+    let mut seen = vec![0u32; world.robots().len()];
+    let mut p = EpisodeProgress {
+        state_at: Vec::with_capacity(steps.min(100_000) as usize),
+        action_norm_sum: 0.0,
+    };
+    while (p.state_at.len() as u32) < steps && world.now() < tick_limit {
+        world.step_firmware();
+        let mut completed = u32::MAX;
+        for (r, last) in world.robots().iter().zip(seen.iter_mut()) {
+            let c = &r.firmware.controller;
+            let now_steps = c.control_steps();
+            if now_steps > *last && now_steps <= steps {
+                let [a_r, a_phi] = c.action().to_real(bounds);
+                p.action_norm_sum += (a_r as f64).hypot(a_phi as f64);
+            }
+            *last = now_steps;
+            completed = completed.min(now_steps.saturating_sub(1));
+        }
+        while (p.state_at.len() as u32) < completed.min(steps) {
+            p.state_at.push(state_reward(world));
+            observer.step(p.state_at.len() as u32, world);
+        }
+        world.step_physics();
+        observer.tick(world);
+    }
+    p
+}
+
+/// Closes an episode: pads `progress` to `steps` with the last state (a truncated episode),
+/// computes the return and collects the world's counters.
+pub fn finish_episode(
+    world: &World,
+    mut progress: EpisodeProgress,
+    steps: u32,
+    observer: &mut dyn EpisodeObserver,
+) -> EpisodeReport {
+    let truncated = (progress.state_at.len() as u32) < steps;
+    while (progress.state_at.len() as u32) < steps {
+        progress.state_at.push(state_reward(world));
+        observer.step(progress.state_at.len() as u32, world);
+    }
+    let state_at = progress.state_at;
+    let ret = state_at.iter().sum::<f64>() - ACTION_PENALTY * progress.action_norm_sum;
+    let m = world.robots().len().max(1) as f64;
+    let localized = world.localized_truth().iter().filter(|&&l| l).count() as f64;
+    let report = EpisodeReport {
+        ret,
+        state_at,
+        action_norm_sum: progress.action_norm_sum,
+        localized_fraction: localized / m,
+        firmware_localized_fraction: world.localized_firmware() as f64 / m,
+        ticks: world.now(),
+        truncated,
+        messages: world.channel_stats(),
+        collisions: world.collisions(),
+        wall_contacts: world.wall_contacts(),
+        max_overlap_mm: world.max_overlap_mm(),
+    };
+    observer.end(&report);
+    report
+}
+
 /// Runs one episode of `agents` robots from `seed`; `on_step` is called once per completed
 /// swarm control step.
 pub fn run_episode(
@@ -200,52 +308,32 @@ pub fn run_episode(
     seed: u64,
     on_step: &mut dyn FnMut(),
 ) -> Result<EpisodeReport, EvalError> {
+    run_episode_observed(
+        image,
+        bounds,
+        config,
+        task,
+        agents,
+        (0, seed),
+        &mut Progress(on_step),
+    )
+}
+
+/// [`run_episode`] for episode `index` of a run, with an observer.
+pub fn run_episode_observed(
+    image: &SharedImage,
+    bounds: &ActionSpec,
+    config: &KilobotConfig,
+    task: TaskKind,
+    agents: usize,
+    (index, seed): (usize, u64),
+    observer: &mut dyn EpisodeObserver,
+) -> Result<EpisodeReport, EvalError> {
     let mut world = World::new(image, config, task, agents, seed)?;
+    observer.start(index, seed, &mut world);
     let steps = config.episode_steps;
-    let cap = tick_cap(config);
-    let mut seen = vec![0u32; agents];
-    let mut state_at = Vec::with_capacity(steps as usize);
-    let mut action_norm_sum = 0.0;
-    while (state_at.len() as u32) < steps && world.now() < cap {
-        world.step_firmware();
-        let mut completed = u32::MAX;
-        for (r, last) in world.robots().iter().zip(seen.iter_mut()) {
-            let c = &r.firmware.controller;
-            let now_steps = c.control_steps();
-            if now_steps > *last && now_steps <= steps {
-                let [a_r, a_phi] = c.action().to_real(bounds);
-                action_norm_sum += (a_r as f64).hypot(a_phi as f64);
-            }
-            *last = now_steps;
-            completed = completed.min(now_steps.saturating_sub(1));
-        }
-        while (state_at.len() as u32) < completed.min(steps) {
-            state_at.push(state_reward(&world));
-            on_step();
-        }
-        world.step_physics();
-    }
-    let truncated = (state_at.len() as u32) < steps;
-    while (state_at.len() as u32) < steps {
-        state_at.push(state_reward(&world));
-        on_step();
-    }
-    let ret = state_at.iter().sum::<f64>() - ACTION_PENALTY * action_norm_sum;
-    let m = agents.max(1) as f64;
-    let localized = world.localized_truth().iter().filter(|&&l| l).count() as f64;
-    Ok(EpisodeReport {
-        ret,
-        state_at,
-        action_norm_sum,
-        localized_fraction: localized / m,
-        firmware_localized_fraction: world.localized_firmware() as f64 / m,
-        ticks: world.now(),
-        truncated,
-        messages: world.channel_stats(),
-        collisions: world.collisions(),
-        wall_contacts: world.wall_contacts(),
-        max_overlap_mm: world.max_overlap_mm(),
-    })
+    let progress = drive_episode(&mut world, bounds, steps, tick_cap(config), observer);
+    Ok(finish_episode(&world, progress, steps, observer))
 }
 
 /// Runs `episodes` episodes of the image as firmware on `agents` robots; the library entry
@@ -280,6 +368,19 @@ pub fn evaluate_with_progress(
     seed: u64,
     on_step: &mut dyn FnMut(),
 ) -> Result<EvalReport, EvalError> {
+    let run = (agents, episodes, seed);
+    evaluate_observed(image_bytes, config, task, run, &mut Progress(on_step)).map(|(r, _)| r)
+}
+
+/// [`evaluate`] of `(agents, episodes, seed)` with an observer over every episode; returns the
+/// summary and each episode's report (the same episodes, from the same seeds, as [`evaluate`]).
+pub fn evaluate_observed(
+    image_bytes: &[u8],
+    config: &KilobotConfig,
+    task: TaskKind,
+    (agents, episodes, seed): (usize, usize, u64),
+    observer: &mut dyn EpisodeObserver,
+) -> Result<(EvalReport, Vec<EpisodeReport>), EvalError> {
     let bounds = check_image(image_bytes, task)?;
     if episodes == 0 {
         return Err(EvalError::NoEpisodes);
@@ -287,11 +388,18 @@ pub fn evaluate_with_progress(
     let image = SharedImage::new(image_bytes);
     let reports = (0..episodes)
         .map(|e| {
-            let episode_seed = stream(seed, e as u64).next_u64();
-            run_episode(&image, &bounds, config, task, agents, episode_seed, on_step)
+            let episode_seed = episode_seed(seed, e);
+            let at = (e, episode_seed);
+            run_episode_observed(&image, &bounds, config, task, agents, at, observer)
         })
         .collect::<Result<Vec<_>, _>>()?;
-    Ok(summarize(&reports, config, task, agents, seed, image_bytes))
+    let summary = summarize(&reports, config, task, agents, seed, image_bytes);
+    Ok((summary, reports))
+}
+
+/// The seed of episode `index` of a run seeded `seed`.
+pub fn episode_seed(seed: u64, index: usize) -> u64 {
+    stream(seed, index as u64).next_u64()
 }
 
 fn mean(v: impl Iterator<Item = f64>) -> f64 {

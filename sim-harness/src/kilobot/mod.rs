@@ -30,12 +30,15 @@ pub mod motion;
 pub mod world;
 
 pub use arena::{Arena, Body, Point};
-pub use channel::{Channel, ChannelStats, Node, Reception};
+pub use channel::{Channel, ChannelEvent, ChannelEventKind, ChannelStats, Node, Reception};
 pub use config::{
     ArenaConfig, BeaconConfig, Boundary, ChannelConfig, CollisionConfig, DistanceNoise,
     KilobotConfig, MotorModel, Units, BODY_DIAMETER_MM, TICKS_PER_SECOND,
 };
-pub use eval::{evaluate, evaluate_with_progress, EpisodeReport, EvalError, EvalReport};
+pub use eval::{
+    evaluate, evaluate_observed, evaluate_with_progress, EpisodeObserver, EpisodeReport, EvalError,
+    EvalReport,
+};
 pub use hal::{SharedImage, SimController, SimFirmware, SimHal};
 pub use image::random_policy_image;
 pub use motion::{Pose, RobotTraits};
