@@ -1,7 +1,10 @@
 //! The command line: one subcommand per task, each with its own argument struct and module.
 //! Add a subcommand by adding a variant to [`Command`] and an arm to [`run`].
 
+use crate::bench_env::{self, BenchEnvArgs};
 use crate::bench_update::{self, BenchUpdateArgs};
+use crate::eval_cmd::{self, EvalArgs};
+use crate::train_cmd::{self, TrainArgs};
 use clap::{Parser, Subcommand};
 
 /// Guided swarm DDPG on the host.
@@ -16,13 +19,22 @@ pub struct Cli {
 /// The subcommands.
 #[derive(Debug, Subcommand)]
 pub enum Command {
+    /// Train a policy with guided DDPG (default: graph task, 4 agents, firmware preset).
+    Train(TrainArgs),
+    /// Evaluate a checkpoint, a policy image or a baseline.
+    Eval(EvalArgs),
     /// Time guided DDPG updates on random graph-task batches.
     BenchUpdate(BenchUpdateArgs),
+    /// Time the paper world's batched environment step.
+    BenchEnv(BenchEnvArgs),
 }
 
 /// Runs one parsed command line.
 pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
+        Command::Train(args) => train_cmd::run(&args).map(|_| ()),
+        Command::Eval(args) => eval_cmd::run(&args),
         Command::BenchUpdate(args) => bench_update::run(&args),
+        Command::BenchEnv(args) => bench_env::run(&args),
     }
 }

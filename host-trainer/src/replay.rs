@@ -11,6 +11,9 @@
 
 use rand_core::RngCore;
 
+/// Longest history (frames) a replay memory serves.
+pub const MAX_HISTORY: usize = 64;
+
 /// Sizes of everything a slot holds.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct ReplayShape {
@@ -78,7 +81,14 @@ pub struct Replay {
 impl Replay {
     /// A memory for at least `transitions` transitions (rounded up to whole slots).
     /// `frame_scales` gives the real value of one step of each frame element.
+    ///
+    /// # Panics
+    /// If `shape.history` exceeds [`MAX_HISTORY`].
     pub fn new(shape: ReplayShape, transitions: usize, frame_scales: &[f32]) -> Self {
+        assert!(
+            shape.history <= MAX_HISTORY,
+            "history longer than {MAX_HISTORY}"
+        );
         let capacity = transitions.div_ceil(shape.envs).max(2);
         let e = shape.envs;
         let scales = (0..shape.history_dim())
@@ -165,14 +175,29 @@ impl Replay {
             .then_some(j)
     }
 
-    /// Writes agent `agent`'s dequantized history at slot `k`, env `env` into `out`.
-    fn history_into(&self, k: usize, env: usize, agent: usize, out: &mut [f32]) {
+    /// The slots holding the η frames of the history at slot `k` (oldest first; `None` before
+    /// the episode started).
+    fn history_slots(&self, k: usize) -> [Option<usize>; MAX_HISTORY] {
+        let mut slots = [None; MAX_HISTORY];
+        let eta = self.shape.history;
+        for (slot, out) in slots.iter_mut().enumerate().take(eta) {
+            *out = self.earlier(k, eta - 1 - slot);
+        }
+        slots
+    }
+
+    /// Writes agent `agent`'s dequantized history from `slots` (see
+    /// [`Replay::history_slots`]) for env `env` into `out`.
+    fn history_into(&self, slots: &[Option<usize>], env: usize, agent: usize, out: &mut [f32]) {
         let sh = &self.shape;
         let f = sh.frame_len;
-        for slot in 0..sh.history {
-            let dst = &mut out[slot * f..(slot + 1) * f];
-            let scales = &self.scales[slot * f..(slot + 1) * f];
-            match self.earlier(k, sh.history - 1 - slot) {
+        for (slot, (dst, scales)) in out
+            .chunks_exact_mut(f)
+            .zip(self.scales.chunks_exact(f))
+            .enumerate()
+            .take(sh.history)
+        {
+            match slots[slot] {
                 Some(j) => {
                     let at = ((j * sh.envs + env) * sh.agents + agent) * f;
                     for ((d, &q), &s) in dst.iter_mut().zip(&self.frames[at..at + f]).zip(scales) {
@@ -220,21 +245,112 @@ impl Replay {
                 }
             };
             let k2 = (k + 1) % self.capacity;
-            let row = |buf: &[f32], slot: usize, width: usize| {
+            let copy = |dst: &mut [f32], buf: &[f32], slot: usize, width: usize| {
                 let at = (slot * sh.envs + env) * width;
-                buf[at..at + width].to_vec()
+                dst.copy_from_slice(&buf[at..at + width]);
             };
-            out.s[b * s_dim..(b + 1) * s_dim].copy_from_slice(&row(&self.states, k, s_dim));
-            out.s2[b * s_dim..(b + 1) * s_dim].copy_from_slice(&row(&self.states, k2, s_dim));
-            out.a[b * m * 2..(b + 1) * m * 2].copy_from_slice(&row(&self.actions, k, m * 2));
+            copy(
+                &mut out.s[b * s_dim..(b + 1) * s_dim],
+                &self.states,
+                k,
+                s_dim,
+            );
+            copy(
+                &mut out.s2[b * s_dim..(b + 1) * s_dim],
+                &self.states,
+                k2,
+                s_dim,
+            );
+            copy(
+                &mut out.a[b * m * 2..(b + 1) * m * 2],
+                &self.actions,
+                k,
+                m * 2,
+            );
             out.r[b] = self.rewards[k * sh.envs + env];
+            let (slots, slots2) = (self.history_slots(k), self.history_slots(k2));
             for i in 0..m {
                 let at = (b * m + i) * h_dim;
-                self.history_into(k, env, i, &mut out.h[at..at + h_dim]);
-                self.history_into(k2, env, i, &mut out.h2[at..at + h_dim]);
+                self.history_into(&slots, env, i, &mut out.h[at..at + h_dim]);
+                self.history_into(&slots2, env, i, &mut out.h2[at..at + h_dim]);
             }
         }
         true
+    }
+}
+
+/// A replay memory's contents, for saving and restoring it whole (checkpoints).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ReplayContents {
+    /// `[slots × E × S]` global states.
+    pub states: Vec<f32>,
+    /// `[slots × E × M × F]` newest frames.
+    pub frames: Vec<i8>,
+    /// `[slots × E × M × 2]` joint actions.
+    pub actions: Vec<f32>,
+    /// `[slots × E]` rewards.
+    pub rewards: Vec<f32>,
+    /// `[slots]` batch-episode of each slot (`u32::MAX`: never written).
+    pub episode: Vec<u32>,
+    /// `[slots]` step within the episode.
+    pub time: Vec<u32>,
+    /// Next slot to write.
+    pub head: usize,
+    /// Slots written in all.
+    pub written: usize,
+}
+
+impl Replay {
+    /// A copy of everything stored (only the slots written so far, so a young memory saves
+    /// small).
+    pub fn contents(&self) -> ReplayContents {
+        let slots = self.written.min(self.capacity);
+        let (e, sh) = (self.shape.envs, self.shape);
+        ReplayContents {
+            states: self.states[..slots * e * sh.state_dim].to_vec(),
+            frames: self.frames[..slots * e * sh.agents * sh.frame_len].to_vec(),
+            actions: self.actions[..slots * e * sh.agents * 2].to_vec(),
+            rewards: self.rewards[..slots * e].to_vec(),
+            episode: self.episode[..slots].to_vec(),
+            time: self.time[..slots].to_vec(),
+            head: self.head,
+            written: self.written,
+        }
+    }
+
+    /// Replaces everything stored with `contents`, saved by [`Replay::contents`] from a memory
+    /// of the same shape and capacity.
+    pub fn restore(&mut self, contents: ReplayContents) -> Result<(), String> {
+        let c = &contents;
+        let (e, sh) = (self.shape.envs, self.shape);
+        let slots = c.written.min(self.capacity);
+        let same = c.states.len() == slots * e * sh.state_dim
+            && c.frames.len() == slots * e * sh.agents * sh.frame_len
+            && c.actions.len() == slots * e * sh.agents * 2
+            && c.rewards.len() == slots * e
+            && c.episode.len() == slots
+            && c.time.len() == slots
+            && c.head < self.capacity
+            && (c.written >= self.capacity || c.head == c.written);
+        if !same {
+            return Err("saved replay memory has a different shape".into());
+        }
+        let put = |dst: &mut Vec<f32>, src: &[f32]| {
+            dst.fill(0.0);
+            dst[..src.len()].copy_from_slice(src);
+        };
+        put(&mut self.states, &c.states);
+        put(&mut self.actions, &c.actions);
+        put(&mut self.rewards, &c.rewards);
+        self.frames.fill(0);
+        self.frames[..c.frames.len()].copy_from_slice(&c.frames);
+        self.episode.fill(u32::MAX);
+        self.episode[..slots].copy_from_slice(&c.episode);
+        self.time.fill(u32::MAX);
+        self.time[..slots].copy_from_slice(&c.time);
+        self.head = c.head;
+        self.written = c.written;
+        Ok(())
     }
 }
 

@@ -55,6 +55,23 @@ impl fmt::Display for UpdateError {
 
 impl std::error::Error for UpdateError {}
 
+/// Writable views of a learner's networks and optimisers ([`GuidedDdpg::parts_mut`]).
+#[derive(Debug)]
+pub struct LearnerParts<'a> {
+    /// The online actor.
+    pub actor: &'a mut Mlp,
+    /// The online critic.
+    pub critic: &'a mut Mlp,
+    /// The target actor.
+    pub actor_target: &'a mut Mlp,
+    /// The target critic.
+    pub critic_target: &'a mut Mlp,
+    /// The actor's Adam state.
+    pub actor_opt: &'a mut Adam,
+    /// The critic's Adam state.
+    pub critic_opt: &'a mut Adam,
+}
+
 /// Preallocated buffers for one batch size, so an update never allocates.
 #[derive(Debug, Clone)]
 struct Scratch {
@@ -186,6 +203,28 @@ impl GuidedDdpg {
     /// Updates applied so far.
     pub fn updates(&self) -> u64 {
         self.updates
+    }
+
+    /// The optimisers of the actor and the critic (checkpoints).
+    pub fn optimisers(&self) -> (&Adam, &Adam) {
+        (&self.actor_opt, &self.critic_opt)
+    }
+
+    /// Every network and optimiser, writable, for restoring a checkpoint.
+    pub fn parts_mut(&mut self) -> LearnerParts<'_> {
+        LearnerParts {
+            actor: &mut self.actor,
+            critic: &mut self.critic,
+            actor_target: &mut self.actor_target,
+            critic_target: &mut self.critic_target,
+            actor_opt: &mut self.actor_opt,
+            critic_opt: &mut self.critic_opt,
+        }
+    }
+
+    /// Sets the update counter (restoring a checkpoint).
+    pub fn set_updates(&mut self, updates: u64) {
+        self.updates = updates;
     }
 
     /// The actor as the exporter's float reference network.

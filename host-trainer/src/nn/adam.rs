@@ -57,6 +57,27 @@ impl Adam {
         self.config
     }
 
+    /// The first- and second-moment estimates, in the parameter layout (checkpoints).
+    pub fn moments(&self) -> (&[f32], &[f32]) {
+        (&self.m, &self.v)
+    }
+
+    /// Restores moments and the step count saved by [`Adam::moments`] and [`Adam::steps`].
+    pub fn restore(&mut self, m: &[f32], v: &[f32], steps: u64) -> Result<(), String> {
+        if m.len() != self.m.len() || v.len() != self.v.len() {
+            return Err(format!(
+                "Adam moments have {}/{} values, expected {}",
+                m.len(),
+                v.len(),
+                self.m.len()
+            ));
+        }
+        self.m.copy_from_slice(m);
+        self.v.copy_from_slice(v);
+        self.steps = steps;
+        Ok(())
+    }
+
     /// `params -= lr * m̂ / (sqrt(v̂) + ε)` after folding `grads` into the moments.
     pub fn step(&mut self, params: &mut [f32], grads: &[f32]) {
         let scalars = self.advance(params, grads);

@@ -1,0 +1,296 @@
+//! `eval`: noise-free episodes of a trained checkpoint (float), a policy image (int8, through
+//! `firmware::inference::forward`), or a baseline, on the paper world with any swarm size.
+
+use crate::nn::Mlp;
+use crate::train::checkpoint;
+use crate::train::config::{one_line, Observation, Task, TrainConfig};
+use crate::train::metrics::EvalSummary;
+use crate::train::policy::{input_mask, ActorPolicy};
+use crate::BadInput;
+use anyhow::Context;
+use clap::{Args, ValueEnum};
+use indicatif::{ProgressBar, ProgressStyle};
+use policy_format::{Capacity, PolicyView, MAX_LAYERS};
+use rand_core::SeedableRng;
+use rand_xoshiro::Xoshiro256PlusPlus;
+use serde::Serialize;
+use sim_harness::paper::{
+    run_episodes_i8, run_episodes_spec, EvalReport, WorldSpec, EVAL_BATCH_ENVS, HISTORY_CAP,
+};
+use sim_harness::rng::unit_f32;
+use std::path::{Path, PathBuf};
+
+/// Widest layer the int8 path runs (activation buffers on the host).
+const INT8_WIDTH: usize = 1024;
+
+/// Baselines from the paper.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Baseline {
+    /// Uniformly random actions within the bounds.
+    Random,
+    /// The no-communication localization policy (`õ = [l, d_T]`): a checkpoint trained with
+    /// `train --task localization --observation no-communication`, given with `--checkpoint`.
+    NoCommunication,
+}
+
+/// Arguments of `eval`.
+#[derive(Debug, Clone, Args)]
+pub struct EvalArgs {
+    /// A training checkpoint (`checkpoint.safetensors`): its actor runs in f32.
+    #[arg(long, conflicts_with = "policy")]
+    pub checkpoint: Option<PathBuf>,
+    /// A policy image (`.kpol`): runs the int8 firmware inference.
+    #[arg(long)]
+    pub policy: Option<PathBuf>,
+    /// A baseline instead of a trained policy.
+    #[arg(long, value_enum, conflicts_with = "policy")]
+    pub baseline: Option<Baseline>,
+    /// Task (default: the checkpoint's or image's; graph for the random baseline).
+    #[arg(long, value_enum)]
+    pub task: Option<Task>,
+    /// Agents (default: the checkpoint's; 4 otherwise). A policy runs on any swarm size.
+    #[arg(long)]
+    pub agents: Option<usize>,
+    /// Episodes.
+    #[arg(long, default_value_t = 50)]
+    pub episodes: usize,
+    /// Episode `k` starts from world stream `k` of this seed.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Float inference (the only path for a checkpoint; a `.kpol` holds int8 weights only).
+    #[arg(long)]
+    pub float: bool,
+    /// Print one JSON object on stdout.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// What `eval` prints.
+#[derive(Debug, Clone, Serialize)]
+pub struct EvalOutput {
+    /// `checkpoint`, `policy`, `random` or `no-communication`.
+    pub source: String,
+    /// The file evaluated, if any.
+    pub path: Option<PathBuf>,
+    /// `float` or `int8`.
+    pub inference: &'static str,
+    /// Task.
+    pub task: Task,
+    /// Agents.
+    pub agents: usize,
+    /// Seed.
+    pub seed: u64,
+    /// The figures.
+    #[serde(flatten)]
+    pub summary: EvalSummary,
+}
+
+/// Uniformly random actions on `episodes` episodes of `spec` (the random baseline).
+pub fn random_report(spec: WorldSpec, episodes: usize, seed: u64) -> anyhow::Result<EvalReport> {
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed ^ 0x7A4D_0000_BA5E);
+    let (r_max, phi_max) = (spec.action.r_max(), spec.action.phi_max());
+    run_episodes_spec(spec, episodes, seed, &mut |_, rows, out| {
+        for a in out[..rows * 2].chunks_exact_mut(2) {
+            a[0] = unit_f32(&mut rng) * r_max;
+            a[1] = (2.0 * unit_f32(&mut rng) - 1.0) * phi_max;
+        }
+    })
+}
+
+/// A checkpoint's config and actor.
+pub fn load_checkpoint_actor(path: &Path) -> anyhow::Result<(TrainConfig, Mlp)> {
+    let (state, bytes) = checkpoint::read(path)?;
+    let cfg = state.config;
+    let spec = WorldSpec::paper(cfg.task.kind(), cfg.agents);
+    let ddpg = cfg.ddpg(spec.state_dim(), spec.input_len());
+    let mut actor = Mlp::new(
+        &ddpg.actor_spec(),
+        &mut Xoshiro256PlusPlus::seed_from_u64(0),
+    );
+    checkpoint::load_actor(&bytes, &mut actor)?;
+    Ok((cfg, actor))
+}
+
+fn bar(episodes: usize, horizon: usize, show: bool) -> anyhow::Result<ProgressBar> {
+    let calls = episodes.div_ceil(EVAL_BATCH_ENVS) * horizon;
+    let bar = if show {
+        ProgressBar::new(calls as u64)
+    } else {
+        ProgressBar::hidden()
+    };
+    bar.set_style(
+        ProgressStyle::with_template("eval {bar:30} {pos}/{len} steps [{elapsed_precise}]")
+            .context("progress template")?,
+    );
+    Ok(bar)
+}
+
+/// Runs `eval`.
+pub fn evaluate(args: &EvalArgs) -> anyhow::Result<EvalOutput> {
+    if args.episodes == 0 || args.agents == Some(0) {
+        return Err(BadInput("episodes and agents must be at least 1".into()).into());
+    }
+    let (source, path) = match (&args.checkpoint, &args.policy, args.baseline) {
+        (Some(p), None, None) => ("checkpoint", Some(p.clone())),
+        (None, Some(p), None) => ("policy", Some(p.clone())),
+        (None, None, Some(Baseline::Random)) => ("random", None),
+        (Some(p), None, Some(Baseline::NoCommunication)) => ("no-communication", Some(p.clone())),
+        (None, None, Some(Baseline::NoCommunication)) => {
+            return Err(BadInput(
+                "--baseline no-communication needs --checkpoint of a run trained with \
+                 `train --task localization --observation no-communication`"
+                    .into(),
+            )
+            .into())
+        }
+        (Some(_), None, Some(Baseline::Random)) => {
+            return Err(BadInput("--baseline random takes no --checkpoint".into()).into())
+        }
+        _ => {
+            return Err(BadInput(
+                "give one of --checkpoint FILE, --policy FILE.kpol or --baseline".into(),
+            )
+            .into())
+        }
+    };
+    let show = true;
+    let (task, agents, inference, report) = match source {
+        "checkpoint" | "no-communication" => {
+            let path = path.as_deref().expect("checked");
+            let (cfg, actor) = load_checkpoint_actor(path)?;
+            if source == "no-communication" && cfg.observation != Observation::NoCommunication {
+                return Err(BadInput(format!(
+                    "{}: not a no-communication run (observation = {:?})",
+                    path.display(),
+                    cfg.observation
+                ))
+                .into());
+            }
+            let task = check_task(args.task, cfg.task)?;
+            let agents = args.agents.unwrap_or(cfg.agents);
+            let spec = WorldSpec::paper(task.kind(), agents);
+            let mut policy = ActorPolicy::new(actor, input_mask(&spec.obs, cfg.observation));
+            let bar = bar(args.episodes, spec.horizon, show)?;
+            let report = run_episodes_spec(spec, args.episodes, args.seed, &mut |x, rows, out| {
+                policy.act(x, rows, out);
+                bar.inc(1);
+            })?;
+            bar.finish_and_clear();
+            (task, agents, "float", report)
+        }
+        "policy" => {
+            if args.float {
+                return Err(BadInput(
+                    "--float needs --checkpoint: a .kpol holds int8 weights only".into(),
+                )
+                .into());
+            }
+            let path = path.as_deref().expect("checked");
+            let bytes =
+                std::fs::read(path).map_err(|e| BadInput(format!("{}: {e}", path.display())))?;
+            let (task, agents, report) = eval_image(&bytes, args, show)
+                .map_err(|e| BadInput(format!("{}: {}", path.display(), one_line(&e))))?;
+            (task, agents, "int8", report)
+        }
+        _ => {
+            let task = args.task.unwrap_or(Task::Graph);
+            let agents = args.agents.unwrap_or(4);
+            let spec = WorldSpec::paper(task.kind(), agents);
+            (
+                task,
+                agents,
+                "float",
+                random_report(spec, args.episodes, args.seed)?,
+            )
+        }
+    };
+    Ok(EvalOutput {
+        source: source.into(),
+        path,
+        inference,
+        task,
+        agents,
+        seed: args.seed,
+        summary: EvalSummary::from_report(task, &report),
+    })
+}
+
+fn check_task(asked: Option<Task>, trained: Task) -> anyhow::Result<Task> {
+    match asked {
+        Some(t) if t != trained => Err(BadInput(format!(
+            "the policy was trained for the {} task, not {}",
+            trained.name(),
+            t.name()
+        ))
+        .into()),
+        _ => Ok(trained),
+    }
+}
+
+/// The int8 path: every agent's int8 history through `firmware::inference::forward`.
+fn eval_image(
+    bytes: &[u8],
+    args: &EvalArgs,
+    show: bool,
+) -> anyhow::Result<(Task, usize, EvalReport)> {
+    let view = PolicyView::parse(bytes).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let meta = view.meta().clone();
+    view.check_capacity(&Capacity {
+        layers: MAX_LAYERS,
+        input: HISTORY_CAP,
+        width: INT8_WIDTH,
+        frame: HISTORY_CAP,
+    })
+    .map_err(|e| anyhow::anyhow!("{e}"))?;
+    let task = check_task(args.task, Task::from_kind(meta.task))?;
+    let agents = args.agents.unwrap_or(4);
+    let spec = WorldSpec {
+        obs: meta.obs,
+        action: meta.action,
+        ..WorldSpec::paper(task.kind(), agents)
+    };
+    spec.validate()?;
+    let len = spec.input_len();
+    let mut scratch = firmware::inference::Scratch::<INT8_WIDTH>::new();
+    let bar = bar(args.episodes, spec.horizon, show)?;
+    let report = run_episodes_i8(spec, args.episodes, args.seed, &mut |x, rows, out| {
+        for r in 0..rows {
+            let q = firmware::inference::forward(
+                &view,
+                (&x[r * len..(r + 1) * len], &[]),
+                &mut scratch,
+            );
+            out[2 * r..2 * r + 2].copy_from_slice(&q.to_real(&meta.action));
+        }
+        bar.inc(1);
+    })?;
+    bar.finish_and_clear();
+    Ok((task, agents, report))
+}
+
+/// Runs `eval` and prints its result.
+pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
+    let out = evaluate(args)?;
+    if args.json {
+        println!("{}", serde_json::to_string(&out)?);
+    } else {
+        let s = &out.summary;
+        let figure = match (s.mean_edges_last_100, s.localized_fraction_at_end) {
+            (Some(e), _) => format!("{e:.3} edges per step over the last 100 steps"),
+            (_, Some(l)) => format!("{:.1} % localized at the end", 100.0 * l),
+            _ => String::new(),
+        };
+        println!(
+            "{} ({}), {} task, {} agents, {} episodes: return {:.2} ± {:.2}; {figure}",
+            out.source,
+            out.inference,
+            out.task.name(),
+            out.agents,
+            s.episodes,
+            s.mean_return,
+            s.std_return
+        );
+    }
+    Ok(())
+}

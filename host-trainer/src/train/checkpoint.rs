@@ -1,0 +1,332 @@
+//! Checkpoints: `checkpoint.safetensors` (networks, targets, Adam moments, and the trainer's
+//! counters, RNG states and config as JSON in the safetensors metadata), a readable copy of that
+//! JSON in `checkpoint.json`, and optionally the replay memory in `replay.safetensors`.
+//!
+//! # Tensor names (all little-endian; numpy: `safetensors.numpy.load_file`)
+//! - `{net}.{l}.weight` F32 `[out, in]` and `{net}.{l}.bias` F32 `[out]` for every layer `l`
+//!   (input side first) of `net` ∈ `actor`, `critic`, `actor_target`, `critic_target`. Hidden
+//!   layers are followed by ELU, the last is linear: PyTorch's `nn.Linear` layout, so
+//!   `actor.{l}.weight` loads into `nn.Sequential(Linear, ELU, ..., Linear)` (indices `2l`).
+//!   The actor's input is one agent's history (η frames, oldest first, dequantized), its output
+//!   `[a_r, a_phi]` before clamping to `[0, 1] × [−π, π]`.
+//! - `adam.{actor,critic}.{m,v}` F32 `[P]`: Adam moments over the flat parameters (per layer:
+//!   weight row-major, then bias).
+//! - metadata key `host_trainer`: the [`TrainState`] JSON (format `host-trainer-checkpoint-1`).
+//!
+//! `best.safetensors` has the same format: the learner as it stood at the evaluation with the
+//! best headline figure so far (its last `evals` entry is that evaluation).
+//!
+//! `replay.safetensors` holds `states`, `frames` (I8), `actions`, `rewards`, `episode` and
+//! `time` (U32) with metadata `head`, `written` and `episodes` (the checkpoint it belongs to).
+//!
+//! Every file is written to a temporary name and renamed, the replay first, so the checkpoint
+//! on disk is always a complete one; a replay file whose `episodes` differs from the
+//! checkpoint's is ignored on resume (the memory is then refilled by fresh collection).
+
+use super::config::TrainConfig;
+use super::metrics::EvalRecord;
+use crate::ddpg::GuidedDdpg;
+use crate::nn::Mlp;
+use crate::replay::{Replay, ReplayContents};
+use crate::BadInput;
+use anyhow::Context;
+use rand_xoshiro::Xoshiro256PlusPlus;
+use safetensors::tensor::{Dtype, SafeTensors, TensorView};
+use serde::{Deserialize, Serialize};
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+
+/// Format tag of [`TrainState`].
+pub const FORMAT: &str = "host-trainer-checkpoint-1";
+/// Checkpoint file name in a run directory.
+pub const CHECKPOINT: &str = "checkpoint.safetensors";
+/// The checkpoint whose actor scored best at an evaluation (same format; for export).
+pub const BEST: &str = "best.safetensors";
+/// Replay memory file name in a run directory.
+pub const REPLAY: &str = "replay.safetensors";
+const META_KEY: &str = "host_trainer";
+
+/// Everything about a run that is not a tensor.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TrainState {
+    /// [`FORMAT`].
+    pub format: String,
+    /// The resolved config.
+    pub config: TrainConfig,
+    /// Episodes completed.
+    pub episodes: u64,
+    /// Lockstep batches of episodes completed.
+    pub batch_episodes: u64,
+    /// Transitions collected.
+    pub transitions: u64,
+    /// Learner updates applied.
+    pub updates: u64,
+    /// Adam steps of the actor and the critic.
+    pub adam_steps: [u64; 2],
+    /// Wall-clock seconds trained (summed over sessions).
+    pub wall_s: f64,
+    /// Exploration noise and warm-up actions.
+    pub noise_rng: Xoshiro256PlusPlus,
+    /// Replay sampling.
+    pub sample_rng: Xoshiro256PlusPlus,
+    /// Every evaluation so far (`metrics.jsonl` is rewritten from these on resume).
+    pub evals: Vec<EvalRecord>,
+    /// The random policy's headline figure on the evaluation episodes (plot reference).
+    pub random_baseline: f64,
+}
+
+fn f32_bytes(v: &[f32]) -> &[u8] {
+    bytemuck::cast_slice(v)
+}
+
+fn read_f32(st: &SafeTensors<'_>, name: &str, len: usize) -> anyhow::Result<Vec<f32>> {
+    let t = st
+        .tensor(name)
+        .map_err(|e| BadInput(format!("checkpoint: tensor {name}: {e}")))?;
+    if t.dtype() != Dtype::F32 || t.data().len() != 4 * len {
+        return Err(BadInput(format!(
+            "checkpoint: tensor {name} is {:?} {:?}, expected F32 with {len} values",
+            t.dtype(),
+            t.shape()
+        ))
+        .into());
+    }
+    Ok(t.data()
+        .chunks_exact(4)
+        .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+        .collect())
+}
+
+fn net_views<'a>(name: &str, net: &'a Mlp, out: &mut Vec<(String, TensorView<'a>)>) {
+    for (l, layer) in net.layers().iter().enumerate() {
+        let w = TensorView::new(
+            Dtype::F32,
+            vec![layer.outputs, layer.inputs],
+            f32_bytes(net.weights(l)),
+        )
+        .expect("weight shape matches");
+        let b = TensorView::new(Dtype::F32, vec![layer.outputs], f32_bytes(net.bias(l)))
+            .expect("bias shape matches");
+        out.push((format!("{name}.{l}.weight"), w));
+        out.push((format!("{name}.{l}.bias"), b));
+    }
+}
+
+fn load_net(st: &SafeTensors<'_>, name: &str, net: &mut Mlp) -> anyhow::Result<()> {
+    let layers = net.layers().to_vec();
+    for (l, layer) in layers.iter().enumerate() {
+        let w = read_f32(
+            st,
+            &format!("{name}.{l}.weight"),
+            layer.inputs * layer.outputs,
+        )?;
+        let b = read_f32(st, &format!("{name}.{l}.bias"), layer.outputs)?;
+        net.params_mut()[layer.weights.clone()].copy_from_slice(&w);
+        net.params_mut()[layer.bias.clone()].copy_from_slice(&b);
+    }
+    Ok(())
+}
+
+/// Writes `bytes` to `path` via a temporary file, synced, then renamed.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
+    let tmp = tmp_path(path);
+    {
+        use std::io::Write;
+        let mut f =
+            std::fs::File::create(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
+        f.write_all(bytes)?;
+        f.sync_all()?;
+    }
+    std::fs::rename(&tmp, path).with_context(|| format!("renaming to {}", path.display()))?;
+    Ok(())
+}
+
+fn tmp_path(path: &Path) -> PathBuf {
+    let mut name = path.file_name().unwrap_or_default().to_os_string();
+    name.push(".tmp");
+    path.with_file_name(name)
+}
+
+/// Saves `learner` and `state` into `dir` (and `replay`, when given).
+pub fn save(
+    dir: &Path,
+    learner: &GuidedDdpg,
+    state: &TrainState,
+    replay: Option<&Replay>,
+) -> anyhow::Result<()> {
+    if let Some(replay) = replay {
+        save_replay(&dir.join(REPLAY), replay, state.episodes)?;
+    }
+    write_checkpoint(&dir.join(CHECKPOINT), learner, state)?;
+    write_atomic(
+        &dir.join("checkpoint.json"),
+        serde_json::to_string_pretty(state)?.as_bytes(),
+    )?;
+    Ok(())
+}
+
+/// Writes one checkpoint file (same format as [`CHECKPOINT`]) at `path`, atomically.
+pub fn write_checkpoint(
+    path: &Path,
+    learner: &GuidedDdpg,
+    state: &TrainState,
+) -> anyhow::Result<()> {
+    let mut views = Vec::new();
+    net_views("actor", learner.actor(), &mut views);
+    net_views("critic", learner.critic(), &mut views);
+    net_views("actor_target", learner.actor_target(), &mut views);
+    net_views("critic_target", learner.critic_target(), &mut views);
+    let (aopt, copt) = learner.optimisers();
+    for (name, opt) in [("actor", aopt), ("critic", copt)] {
+        let (m, v) = opt.moments();
+        for (k, x) in [("m", m), ("v", v)] {
+            views.push((
+                format!("adam.{name}.{k}"),
+                TensorView::new(Dtype::F32, vec![x.len()], f32_bytes(x))?,
+            ));
+        }
+    }
+    let json = serde_json::to_string(state)?;
+    let meta = HashMap::from([(META_KEY.to_string(), json.clone())]);
+    let bytes = safetensors::tensor::serialize(views, Some(meta))?;
+    write_atomic(path, &bytes)
+}
+
+/// Reads a checkpoint's [`TrainState`] and its raw bytes (for [`restore`]).
+pub fn read(path: &Path) -> anyhow::Result<(TrainState, Vec<u8>)> {
+    let bytes = std::fs::read(path).map_err(|e| BadInput(format!("{}: {e}", path.display())))?;
+    let (_, meta) = SafeTensors::read_metadata(&bytes)
+        .map_err(|e| BadInput(format!("{}: not a safetensors file: {e}", path.display())))?;
+    let json = meta
+        .metadata()
+        .as_ref()
+        .and_then(|m| m.get(META_KEY))
+        .ok_or_else(|| BadInput(format!("{}: no {META_KEY} metadata", path.display())))?;
+    let state: TrainState = serde_json::from_str(json)
+        .map_err(|e| BadInput(format!("{}: bad metadata: {e}", path.display())))?;
+    if state.format != FORMAT {
+        return Err(BadInput(format!(
+            "{}: format {:?}, expected {FORMAT:?}",
+            path.display(),
+            state.format
+        ))
+        .into());
+    }
+    Ok((state, bytes))
+}
+
+/// Loads only the actor of a checkpoint (evaluation).
+pub fn load_actor(bytes: &[u8], actor: &mut Mlp) -> anyhow::Result<()> {
+    let st = SafeTensors::deserialize(bytes).map_err(|e| BadInput(format!("checkpoint: {e}")))?;
+    load_net(&st, "actor", actor)
+}
+
+/// Restores every network and optimiser of `learner` (built from the same config) from
+/// checkpoint bytes.
+pub fn restore(bytes: &[u8], state: &TrainState, learner: &mut GuidedDdpg) -> anyhow::Result<()> {
+    let st = SafeTensors::deserialize(bytes).map_err(|e| BadInput(format!("checkpoint: {e}")))?;
+    let parts = learner.parts_mut();
+    load_net(&st, "actor", parts.actor)?;
+    load_net(&st, "critic", parts.critic)?;
+    load_net(&st, "actor_target", parts.actor_target)?;
+    load_net(&st, "critic_target", parts.critic_target)?;
+    for (name, opt, steps) in [
+        ("actor", parts.actor_opt, state.adam_steps[0]),
+        ("critic", parts.critic_opt, state.adam_steps[1]),
+    ] {
+        let len = opt.moments().0.len();
+        let m = read_f32(&st, &format!("adam.{name}.m"), len)?;
+        let v = read_f32(&st, &format!("adam.{name}.v"), len)?;
+        opt.restore(&m, &v, steps).map_err(BadInput)?;
+    }
+    learner.set_updates(state.updates);
+    Ok(())
+}
+
+fn save_replay(path: &Path, replay: &Replay, episodes: u64) -> anyhow::Result<()> {
+    let c = replay.contents();
+    let frames: &[u8] = bytemuck::cast_slice(&c.frames);
+    let views = vec![
+        (
+            "states",
+            TensorView::new(Dtype::F32, vec![c.states.len()], f32_bytes(&c.states))?,
+        ),
+        (
+            "frames",
+            TensorView::new(Dtype::I8, vec![c.frames.len()], frames)?,
+        ),
+        (
+            "actions",
+            TensorView::new(Dtype::F32, vec![c.actions.len()], f32_bytes(&c.actions))?,
+        ),
+        (
+            "rewards",
+            TensorView::new(Dtype::F32, vec![c.rewards.len()], f32_bytes(&c.rewards))?,
+        ),
+        (
+            "episode",
+            TensorView::new(
+                Dtype::U32,
+                vec![c.episode.len()],
+                bytemuck::cast_slice(&c.episode),
+            )?,
+        ),
+        (
+            "time",
+            TensorView::new(
+                Dtype::U32,
+                vec![c.time.len()],
+                bytemuck::cast_slice(&c.time),
+            )?,
+        ),
+    ];
+    let meta = HashMap::from([
+        ("head".to_string(), c.head.to_string()),
+        ("written".to_string(), c.written.to_string()),
+        ("episodes".to_string(), episodes.to_string()),
+    ]);
+    // serialize_to_file writes a sibling temporary file and renames it.
+    safetensors::tensor::serialize_to_file(views, Some(meta), path)?;
+    Ok(())
+}
+
+/// Restores `replay` from `dir`'s replay file if it belongs to the checkpoint of `episodes`;
+/// returns whether it did.
+pub fn load_replay(dir: &Path, replay: &mut Replay, episodes: u64) -> anyhow::Result<bool> {
+    let path = dir.join(REPLAY);
+    let Ok(bytes) = std::fs::read(&path) else {
+        return Ok(false);
+    };
+    let st = SafeTensors::deserialize(&bytes)?;
+    let (_, meta) = SafeTensors::read_metadata(&bytes)?;
+    let meta = meta.metadata().clone().unwrap_or_default();
+    let num = |k: &str| -> anyhow::Result<u64> {
+        Ok(meta.get(k).context("replay metadata")?.parse::<u64>()?)
+    };
+    if num("episodes")? != episodes {
+        return Ok(false);
+    }
+    let data = |name: &str| -> anyhow::Result<&[u8]> { Ok(st.tensor(name)?.data()) };
+    let f32s = |b: &[u8]| -> Vec<f32> {
+        b.chunks_exact(4)
+            .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+            .collect()
+    };
+    let u32s = |b: &[u8]| -> Vec<u32> {
+        b.chunks_exact(4)
+            .map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+            .collect()
+    };
+    let contents = ReplayContents {
+        states: f32s(data("states")?),
+        frames: data("frames")?.iter().map(|&b| b as i8).collect(),
+        actions: f32s(data("actions")?),
+        rewards: f32s(data("rewards")?),
+        episode: u32s(data("episode")?),
+        time: u32s(data("time")?),
+        head: num("head")? as usize,
+        written: num("written")? as usize,
+    };
+    replay.restore(contents).map_err(anyhow::Error::msg)?;
+    Ok(true)
+}

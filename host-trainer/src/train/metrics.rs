@@ -1,0 +1,161 @@
+//! What an evaluation reports ([`EvalSummary`], shared by `train` and `eval`) and the
+//! per-evaluation training record written to `metrics.jsonl` ([`EvalRecord`]).
+
+use super::config::Task;
+use serde::{Deserialize, Serialize};
+use sim_harness::paper::EvalReport;
+use std::collections::BTreeMap;
+use std::io::Write;
+use std::path::Path;
+
+/// Steps at which the edge count (graph) or the localized fraction (localization) is reported
+/// (those within the horizon).
+pub const REPORT_STEPS: [usize; 4] = [50, 150, 350, 500];
+
+/// Steps at the end of an episode averaged into `mean_edges_last_100`.
+pub const LAST_STEPS: usize = 100;
+
+/// Figures of one evaluation: noise-free episodes of one policy.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EvalSummary {
+    /// Episodes run.
+    pub episodes: usize,
+    /// Mean undiscounted return.
+    pub mean_return: f64,
+    /// Standard deviation of the return over episodes.
+    pub std_return: f64,
+    /// Graph: mean edges at each of [`REPORT_STEPS`] (keys are the step numbers).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub edges_per_step_at: Option<BTreeMap<String, f64>>,
+    /// Graph: mean edges per step over the last [`LAST_STEPS`] steps (steps `T−99..=T`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mean_edges_last_100: Option<f64>,
+    /// Localization: mean fraction of agents localized at each of [`REPORT_STEPS`].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub localized_fraction_at: Option<BTreeMap<String, f64>>,
+    /// Localization: mean fraction of agents localized after the last step.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub localized_fraction_at_end: Option<f64>,
+}
+
+fn at_steps(curve: &[f64]) -> BTreeMap<String, f64> {
+    REPORT_STEPS
+        .iter()
+        .filter(|&&t| t < curve.len())
+        .map(|&t| (t.to_string(), curve[t]))
+        .collect()
+}
+
+impl EvalSummary {
+    /// Summarises `report` for `task`.
+    pub fn from_report(task: Task, report: &EvalReport) -> Self {
+        let n = report.returns.len();
+        let mean = report.mean_return();
+        let var = if n > 1 {
+            report
+                .returns
+                .iter()
+                .map(|r| (r - mean) * (r - mean))
+                .sum::<f64>()
+                / n as f64
+        } else {
+            0.0
+        };
+        let mut s = EvalSummary {
+            episodes: n,
+            mean_return: mean,
+            std_return: var.sqrt(),
+            edges_per_step_at: None,
+            mean_edges_last_100: None,
+            localized_fraction_at: None,
+            localized_fraction_at_end: None,
+        };
+        match task {
+            Task::Graph => {
+                let curve = report.mean_edges();
+                // curve[t] is the state after step t; the last 100 steps are T-99..=T.
+                let tail = &curve[curve
+                    .len()
+                    .saturating_sub(LAST_STEPS)
+                    .max(1)
+                    .min(curve.len())..];
+                s.mean_edges_last_100 = Some(tail.iter().sum::<f64>() / tail.len().max(1) as f64);
+                s.edges_per_step_at = Some(at_steps(&curve));
+            }
+            Task::Localization => {
+                let curve = report.mean_localized_fraction();
+                s.localized_fraction_at_end = curve.last().copied();
+                s.localized_fraction_at = Some(at_steps(&curve));
+            }
+        }
+        s
+    }
+
+    /// The figure a learning curve plots: edges over the last 100 steps (graph) or the
+    /// localized fraction at the end (localization).
+    pub fn headline(&self) -> f64 {
+        self.mean_edges_last_100
+            .or(self.localized_fraction_at_end)
+            .unwrap_or(self.mean_return)
+    }
+}
+
+/// One line of `metrics.jsonl`: an evaluation during training.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EvalRecord {
+    /// Episodes trained so far.
+    pub episode: u64,
+    /// Learner updates so far.
+    pub updates: u64,
+    /// Transitions collected so far.
+    pub transitions: u64,
+    /// Wall-clock seconds of training so far (summed over resumed sessions).
+    pub wall_s: f64,
+    /// The evaluation.
+    #[serde(flatten)]
+    pub eval: EvalSummary,
+    /// Mean critic loss over the updates since the previous evaluation.
+    pub critic_loss: f64,
+    /// Mean `Q(s, a)` of the sampled transitions over the same updates.
+    pub mean_q: f64,
+    /// Exploration noise (fraction of each action range) in use.
+    pub noise: f64,
+}
+
+/// Rewrites `path` with `records`, one JSON object per line (temp file, then rename).
+pub fn write_jsonl(path: &Path, records: &[EvalRecord]) -> anyhow::Result<()> {
+    let tmp = path.with_extension("jsonl.tmp");
+    {
+        let mut f = std::io::BufWriter::new(std::fs::File::create(&tmp)?);
+        for r in records {
+            writeln!(f, "{}", serde_json::to_string(r)?)?;
+        }
+        f.flush()?;
+    }
+    std::fs::rename(&tmp, path)?;
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn graph_summary_reads_the_right_steps() {
+        let edges: Vec<u32> = (0..=500).map(|t| (t / 100) as u32).collect();
+        let report = EvalReport {
+            returns: vec![1.0, 3.0],
+            edges: vec![edges.clone(), edges],
+            localized_fraction: vec![vec![0.0; 501]; 2],
+        };
+        let s = EvalSummary::from_report(Task::Graph, &report);
+        assert_eq!((s.mean_return, s.std_return), (2.0, 1.0));
+        let at = s.edges_per_step_at.unwrap();
+        assert_eq!(
+            (at["50"], at["150"], at["350"], at["500"]),
+            (0.0, 1.0, 3.0, 5.0)
+        );
+        // Steps 401..=500: 99 fours and one five.
+        assert!((s.mean_edges_last_100.unwrap() - 4.01).abs() < 1e-9);
+    }
+}

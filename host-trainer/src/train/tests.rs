@@ -1,0 +1,278 @@
+//! Tiny training runs: determinism, exact resume, divergence handling, replay/world agreement,
+//! the baselines' configurations.
+
+use super::checkpoint::{self, CHECKPOINT};
+use super::config::{CriticInput, Observation, Preset, Task, TrainConfig};
+use super::policy::input_mask;
+use super::{train, TrainOptions};
+use crate::replay::{Replay, ReplayShape, Sample};
+use rand_core::SeedableRng;
+use rand_xoshiro::Xoshiro256PlusPlus;
+use safetensors::SafeTensors;
+use sim_harness::paper::{BatchEnv, WorldSpec};
+use std::path::Path;
+
+/// A run small enough for the test profile: 3 agents, T = 12, tiny networks.
+fn tiny(task: Task) -> TrainConfig {
+    TrainConfig {
+        episodes: 8,
+        minutes: 0.0,
+        envs: 2,
+        horizon: 12,
+        actor_hidden: vec![8],
+        critic_hidden: vec![16],
+        batch: 8,
+        replay_capacity: 200,
+        warmup_transitions: 20,
+        noise_decay_episodes: 6,
+        updates_per_step: 2,
+        eval_every: 2,
+        checkpoint_every: 4,
+        eval_episodes: 3,
+        ..TrainConfig::preset(Preset::Firmware, task, 3)
+    }
+}
+
+fn opts(cfg: &TrainConfig, dir: &Path, resume: bool) -> TrainOptions {
+    TrainOptions {
+        config: cfg.clone(),
+        out: dir.to_path_buf(),
+        resume,
+        progress: false,
+    }
+}
+
+/// Every tensor of a checkpoint, by name (metadata, which holds wall times, left out).
+fn tensors(dir: &Path) -> Vec<(String, Vec<u8>)> {
+    let bytes = std::fs::read(dir.join(CHECKPOINT)).unwrap();
+    let st = SafeTensors::deserialize(&bytes).unwrap();
+    let mut v: Vec<_> = st
+        .tensors()
+        .into_iter()
+        .map(|(n, t)| (n, t.data().to_vec()))
+        .collect();
+    v.sort();
+    v
+}
+
+fn state(dir: &Path) -> checkpoint::TrainState {
+    checkpoint::read(&dir.join(CHECKPOINT)).unwrap().0
+}
+
+#[test]
+fn the_same_seed_gives_the_same_run_on_one_thread_or_two() {
+    let root = tempfile::tempdir().unwrap();
+    let mut cfg = tiny(Task::Graph);
+    let (a, b, c) = (
+        root.path().join("a"),
+        root.path().join("b"),
+        root.path().join("c"),
+    );
+    train(&opts(&cfg, &a, false)).unwrap();
+    train(&opts(&cfg, &b, false)).unwrap();
+    cfg.threads = 1;
+    train(&opts(&cfg, &c, false)).unwrap();
+    let ta = tensors(&a);
+    assert!(ta.iter().any(|(n, _)| n == "actor.0.weight"));
+    assert_eq!(ta, tensors(&b));
+    assert_eq!(ta, tensors(&c));
+    let (sa, sb) = (state(&a), state(&b));
+    assert!(sa.updates > 0, "the learner ran");
+    assert_eq!((sa.updates, sa.transitions), (sb.updates, sb.transitions));
+    let strip = |s: &checkpoint::TrainState| {
+        s.evals
+            .iter()
+            .map(|r| (r.episode, r.updates, r.eval.clone(), r.critic_loss))
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(strip(&sa), strip(&sb));
+    // Another seed gives another run.
+    cfg.seed = 1;
+    let d = root.path().join("d");
+    train(&opts(&cfg, &d, false)).unwrap();
+    assert_ne!(ta, tensors(&d));
+}
+
+#[test]
+fn resuming_at_a_checkpoint_ends_with_the_same_weights() {
+    let root = tempfile::tempdir().unwrap();
+    let cfg = tiny(Task::Graph);
+    let whole = root.path().join("whole");
+    train(&opts(&cfg, &whole, false)).unwrap();
+
+    // The same run stopped at episode 4 (its checkpoint; what a kill leaves), then resumed.
+    let split = root.path().join("split");
+    let first = TrainConfig {
+        episodes: 4,
+        ..cfg.clone()
+    };
+    train(&opts(&first, &split, false)).unwrap();
+    assert_eq!(state(&split).episodes, 4);
+    assert!(split.join(checkpoint::REPLAY).exists());
+    train(&opts(&cfg, &split, true)).unwrap();
+    assert_eq!(state(&split).episodes, 8);
+    assert_eq!(tensors(&whole), tensors(&split));
+    let (sw, ss) = (state(&whole), state(&split));
+    assert_eq!(sw.noise_rng, ss.noise_rng);
+    assert_eq!(sw.sample_rng, ss.sample_rng);
+    assert_eq!(sw.updates, ss.updates);
+
+    // A resume with another config is refused; a fresh run into a used directory too.
+    let other = TrainConfig {
+        batch: 4,
+        ..cfg.clone()
+    };
+    let e = train(&opts(&other, &split, true)).unwrap_err();
+    assert!(e.downcast_ref::<crate::BadInput>().is_some(), "{e}");
+    let e = train(&opts(&cfg, &split, false)).unwrap_err();
+    assert!(e.to_string().contains("--resume"), "{e}");
+}
+
+#[test]
+fn resuming_without_a_saved_replay_refills_it() {
+    let root = tempfile::tempdir().unwrap();
+    let cfg = TrainConfig {
+        checkpoint_replay: false,
+        ..tiny(Task::Graph)
+    };
+    let dir = root.path().join("run");
+    train(&opts(
+        &TrainConfig {
+            episodes: 4,
+            ..cfg.clone()
+        },
+        &dir,
+        false,
+    ))
+    .unwrap();
+    assert!(!dir.join(checkpoint::REPLAY).exists());
+    let before = state(&dir).updates;
+    train(&opts(&cfg, &dir, true)).unwrap();
+    let after = state(&dir);
+    assert_eq!(after.episodes, 8);
+    assert!(after.updates > before, "learning resumed after the refill");
+    let lines = std::fs::read_to_string(dir.join("metrics.jsonl")).unwrap();
+    let episodes: Vec<u64> = lines
+        .lines()
+        .map(|l| {
+            serde_json::from_str::<super::metrics::EvalRecord>(l)
+                .unwrap()
+                .episode
+        })
+        .collect();
+    assert_eq!(episodes, [0, 2, 4, 6, 8]);
+}
+
+#[test]
+fn a_non_finite_loss_stops_training_and_keeps_the_last_checkpoint() {
+    let root = tempfile::tempdir().unwrap();
+    let cfg = TrainConfig {
+        // Squared errors of ~1e38 overflow f32: the first critic loss is infinite.
+        reward_scale: 1e38,
+        ..tiny(Task::Graph)
+    };
+    let dir = root.path().join("run");
+    let e = train(&opts(&cfg, &dir, false)).unwrap_err().to_string();
+    assert!(
+        e.contains("non-finite") && e.contains("last good checkpoint"),
+        "{e}"
+    );
+    assert!(!e.contains('\n'));
+    // The checkpoint of episode 0 is intact and loadable.
+    let (st, bytes) = checkpoint::read(&dir.join(CHECKPOINT)).unwrap();
+    assert_eq!(st.episodes, 0);
+    let (_, actor) = crate::eval_cmd::load_checkpoint_actor(&dir.join(CHECKPOINT)).unwrap();
+    assert!(actor.params().iter().all(|v| v.is_finite()));
+    assert!(!bytes.is_empty());
+}
+
+#[test]
+fn replayed_histories_are_the_worlds_histories() {
+    let spec = WorldSpec {
+        horizon: 15,
+        ..WorldSpec::paper(policy_format::TaskKind::Localization, 3)
+    };
+    let mut env = BatchEnv::new(spec, 1, 9).unwrap();
+    let shape = ReplayShape {
+        envs: 1,
+        agents: 3,
+        state_dim: env.state_dim(),
+        frame_len: env.frame_len(),
+        history: spec.obs.history as usize,
+    };
+    let mut replay = Replay::new(shape, 100, env.feature_scales());
+    let (f, h) = (env.frame_len(), env.input_len());
+    let mut hists = Vec::new();
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(4);
+    for t in 0..=15u32 {
+        let mut states = vec![0.0; env.state_dim()];
+        env.write_states(&mut states);
+        let mut hist = vec![0.0; 3 * h];
+        env.write_histories_f32(&mut hist);
+        hists.push(hist);
+        let frames: Vec<i8> = (0..3)
+            .flat_map(|i| env.newest_frame(0, i).to_vec())
+            .collect();
+        assert_eq!(frames.len(), 3 * f);
+        // Distinct actions per step; the reward encodes t so samples can be located.
+        let actions: Vec<f32> = (0..6)
+            .map(|k| sim_harness::rng::unit_f32(&mut rng) * if k % 2 == 0 { 1.0 } else { 3.0 })
+            .collect();
+        if t < 15 {
+            env.step(&actions);
+        }
+        replay.push(0, t, &states, &frames, &actions, &[t as f32]);
+    }
+    let mut sample = Sample::default();
+    for _ in 0..40 {
+        assert!(replay.sample(4, &mut rng, &mut sample));
+        for b in 0..4 {
+            let t = sample.r[b] as usize;
+            assert!(t < 15);
+            assert_eq!(
+                &sample.h[b * 3 * h..(b + 1) * 3 * h],
+                &hists[t][..],
+                "h at t = {t}"
+            );
+            assert_eq!(&sample.h2[b * 3 * h..(b + 1) * 3 * h], &hists[t + 1][..]);
+        }
+    }
+}
+
+#[test]
+fn the_baselines_train_with_their_inputs() {
+    let root = tempfile::tempdir().unwrap();
+    // Non-guided: the critic reads the agents' histories.
+    let cfg = TrainConfig {
+        critic_input: CriticInput::Histories,
+        episodes: 4,
+        ..tiny(Task::Graph)
+    };
+    let dir = root.path().join("nonguided");
+    train(&opts(&cfg, &dir, false)).unwrap();
+    let tensors = tensors(&dir);
+    let critic0 = tensors
+        .iter()
+        .find(|(n, _)| n == "critic.0.weight")
+        .unwrap();
+    let h = WorldSpec::paper(policy_format::TaskKind::Graph, 3).input_len();
+    assert_eq!(critic0.1.len(), 4 * 16 * (3 * h + 3 * 2));
+
+    // No communication: the actor never weighs anything but l and d_T.
+    let cfg = TrainConfig {
+        observation: Observation::NoCommunication,
+        episodes: 4,
+        ..tiny(Task::Localization)
+    };
+    let dir = root.path().join("nocomm");
+    let out = train(&opts(&cfg, &dir, false)).unwrap();
+    let mask = input_mask(&WorldSpec::paper(cfg.task.kind(), 3).obs, cfg.observation).unwrap();
+    let first = &out.actor.layers[0];
+    for row in first.weights.chunks_exact(first.inputs) {
+        for (w, m) in row.iter().zip(&mask) {
+            assert!(*m == 1.0 || *w == 0.0);
+        }
+        assert!(row.iter().zip(&mask).any(|(w, m)| *m == 1.0 && *w != 0.0));
+    }
+    assert!(out.last_eval.eval.localized_fraction_at_end.is_some());
+}

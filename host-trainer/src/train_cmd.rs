@@ -1,0 +1,186 @@
+//! `train`: resolves the config (preset, then `--config FILE`, then flags), trains, and prints
+//! where the run went.
+
+use crate::train::config::{Observation, Preset, Task, TrainConfig};
+use crate::train::{train, CriticInput, TrainOptions, TrainOutcome};
+use crate::BadInput;
+use clap::Args;
+use serde::Serialize;
+use std::path::PathBuf;
+
+/// Arguments of `train`.
+#[derive(Debug, Clone, Default, Args)]
+pub struct TrainArgs {
+    /// Task (default graph).
+    #[arg(long, value_enum)]
+    pub task: Option<Task>,
+    /// Agents M (default 4).
+    #[arg(long)]
+    pub agents: Option<usize>,
+    /// Hyperparameter defaults (default firmware: the robot-sized actor).
+    #[arg(long, value_enum)]
+    pub preset: Option<Preset>,
+    /// A TOML file overriding any field of the config (see `config.toml` in a run directory).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Seed.
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Run directory (default `runs/<task>-<agents>-<preset>[-variant]-seed<seed>`).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Continue the run in `--out` (or the default directory) from its last checkpoint.
+    #[arg(long)]
+    pub resume: bool,
+    /// Stop after this many episodes.
+    #[arg(long)]
+    pub episodes: Option<usize>,
+    /// Stop after this many minutes of wall time (0: no limit).
+    #[arg(long)]
+    pub minutes: Option<f64>,
+    /// The critic's input: the global state (guided) or the agents' histories (non-guided).
+    #[arg(long, value_enum)]
+    pub critic_input: Option<CriticInput>,
+    /// The actor's observation (no-communication: the localization baseline).
+    #[arg(long, value_enum)]
+    pub observation: Option<Observation>,
+    /// Print one JSON object on stdout.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// What `train` prints.
+#[derive(Debug, Clone, Serialize)]
+pub struct TrainReport {
+    /// The run directory.
+    pub run_dir: PathBuf,
+    /// The final checkpoint.
+    pub checkpoint: PathBuf,
+    /// Why it stopped.
+    pub stopped: crate::train::StopReason,
+    /// Episodes trained.
+    pub episodes: u64,
+    /// Updates applied.
+    pub updates: u64,
+    /// Wall-clock seconds (all sessions).
+    pub wall_s: f64,
+    /// The random policy's headline figure on the evaluation episodes.
+    pub random_baseline: f64,
+    /// The last evaluation.
+    pub last_eval: crate::train::metrics::EvalSummary,
+    /// The checkpoint of the best evaluation.
+    pub best_checkpoint: PathBuf,
+    /// Episode of the best evaluation.
+    pub best_episode: u64,
+    /// The best evaluation.
+    pub best_eval: crate::train::metrics::EvalSummary,
+}
+
+/// Resolves the config and options from the command line.
+pub fn options(args: &TrainArgs) -> anyhow::Result<TrainOptions> {
+    let config = if args.resume {
+        let conflicting = args.task.is_some()
+            || args.agents.is_some()
+            || args.preset.is_some()
+            || args.config.is_some()
+            || args.seed.is_some()
+            || args.critic_input.is_some()
+            || args.observation.is_some();
+        if conflicting && args.out.is_some() {
+            return Err(BadInput(
+                "with --resume and --out only --episodes and --minutes may be given".into(),
+            )
+            .into());
+        }
+        let out = match &args.out {
+            Some(out) => out.clone(),
+            None => resolve(args)?.default_run_dir(),
+        };
+        let mut cfg = TrainConfig::load(&out.join("config.toml"))?;
+        if let Some(e) = args.episodes {
+            cfg.episodes = e;
+        }
+        if let Some(m) = args.minutes {
+            cfg.minutes = m;
+        }
+        cfg.validate()?;
+        return Ok(TrainOptions {
+            config: cfg,
+            out,
+            resume: true,
+            progress: true,
+        });
+    } else {
+        resolve(args)?
+    };
+    Ok(TrainOptions {
+        out: args.out.clone().unwrap_or_else(|| config.default_run_dir()),
+        config,
+        resume: false,
+        progress: true,
+    })
+}
+
+fn resolve(args: &TrainArgs) -> anyhow::Result<TrainConfig> {
+    let text = match &args.config {
+        Some(p) => Some(
+            std::fs::read_to_string(p).map_err(|e| BadInput(format!("{}: {e}", p.display())))?,
+        ),
+        None => None,
+    };
+    let mut cfg =
+        TrainConfig::from_toml_layers(text.as_deref(), args.preset, args.task, args.agents)?;
+    if let Some(s) = args.seed {
+        cfg.seed = s;
+    }
+    if let Some(e) = args.episodes {
+        cfg.episodes = e;
+    }
+    if let Some(m) = args.minutes {
+        cfg.minutes = m;
+    }
+    if let Some(c) = args.critic_input {
+        cfg.critic_input = c;
+    }
+    if let Some(o) = args.observation {
+        cfg.observation = o;
+    }
+    cfg.validate()?;
+    Ok(cfg)
+}
+
+/// Runs `train` and prints its result.
+pub fn run(args: &TrainArgs) -> anyhow::Result<TrainOutcome> {
+    let opts = options(args)?;
+    let outcome = train(&opts)?;
+    let rec = &outcome.last_eval;
+    let report = TrainReport {
+        run_dir: outcome.run_dir.clone(),
+        checkpoint: outcome.checkpoint.clone(),
+        stopped: outcome.stopped,
+        episodes: rec.episode,
+        updates: rec.updates,
+        wall_s: rec.wall_s,
+        random_baseline: outcome.random_baseline,
+        last_eval: rec.eval.clone(),
+        best_checkpoint: outcome.best_checkpoint.clone(),
+        best_episode: outcome.best_eval.episode,
+        best_eval: outcome.best_eval.eval.clone(),
+    };
+    if args.json {
+        println!("{}", serde_json::to_string(&report)?);
+    } else {
+        println!(
+            "trained {} episodes ({} updates, {:.0} s) into {}: last eval {:.3}, best {:.3} at episode {} (random {:.3})",
+            report.episodes,
+            report.updates,
+            report.wall_s,
+            report.run_dir.display(),
+            rec.eval.headline(),
+            outcome.best_eval.eval.headline(),
+            report.best_episode,
+            report.random_baseline
+        );
+    }
+    Ok(outcome)
+}

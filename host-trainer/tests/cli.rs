@@ -1,0 +1,209 @@
+//! The command line end to end: a tiny `train`, `eval` of its checkpoint, of a quantized image
+//! of its actor (int8 path) and of the random baseline, `bench-env`, and bad input (exit 2).
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_host-trainer"))
+}
+
+fn run(args: &[&str]) -> Output {
+    bin().args(args).output().expect("the binary runs")
+}
+
+fn json(out: &Output) -> serde_json::Value {
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(text.lines().count(), 1, "one JSON object: {text}");
+    serde_json::from_str(&text).expect("valid JSON")
+}
+
+fn assert_bad_input(out: &Output, needle: &str) {
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "stderr: {err}");
+    let lines: Vec<&str> = err.lines().filter(|l| l.starts_with("error")).collect();
+    assert_eq!(lines.len(), 1, "{err}");
+    assert!(lines[0].contains(needle), "{err}");
+}
+
+const TINY: &str = "episodes = 4\nenvs = 2\nhorizon = 10\nactor_hidden = [8]\n\
+    critic_hidden = [16]\nbatch = 8\nreplay_capacity = 200\nwarmup_transitions = 10\n\
+    eval_every = 2\neval_episodes = 3\n";
+
+fn tiny_run(dir: &Path) -> serde_json::Value {
+    let cfg = dir.join("tiny.toml");
+    std::fs::write(&cfg, TINY).unwrap();
+    let out = dir.join("run");
+    json(&run(&[
+        "train",
+        "--config",
+        cfg.to_str().unwrap(),
+        "--agents",
+        "3",
+        "--out",
+        out.to_str().unwrap(),
+        "--json",
+    ]))
+}
+
+#[test]
+fn train_then_eval_float_int8_and_baselines() {
+    let dir = tempfile::tempdir().unwrap();
+    let report = tiny_run(dir.path());
+    assert_eq!(report["episodes"], 4);
+    let run_dir = dir.path().join("run");
+    for f in [
+        "config.toml",
+        "metrics.jsonl",
+        "learning_curve.png",
+        "checkpoint.safetensors",
+        "checkpoint.json",
+        "best.safetensors",
+    ] {
+        assert!(run_dir.join(f).exists(), "{f}");
+    }
+    let saved = std::fs::read_to_string(run_dir.join("config.toml")).unwrap();
+    assert!(
+        saved.contains("horizon = 10") && saved.contains("agents = 3"),
+        "{saved}"
+    );
+
+    // Float, on another swarm size.
+    let ckpt = run_dir.join("checkpoint.safetensors");
+    let e = json(&run(&[
+        "eval",
+        "--checkpoint",
+        ckpt.to_str().unwrap(),
+        "--agents",
+        "5",
+        "--episodes",
+        "2",
+        "--json",
+    ]));
+    assert_eq!(
+        (e["agents"].as_u64(), e["inference"].as_str()),
+        (Some(5), Some("float"))
+    );
+    for k in ["50", "150", "350", "500"] {
+        assert!(e["edges_per_step_at"][k].is_number(), "{e}");
+    }
+    assert!(e["mean_edges_last_100"].is_number() && e["std_return"].is_number());
+
+    // int8: quantize the trained actor and run the image through the firmware inference.
+    let (cfg, actor) = host_trainer::eval_cmd::load_checkpoint_actor(&ckpt).unwrap();
+    let float = actor.to_float_mlp();
+    let obs = policy_format::ObservationSpec::paper(cfg.task.kind());
+    let inputs: Vec<Vec<f32>> = (0..32)
+        .map(|k| {
+            (0..obs.input_len())
+                .map(|j| ((k * 7 + j) % 13) as f32 / 13.0)
+                .collect()
+        })
+        .collect();
+    let cal = policy_format::quant::Calibration::record(&float, inputs.iter().map(|v| &v[..]));
+    let image = policy_format::quant::quantize(
+        &float,
+        cfg.task.kind(),
+        obs,
+        policy_format::ActionSpec::PAPER,
+        &cal,
+    )
+    .unwrap();
+    let kpol = dir.path().join("actor.kpol");
+    std::fs::write(&kpol, image.to_bytes().unwrap()).unwrap();
+    let e = json(&run(&[
+        "eval",
+        "--policy",
+        kpol.to_str().unwrap(),
+        "--agents",
+        "4",
+        "--episodes",
+        "2",
+        "--json",
+    ]));
+    assert_eq!(e["inference"], "int8");
+    assert!(e["mean_return"].is_number());
+
+    let e = json(&run(&[
+        "eval",
+        "--baseline",
+        "random",
+        "--task",
+        "localization",
+        "--agents",
+        "6",
+        "--episodes",
+        "2",
+        "--json",
+    ]));
+    assert!(e["localized_fraction_at_end"].is_number(), "{e}");
+
+    // Resume to more episodes continues the same directory.
+    let r = json(&run(&[
+        "train",
+        "--resume",
+        "--out",
+        run_dir.to_str().unwrap(),
+        "--episodes",
+        "6",
+        "--json",
+    ]));
+    assert_eq!(r["episodes"], 6);
+}
+
+#[test]
+fn bad_input_is_one_line_and_exit_code_2() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = |name: &str| dir.path().join(name).to_str().unwrap().to_string();
+    std::fs::write(p("bad.toml"), "batch = [").unwrap();
+    assert_bad_input(&run(&["train", "--config", &p("bad.toml")]), "config");
+    std::fs::write(p("typo.toml"), "bacth = 3").unwrap();
+    assert_bad_input(&run(&["train", "--config", &p("typo.toml")]), "bacth");
+    assert_bad_input(
+        &run(&["train", "--config", &p("missing.toml")]),
+        "missing.toml",
+    );
+    assert_bad_input(
+        &run(&["eval", "--checkpoint", &p("missing.safetensors")]),
+        "missing",
+    );
+    std::fs::write(p("junk.safetensors"), b"not a checkpoint").unwrap();
+    assert_bad_input(
+        &run(&["eval", "--checkpoint", &p("junk.safetensors")]),
+        "junk",
+    );
+    std::fs::write(p("junk.kpol"), b"KPOL\x01\x00garbage").unwrap();
+    assert_bad_input(&run(&["eval", "--policy", &p("junk.kpol")]), "junk.kpol");
+    assert_bad_input(
+        &run(&["eval", "--baseline", "no-communication"]),
+        "no-communication",
+    );
+    assert_bad_input(
+        &run(&["train", "--resume", "--out", &p("nothing")]),
+        "nothing",
+    );
+    assert_eq!(run(&["train", "--agents", "many"]).status.code(), Some(2));
+}
+
+#[test]
+fn bench_env_prints_its_figure() {
+    let e = json(&run(&[
+        "bench-env",
+        "--task",
+        "graph",
+        "--agents",
+        "4",
+        "--envs",
+        "2",
+        "--steps",
+        "20",
+        "--json",
+    ]));
+    assert!(e["agent_steps_per_s"].as_f64().unwrap() > 0.0);
+    assert_eq!(e["envs"], 2);
+}
