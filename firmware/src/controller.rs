@@ -36,7 +36,7 @@ pub struct ControllerConfig {
 }
 
 impl ControllerConfig {
-    /// Every field zero: only a placeholder for a controller built in a `static` (an all-zero
+    /// Every field zero: the initial value of a controller built in a `static` (an all-zero
     /// controller lands in `.bss` rather than costing its size twice, in flash and in SRAM),
     /// which [`Controller::configure`] then gives its real configuration before
     /// [`Controller::load`].

@@ -9,6 +9,7 @@
 //! costs one state, one frame per agent and one action per agent: 500,000 transitions of 8
 //! graph agents take about 220 MB instead of the 3.9 GB that stored f32 histories would.
 
+use crate::ddpg::Batch;
 use rand_core::RngCore;
 
 /// Longest history (frames) a replay memory serves.
@@ -39,26 +40,6 @@ impl ReplayShape {
     pub fn bytes_per_transition(&self) -> usize {
         self.state_dim * 4 + self.agents * (self.frame_len + 2 * 4) + 4 + 8
     }
-}
-
-/// A sampled minibatch, flat row-major f32 as the networks take it.
-#[derive(Debug, Clone, Default)]
-pub struct Sample {
-    /// `[B × state_dim]`
-    pub s: Vec<f32>,
-    /// `[B × agents × history_dim]`
-    pub h: Vec<f32>,
-    /// `[B × agents × 2]`
-    pub a: Vec<f32>,
-    /// `[B]`
-    pub r: Vec<f32>,
-    /// `[B × state_dim]`
-    pub s2: Vec<f32>,
-    /// `[B × agents × history_dim]`
-    pub h2: Vec<f32>,
-    /// `[B]`: 1 where `s'` is terminal. Episodes end only by the time limit, which is not a
-    /// property of the state, so this stays 0 and the critic bootstraps through the end.
-    pub done: Vec<f32>,
 }
 
 /// Ring of lockstep slots. Invariants: `episode[k]`/`time[k]` describe what slot `k` holds
@@ -220,8 +201,10 @@ impl Replay {
             && self.time[next] == self.time[k] + 1
     }
 
-    /// Draws `batch` transitions uniformly into `out`; `false` if there is nothing to draw.
-    pub fn sample(&self, batch: usize, rng: &mut impl RngCore, out: &mut Sample) -> bool {
+    /// Draws `batch` transitions uniformly into the learner's batch `out` (resized to fit);
+    /// `false` if there is nothing to draw. `done` stays 0: episodes end only by the time
+    /// limit, which is not a property of the state, so the critic bootstraps through the end.
+    pub fn sample(&self, batch: usize, rng: &mut impl RngCore, out: &mut Batch) -> bool {
         if self.is_empty() {
             return false;
         }
@@ -403,7 +386,7 @@ mod tests {
         fill(&mut replay, 0, 4);
         fill(&mut replay, 1, 4);
         let mut rng = Xoshiro256PlusPlus::seed_from_u64(3);
-        let mut out = Sample::default();
+        let mut out = Batch::default();
         for _ in 0..200 {
             assert!(replay.sample(4, &mut rng, &mut out));
             for b in 0..4 {
@@ -442,7 +425,7 @@ mod tests {
         let mut replay = Replay::new(shape(), 2 * 50, &[1.0]);
         fill(&mut replay, 0, 2);
         let mut rng = Xoshiro256PlusPlus::seed_from_u64(1);
-        let mut out = Sample::default();
+        let mut out = Batch::default();
         for _ in 0..100 {
             replay.sample(8, &mut rng, &mut out);
             for b in 0..8 {
@@ -462,7 +445,7 @@ mod tests {
         let mut replay = Replay::new(shape(), 6, &[1.0]);
         fill(&mut replay, 0, 4);
         let mut rng = Xoshiro256PlusPlus::seed_from_u64(2);
-        let mut out = Sample::default();
+        let mut out = Batch::default();
         for _ in 0..50 {
             replay.sample(4, &mut rng, &mut out);
             for b in 0..4 {

@@ -87,7 +87,7 @@ impl DdpgConfig {
 }
 
 /// B transitions as flat row-major arrays (the replay buffer fills one and reuses it).
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Default)]
 pub struct Batch {
     /// Global states, `[B][S]`.
     pub s: Vec<f32>,

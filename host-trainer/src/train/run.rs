@@ -6,7 +6,7 @@ use super::metrics::{self, EvalRecord, EvalSummary};
 use super::plot;
 use super::policy::{apply_mask, input_mask, zero_masked_columns, ActorPolicy};
 use crate::ddpg::{ActionBounds, Batch, GuidedDdpg, ACTION_DIM};
-use crate::replay::{Replay, ReplayShape, Sample};
+use crate::replay::{Replay, ReplayShape};
 use crate::BadInput;
 use anyhow::Context;
 use indicatif::{ProgressBar, ProgressStyle};
@@ -90,7 +90,6 @@ struct Run {
     frames: Vec<i8>,
     actions: Vec<f32>,
     scaled_rewards: Vec<f32>,
-    sample: Sample,
     batch: Batch,
     // Learner statistics since the last evaluation.
     loss_sum: f64,
@@ -258,7 +257,6 @@ impl Run {
             frames: vec![0; rows * f_len],
             actions: vec![0.0; rows * ACTION_DIM],
             scaled_rewards: vec![0.0; cfg.envs],
-            sample: Sample::default(),
             batch: Batch::zeros(&ddpg),
             bounds: ddpg.bounds,
             cfg,
@@ -396,7 +394,6 @@ impl Run {
             mask,
             hist,
             actions,
-            sample,
             batch,
             bounds,
             ..
@@ -433,8 +430,8 @@ impl Run {
         let mut learn_job = move || -> anyhow::Result<(f64, f64)> {
             let (mut loss, mut q) = (0.0, 0.0);
             for _ in 0..updates {
-                replay.sample(batch_size, sample_rng, sample);
-                fill_batch(batch, sample, mask, critic_histories);
+                replay.sample(batch_size, sample_rng, batch);
+                prepare_batch(batch, mask, critic_histories);
                 let stats = learner
                     .update(batch)
                     .map_err(|e| anyhow::anyhow!("{e} at update {}", learner.updates() + 1))?;
@@ -484,25 +481,16 @@ impl Run {
     }
 }
 
-/// Moves a replay sample into the learner's batch: masks the histories for the
-/// no-communication baseline and, for the non-guided critic, replaces the states by the
-/// concatenated histories.
-fn fill_batch(batch: &mut Batch, sample: &mut Sample, mask: Option<&[f32]>, histories: bool) {
+/// Adapts a freshly sampled batch to the run: masks the histories for the no-communication
+/// baseline and, for the non-guided critic, replaces the states by the concatenated histories.
+fn prepare_batch(batch: &mut Batch, mask: Option<&[f32]>, histories: bool) {
     if let Some(mask) = mask {
-        apply_mask(&mut sample.h, mask);
-        apply_mask(&mut sample.h2, mask);
+        apply_mask(&mut batch.h, mask);
+        apply_mask(&mut batch.h2, mask);
     }
-    std::mem::swap(&mut batch.h, &mut sample.h);
-    std::mem::swap(&mut batch.h2, &mut sample.h2);
-    std::mem::swap(&mut batch.a, &mut sample.a);
-    std::mem::swap(&mut batch.r, &mut sample.r);
-    std::mem::swap(&mut batch.done, &mut sample.done);
     if histories {
         batch.s.clone_from(&batch.h);
         batch.s2.clone_from(&batch.h2);
-    } else {
-        std::mem::swap(&mut batch.s, &mut sample.s);
-        std::mem::swap(&mut batch.s2, &mut sample.s2);
     }
 }
 

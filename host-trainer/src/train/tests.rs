@@ -5,7 +5,8 @@ use super::checkpoint::{self, CHECKPOINT};
 use super::config::{CriticInput, Observation, Preset, Task, TrainConfig};
 use super::policy::input_mask;
 use super::{train, TrainOptions};
-use crate::replay::{Replay, ReplayShape, Sample};
+use crate::ddpg::Batch;
+use crate::replay::{Replay, ReplayShape};
 use rand_core::SeedableRng;
 use rand_xoshiro::Xoshiro256PlusPlus;
 use safetensors::SafeTensors;
@@ -223,7 +224,7 @@ fn replayed_histories_are_the_worlds_histories() {
         }
         replay.push(0, t, &states, &frames, &actions, &[t as f32]);
     }
-    let mut sample = Sample::default();
+    let mut sample = Batch::default();
     for _ in 0..40 {
         assert!(replay.sample(4, &mut rng, &mut sample));
         for b in 0..4 {
