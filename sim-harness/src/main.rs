@@ -231,16 +231,22 @@ struct RenderArgs {
 /// A failure with its exit code and one-line message.
 struct Failure(u8, String);
 
-fn config_for(args: &RunArgs) -> KilobotConfig {
-    let mut config = if args.ideal {
+/// The world defaults (realistic or ideal) in the chosen arena.
+fn base_config(ideal: bool, arena: ArenaArg) -> KilobotConfig {
+    let mut config = if ideal {
         KilobotConfig::ideal()
     } else {
         KilobotConfig::default()
     };
-    config.arena.boundary = match args.arena {
+    config.arena.boundary = match arena {
         ArenaArg::Box => Boundary::Walls,
         ArenaArg::Torus => Boundary::Torus,
     };
+    config
+}
+
+fn config_for(args: &RunArgs) -> KilobotConfig {
+    let mut config = base_config(args.ideal, args.arena);
     config.arena.side_mm = args.arena_mm;
     if let Some(p) = args.ir_loss {
         config.channel.loss_probability = p;
@@ -484,15 +490,7 @@ fn render(args: &RenderArgs) -> Result<(), Failure> {
             .unwrap_or_else(|| args.out.join("episode.gif")),
     );
     opts.gif_delay_cs = (100 / args.fps).max(1);
-    let mut config = if args.ideal {
-        KilobotConfig::ideal()
-    } else {
-        KilobotConfig::default()
-    };
-    config.arena.boundary = match args.arena {
-        ArenaArg::Box => Boundary::Walls,
-        ArenaArg::Torus => Boundary::Torus,
-    };
+    let config = base_config(args.ideal, args.arena);
     opts.kilobot = config;
     let steps = opts.steps.unwrap_or(config.episode_steps as usize);
     let bar = ProgressBar::new(steps as u64);
