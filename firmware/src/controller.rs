@@ -279,21 +279,21 @@ impl<S: WeightStore, const N: usize, const HIST: usize, const W: usize> Controll
         &self.neighbours
     }
 
-    /// Records a decoded message from `sender` at `distance_mm` (centre to centre).
-    pub fn on_message(&mut self, sender: u16, distance_mm: u16, flags: u8) {
+    /// Records a decoded message from `sender` at `distance_mm` (centre to centre); our own
+    /// echo is ignored (`false`).
+    pub fn on_message(&mut self, sender: u16, distance_mm: u16, flags: u8) -> bool {
         if sender == self.config.robot_id && flags & FLAG_TARGET_BEACON == 0 {
-            return;
+            return false;
         }
         self.neighbours.record(sender, distance_mm, flags, self.now);
+        true
     }
 
-    /// Decodes and records a raw message; a corrupted or foreign one is ignored (`false`).
+    /// Decodes and records a raw message; a corrupted, foreign-type or own one is ignored
+    /// (`false`).
     pub fn on_raw_message(&mut self, msg: &KiloMessage, distance_mm: u16) -> bool {
         match msg.decode() {
-            Some(p) => {
-                self.on_message(p.sender, distance_mm, p.flags);
-                true
-            }
+            Some(p) => self.on_message(p.sender, distance_mm, p.flags),
             None => false,
         }
     }

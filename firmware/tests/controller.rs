@@ -122,8 +122,17 @@ fn corrupted_and_own_messages_are_ignored() {
         sender: 9,
         flags: 0,
     });
-    assert!(bot.on_raw_message(&own, 40));
+    assert!(
+        !bot.on_raw_message(&own, 40),
+        "our own echo is not a neighbour"
+    );
     assert!(bot.neighbours().is_empty());
+    let neighbour = KiloMessage::encode(Payload {
+        sender: 5,
+        flags: 0,
+    });
+    assert!(bot.on_raw_message(&neighbour, 40));
+    assert_eq!(bot.neighbours().len(), 1);
 }
 
 #[test]

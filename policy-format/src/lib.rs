@@ -78,3 +78,12 @@ pub const FIRMWARE_ACTOR_HIDDEN: [usize; 2] = [32, 16];
 
 /// Entries of an ELU lookup table (one per int8 value).
 pub const LUT_LEN: usize = 256;
+
+/// Where a Kilobot keeps its policy: a fixed flash region between the firmware's code and
+/// kilolib's bootloader at 0x7000. The robot firmware is built once, its code ends below
+/// [`KILOBOT_POLICY_ADDR`], and any image of at most [`KILOBOT_POLICY_CAPACITY`] bytes is
+/// flashed at that address (the exporter's `--hex`). 10 KB holds the default actor of either
+/// task (graph ≈ 8.9 KB, localization ≈ 9.9 KB); the firmware gets the 18 KB below it.
+pub const KILOBOT_POLICY_ADDR: u32 = 0x4800;
+/// Bytes of the Kilobot policy region (up to the bootloader at 0x7000).
+pub const KILOBOT_POLICY_CAPACITY: u32 = 0x7000 - KILOBOT_POLICY_ADDR;

@@ -10,6 +10,7 @@
 
 pub mod cycles;
 pub mod dot;
+#[cfg(feature = "kilobot-hal")]
 pub mod kilobot;
 pub mod progmem;
 pub mod reg;

@@ -49,6 +49,41 @@ pub fn read_byte(addr: u16) -> u8 {
 }
 
 impl Progmem {
+    /// The image flashed at the policy region ([`policy_format::KILOBOT_POLICY_ADDR`]): its
+    /// length comes from the header's metadata and blob lengths. An erased region (0xFF), or
+    /// a header claiming more than the region holds, gives a range of the whole region, which
+    /// `PolicyView::parse` then rejects (bad magic, bad CRC or trailing bytes): a defined fault,
+    /// never a read past the bootloader.
+    pub fn policy_region() -> Progmem {
+        const ADDR: u16 = policy_format::KILOBOT_POLICY_ADDR as u16;
+        const CAPACITY: u16 = policy_format::KILOBOT_POLICY_CAPACITY as u16;
+        let word = |o: u16| u16::from_le_bytes([read_byte(ADDR + o), read_byte(ADDR + o + 1)]);
+        // 16-bit sums (no 32-bit arithmetic on the AVR): a blob of 64 KB or more cannot fit.
+        let fixed = (policy_format::HEADER_LEN + policy_format::CRC_LEN) as u16;
+        let total = match word(10) {
+            0 => word(6)
+                .checked_add(word(8))
+                .and_then(|n| n.checked_add(fixed)),
+            _ => None,
+        };
+        let len = match total {
+            Some(n) if n <= CAPACITY => n,
+            _ => CAPACITY,
+        };
+        Progmem { addr: ADDR, len }
+    }
+}
+
+impl Progmem {
+    /// The `len` bytes of flash from byte address `addr` (a C caller's `PROGMEM` array).
+    ///
+    /// # Safety
+    /// `addr..addr + len` must be program memory that holds the same bytes for as long as
+    /// the handle is used (flash never changes at run time, so any flash range qualifies).
+    pub const unsafe fn from_raw(addr: u16, len: u16) -> Progmem {
+        Progmem { addr, len }
+    }
+
     /// Flash address of byte `offset` (callers check the range).
     pub fn addr(&self, offset: usize) -> u16 {
         self.addr.wrapping_add(offset as u16)

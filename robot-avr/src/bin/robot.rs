@@ -1,5 +1,8 @@
-//! The robot firmware: validates the built-in policy image (in flash) and runs the controller
-//! forever. A bad image leaves the controller in its fault state (motors off, red blinks).
+//! The robot firmware: validates the policy image flashed at the policy region
+//! (`policy_format::KILOBOT_POLICY_ADDR`, written separately: see the exporter's `--hex`) and
+//! runs the controller forever. The firmware is built once and runs any image that fits its
+//! capacity; a bad or missing image leaves the controller in its fault state (motors off, red
+//! blinks of the fault code).
 #![no_std]
 #![no_main]
 
@@ -7,9 +10,8 @@ use core::ptr::addr_of_mut;
 use firmware::motion::MotionConfig;
 use firmware::ControllerConfig;
 use robot_avr::kilobot::{self, KiloHal, RxSlot};
+use robot_avr::progmem::Progmem;
 use robot_avr::{reg, KiloController};
-
-robot_avr::progmem!(static IMAGE = robot_avr::DEFAULT_IMAGE;);
 
 // The controller lives in .bss, not in main's frame: AVR reaches stack slots past 63 bytes
 // only through long pointer arithmetic, and a by-value controller was copied several times
@@ -30,7 +32,7 @@ pub extern "C" fn main() -> ! {
     };
     // SAFETY: the only reference to CONTROLLER, taken once before interrupts are enabled.
     let slot = unsafe { &mut *addr_of_mut!(CONTROLLER) };
-    robot_avr::boot(slot, &mut hal, IMAGE.store(), config);
+    robot_avr::boot(slot, &mut hal, Progmem::policy_region(), config);
     let controller = slot;
     reg::enable_interrupts();
     loop {

@@ -1,0 +1,91 @@
+/*
+ * kilopolicy.h: the swarm policy firmware core as a C library for kilolib programs.
+ *
+ * Link libkilopolicy.a (built by `cargo xtask avr-build`, ATmega328P) into a kilolib bot.
+ * kilolib keeps the hardware (IR, motors, LED, timers); the library keeps the policy: it
+ * validates a policy image in program memory, tracks neighbours from received messages,
+ * builds the distance histogram and history, runs the int8 network and plans motor phases.
+ *
+ * Call everything from the main loop (setup()/loop()), never from kilolib's callbacks:
+ * message_rx runs inside kilolib's receive interrupt, so queue the message there and hand it
+ * to kp_message_rx() from loop(). See example/policy_bot.c.
+ *
+ * Footprint: about 11 KB flash for the library, 545 B of RAM for its state plus about
+ * 270 B of stack during a control step (`cargo xtask avr-report` measures both).
+ */
+#ifndef KILOPOLICY_H
+#define KILOPOLICY_H
+
+#include <stdint.h>
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+/* Where `host-trainer export --hex` puts a policy, and how many bytes fit (up to 0x7000). */
+#define KP_POLICY_REGION_ADDR 0x4800u
+#define KP_POLICY_REGION_SIZE 0x2800u
+
+/* Same 12 bytes as kilolib's message_t: data[9], type, crc (pass a message_t * as is). */
+typedef struct __attribute__((__packed__)) {
+    uint8_t data[9];
+    uint8_t type;
+    uint16_t crc;
+} kp_message_t;
+
+/* Who the robot is; calibration values of 0 (or 0xFF, erased) keep typical duties. */
+typedef struct {
+    uint16_t robot_id;      /* kilo_uid */
+    uint8_t seed;           /* rand_hard(): desynchronises robots switched on together */
+    uint8_t turn_left;      /* kilo_turn_left */
+    uint8_t turn_right;     /* kilo_turn_right */
+    uint8_t straight_left;  /* kilo_straight_left */
+    uint8_t straight_right; /* kilo_straight_right */
+} kp_config_t;
+
+/* What to do after a step. */
+typedef struct {
+    uint8_t left;            /* set_motors(left, right) */
+    uint8_t right;
+    uint8_t color;           /* set_color(color): kilolib's RGB(r, g, b) packing */
+    uint8_t message_changed; /* 1: fetch the new message with kp_message_tx() */
+} kp_output_t;
+
+/* Fault blink codes (kp_status, kp_init): the controller keeps the motors off and blinks
+ * red this many times. */
+enum {
+    KP_RUNNING = 0,
+    KP_FAULT_NO_IMAGE = 1,
+    KP_FAULT_BAD_MAGIC = 2,
+    KP_FAULT_VERSION = 3,
+    KP_FAULT_CRC = 4,
+    KP_FAULT_TRUNCATED = 5,
+    KP_FAULT_TOO_LARGE = 6,
+    KP_FAULT_SHAPES = 7
+};
+
+/* Validates the image at `image` (a PROGMEM array of `len` bytes, e.g. kpol_policy from the
+ * exporter's --c-header) and starts the controller. Returns KP_RUNNING or a fault code. */
+uint8_t kp_init(const uint8_t *image, uint16_t len, const kp_config_t *config);
+
+/* As kp_init, for the image flashed at KP_POLICY_REGION_ADDR (the exporter's --hex). */
+uint8_t kp_init_from_region(const kp_config_t *config);
+
+/* KP_RUNNING, or the fault code. */
+uint8_t kp_status(void);
+
+/* A received message and estimate_distance()'s result in mm. Returns 1 when it was a valid
+ * neighbour message, 0 when ignored (bad CRC, another message type, our own, NULL). */
+uint8_t kp_message_rx(const kp_message_t *msg, uint16_t distance_mm);
+
+/* One pass of the main loop at `kilo_ticks`: fills `out`. */
+void kp_step(uint32_t kilo_ticks, kp_output_t *out);
+
+/* Copies the message to transmit, CRC filled (kilolib's message_crc is not needed). */
+void kp_message_tx(kp_message_t *out);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif /* KILOPOLICY_H */

@@ -1,0 +1,122 @@
+//! `avr-build`: the robot build and the files users flash or link, in `target/robot/`.
+
+use crate::{build, check_tools, other, root, Failure};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+/// Seed of the built-in policy the checks flash (a random network of the default size: it
+/// exercises the firmware, it is not a trained policy).
+const DEFAULT_POLICY_SEED: u64 = 0x4B50_4F4C_0001;
+
+/// Link flags a C program needs before `libkilopolicy.a`: they pull libgcc's hand-written
+/// 32-bit division and avr-libc's memcpy/memset in first, so the library's generic Rust
+/// versions (1.6 KB more) are never linked.
+pub const KILOPOLICY_LINK_FLAGS: &[&str] = &[
+    "-Wl,-u,__udivmodsi4",
+    "-lgcc",
+    "-Wl,-u,memcpy",
+    "-Wl,-u,memset",
+    "-lc",
+];
+
+/// What `avr-build` produced.
+pub struct Artifacts {
+    /// `target/robot/`.
+    pub dir: PathBuf,
+    /// The robot firmware (no policy inside: it reads the policy region).
+    pub robot_elf: PathBuf,
+    /// The same as Intel HEX, for flashing.
+    pub robot_hex: PathBuf,
+    /// The cycle benchmark (firmware with a built-in image).
+    pub bench_elf: PathBuf,
+    /// The dot-kernel self-test.
+    pub kernel_elf: PathBuf,
+    /// The C library for kilolib programs.
+    pub kilopolicy_lib: PathBuf,
+    /// Its header.
+    pub kilopolicy_header: PathBuf,
+    /// A policy image of the default firmware size (graph task), for the checks.
+    pub default_policy: PathBuf,
+}
+
+impl Artifacts {
+    /// Lists the files.
+    pub fn print(&self) {
+        for (what, path) in [
+            ("firmware ELF", &self.robot_elf),
+            ("firmware HEX (policy region empty)", &self.robot_hex),
+            ("kilolib C library", &self.kilopolicy_lib),
+            ("its header", &self.kilopolicy_header),
+            ("built-in test policy", &self.default_policy),
+        ] {
+            println!("{what:<36} {}", path.display());
+        }
+    }
+}
+
+/// The kilopolicy sources (header, example, link-test stand-in).
+pub fn kilopolicy_dir() -> PathBuf {
+    root().join("robot-avr/kilopolicy")
+}
+
+/// A policy image of the default firmware size for `task` (seeded random weights).
+pub fn default_policy_image(task: policy_format::TaskKind) -> Result<Vec<u8>, Failure> {
+    sim_harness::kilobot::image::random_policy_image(
+        task,
+        &policy_format::FIRMWARE_ACTOR_HIDDEN,
+        DEFAULT_POLICY_SEED,
+    )
+    .map_err(|e| other(format!("default policy image: {e}")))
+}
+
+fn copy(from: &Path, to: &Path) -> Result<(), Failure> {
+    std::fs::copy(from, to)
+        .map(|_| ())
+        .map_err(|e| other(format!("copy {} to {}: {e}", from.display(), to.display())))
+}
+
+/// Intel HEX of an ELF's flash contents (`avr-objcopy`, as users flash it).
+pub fn elf_to_hex(elf: &Path, hex: &Path) -> Result<(), Failure> {
+    let status = Command::new("avr-objcopy")
+        .args(["-O", "ihex", "-R", ".eeprom"])
+        .arg(elf)
+        .arg(hex)
+        .status()
+        .map_err(|e| other(format!("avr-objcopy: {e}")))?;
+    if status.success() {
+        Ok(())
+    } else {
+        Err(other(format!("avr-objcopy failed on {}", elf.display())))
+    }
+}
+
+/// Builds `robot-avr/` (firmware, benchmarks, C library) and collects the artifacts.
+pub fn avr_build() -> Result<Artifacts, Failure> {
+    check_tools()?;
+    let src = root().join("robot-avr");
+    build(&src)?;
+    let out = src.join("target/avr-none/release");
+    let dir = root().join("target/robot");
+    std::fs::create_dir_all(&dir).map_err(|e| other(format!("{}: {e}", dir.display())))?;
+    let artifacts = Artifacts {
+        robot_elf: dir.join("robot.elf"),
+        robot_hex: dir.join("robot.hex"),
+        bench_elf: out.join("bench.elf"),
+        kernel_elf: out.join("kernel.elf"),
+        kilopolicy_lib: dir.join("libkilopolicy.a"),
+        kilopolicy_header: dir.join("kilopolicy.h"),
+        default_policy: dir.join("default-policy.kpol"),
+        dir,
+    };
+    copy(&out.join("robot.elf"), &artifacts.robot_elf)?;
+    elf_to_hex(&artifacts.robot_elf, &artifacts.robot_hex)?;
+    copy(&out.join("libkilopolicy.a"), &artifacts.kilopolicy_lib)?;
+    copy(
+        &kilopolicy_dir().join("include/kilopolicy.h"),
+        &artifacts.kilopolicy_header,
+    )?;
+    let image = default_policy_image(policy_format::TaskKind::Graph)?;
+    std::fs::write(&artifacts.default_policy, image)
+        .map_err(|e| other(format!("{}: {e}", artifacts.default_policy.display())))?;
+    Ok(artifacts)
+}

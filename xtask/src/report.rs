@@ -1,0 +1,221 @@
+//! `avr-report`: sizes, RAM, cycles and symbols of the robot build, against the budgets.
+//!
+//! Budgets (exit code 1, with the reasons on stderr, when one is broken):
+//! - `code_bytes` (text + data of the robot ELF, which holds no policy) ≤ the policy region's
+//!   address 0x4800 (18432), so the firmware never overlaps the policy;
+//! - `flash_bytes` = code + the default-size policy image (graph task), reported: DESIGN.md's
+//!   "about 20 KB" exists to leave kilolib its 7 KB, and the program that shares flash with
+//!   kilolib is the C example below, so that is where the budget is checked. The standalone
+//!   firmware owns the whole 28 KB; what it must respect is the region boundary.
+//! - `kilolib_example_flash_bytes` (the C example + libkilopolicy.a + a default-size policy
+//!   compiled in, linked against the kilolib stand-in) ≤ 21504, leaving 7 KB for kilolib
+//!   below the bootloader at 0x7000;
+//! - `ram_static_bytes + stack_peak_bytes` ≤ 1024;
+//! - no symbol containing "panic" in any ELF;
+//! - the kernel self-test passed and the bench reported its figures;
+//! - `step_cycles` (the worst control step of the bench, everything included) ≤ 200000;
+//! - `cycles_per_mac` ≤ 12.
+//!
+//! `cycles_per_mac` is the cycles spent inside the dot products of one control step (each
+//! `WeightStore::dot2_i8` call timed with Timer1, the timer's own cost taken out) divided by
+//! that step's MACs: the kernel, its per-row call and range checks included; requantization,
+//! activation and the rest of the step excluded (they are in `step_cycles`).
+
+use crate::artifacts::avr_build;
+use crate::kilolib::{link_example, run_abi_test};
+use crate::{fields, number, panic_symbols, simavr, sizes, Failure};
+use serde_json::{json, Map, Value};
+
+const CODE_BUDGET: u64 = policy_format::KILOBOT_POLICY_ADDR as u64;
+const KILOLIB_FLASH_BUDGET: u64 = 21504;
+const RAM_BUDGET: u64 = 1024;
+const STEP_CYCLES_BUDGET: u64 = 200_000;
+const CYCLES_PER_MAC_BUDGET: f64 = 12.0;
+
+/// Builds, measures, prints; true when every budget holds.
+pub fn avr_report(json: bool) -> Result<bool, Failure> {
+    let art = avr_build()?;
+    let (robot, bench, kernel) = (&art.robot_elf, &art.bench_elf, &art.kernel_elf);
+    let (text, data, bss) = sizes(robot)?;
+    let kernel_text = simavr(kernel)?;
+    let kernel_out = fields(&kernel_text);
+    let bench_out = fields(&simavr(bench)?);
+    let example = link_example(&art)?;
+    let abi = fields(&run_abi_test(&art)?);
+    let abi_test = abi.get("abi_test").cloned();
+    let mut panics = Vec::new();
+    for elf in [robot, bench, kernel, &example.elf] {
+        panics.extend(panic_symbols(elf)?);
+    }
+    let policy_bytes = std::fs::metadata(&art.default_policy)
+        .map(|m| m.len())
+        .unwrap_or(0);
+
+    let code = text + data;
+    let flash = code + policy_bytes;
+    let ram_static = data + bss;
+    let stack_peak = number(&bench_out, "stack_peak");
+    let step_cycles = number(&bench_out, "step_cycles");
+    let macs = number(&bench_out, "macs");
+    let dot_cycles = number(&bench_out, "dot_cycles");
+    let cycles_per_mac = match (dot_cycles, macs) {
+        (Some(c), Some(m)) if m > 0 => Some((c as f64 / m as f64 * 100.0).round() / 100.0),
+        _ => None,
+    };
+    let selftest = kernel_out.get("dot_selftest").cloned();
+
+    let mut broken = Vec::new();
+    if code > CODE_BUDGET {
+        broken.push(format!(
+            "code {code} B overlaps the policy region at {CODE_BUDGET:#x}"
+        ));
+    }
+    if example.flash > KILOLIB_FLASH_BUDGET {
+        broken.push(format!(
+            "kilolib example {} B > {KILOLIB_FLASH_BUDGET} B",
+            example.flash
+        ));
+    }
+    match stack_peak {
+        Some(s) if ram_static + s > RAM_BUDGET => broken.push(format!(
+            "RAM {ram_static} B static + {s} B stack = {} B > {RAM_BUDGET} B",
+            ram_static + s
+        )),
+        Some(_) => {}
+        None => broken.push(format!(
+            "bench did not report its figures (output: {:?})",
+            bench_out
+        )),
+    }
+    if !panics.is_empty() {
+        broken.push(format!("panic symbols linked: {}", panics.join(", ")));
+    }
+    if abi_test.as_deref() != Some("PASS") {
+        let failed: Vec<String> = abi
+            .iter()
+            .filter(|(k, _)| k.as_str() != "abi_test")
+            .map(|(k, v)| format!("{k}={v}"))
+            .collect();
+        broken.push(format!(
+            "kilopolicy C ABI test: {} ({})",
+            abi_test.as_deref().unwrap_or("no result"),
+            failed.join(" ")
+        ));
+    }
+    if selftest.as_deref() != Some("PASS") {
+        broken.push(format!(
+            "kernel self-test: {}",
+            selftest.as_deref().unwrap_or("no result")
+        ));
+    }
+    match step_cycles {
+        Some(c) if c > STEP_CYCLES_BUDGET => {
+            broken.push(format!("step_cycles {c} > {STEP_CYCLES_BUDGET}"))
+        }
+        Some(_) => {}
+        None => broken.push("bench did not report step_cycles".to_string()),
+    }
+    match cycles_per_mac {
+        Some(c) if c > CYCLES_PER_MAC_BUDGET => {
+            broken.push(format!("cycles_per_mac {c} > {CYCLES_PER_MAC_BUDGET}"))
+        }
+        Some(_) => {}
+        None => broken.push("bench did not report dot_cycles and macs".to_string()),
+    }
+    let ok = broken.is_empty();
+
+    // `kernel n=N cycles=C` lines: cycles of one dot product of N inputs, call included.
+    let kernel_cycles: Map<String, Value> = kernel_text
+        .lines()
+        .filter(|l| l.trim_start().starts_with("kernel "))
+        .filter_map(|l| {
+            let f = fields(l);
+            Some((f.get("n")?.clone(), json!(number(&f, "cycles")?)))
+        })
+        .collect();
+    let report = json!({
+        "code_bytes": code,
+        "policy_region_addr": CODE_BUDGET,
+        "default_policy_bytes": policy_bytes,
+        "flash_bytes": flash,
+        "kilolib_example_flash_bytes": example.flash,
+        "kilolib_example_ram_static_bytes": example.ram_static,
+        "ram_static_bytes": ram_static,
+        "stack_peak_bytes": stack_peak,
+        "stack_peak_boot_bytes": number(&bench_out, "stack_peak_boot"),
+        "step_cycles": step_cycles,
+        "step_cycles_mean": number(&bench_out, "step_cycles_mean"),
+        "macs": macs,
+        "dot_cycles": dot_cycles,
+        "cycles_per_mac": cycles_per_mac,
+        "rx_cycles": number(&bench_out, "rx_cycles"),
+        "boot_cycles": number(&bench_out, "boot_cycles"),
+        "dot_selftest": selftest,
+        "kilopolicy_abi_test": abi_test,
+        "kernel_cycles_by_len": kernel_cycles,
+        "elf": robot.display().to_string(),
+        "kilolib_example_elf": example.elf.display().to_string(),
+        "bench_elf": bench.display().to_string(),
+        "kernel_elf": kernel.display().to_string(),
+        "panic_symbols": panics.len(),
+        "budgets_ok": ok,
+        "budget_failures": broken,
+        // Kept for consumers of the JSON: the cycle goals are budgets now, so nothing is
+        // ever only "missed".
+        "goals_missed": Vec::<String>::new(),
+    });
+    if json {
+        println!("{report}");
+    } else {
+        print_table(&report);
+    }
+    for b in &broken {
+        eprintln!("budget exceeded: {b}");
+    }
+    Ok(ok)
+}
+
+fn print_table(report: &Value) {
+    let show = |v: &Value| match v {
+        Value::Null => "-".to_string(),
+        Value::String(s) => s.clone(),
+        other => other.to_string(),
+    };
+    let rows = [
+        (
+            "code_bytes",
+            format!("firmware alone, below {CODE_BUDGET:#x}"),
+        ),
+        ("default_policy_bytes", "at 0x4800".to_string()),
+        (
+            "flash_bytes",
+            "code + policy (standalone firmware)".to_string(),
+        ),
+        (
+            "kilolib_example_flash_bytes",
+            format!("C example + lib + policy, budget {KILOLIB_FLASH_BUDGET}"),
+        ),
+        (
+            "ram_static_bytes",
+            format!("with stack, budget {RAM_BUDGET}"),
+        ),
+        ("stack_peak_bytes", String::new()),
+        ("stack_peak_boot_bytes", "during boot".to_string()),
+        ("step_cycles", format!("budget {STEP_CYCLES_BUDGET}")),
+        ("step_cycles_mean", String::new()),
+        ("macs", String::new()),
+        ("dot_cycles", "per step".to_string()),
+        ("cycles_per_mac", format!("budget {CYCLES_PER_MAC_BUDGET}")),
+        ("rx_cycles", "one message".to_string()),
+        ("boot_cycles", "image check".to_string()),
+        ("dot_selftest", String::new()),
+        ("kilopolicy_abi_test", "C ABI in simavr".to_string()),
+        ("panic_symbols", "must be 0".to_string()),
+        ("budgets_ok", String::new()),
+        ("elf", String::new()),
+        ("bench_elf", String::new()),
+    ];
+    for (key, note) in rows {
+        println!("{key:<28} {:>12}  {note}", show(&report[key]));
+    }
+}
