@@ -187,6 +187,11 @@ impl<S: WeightStore, const N: usize, const HIST: usize, const W: usize> Controll
         }
     }
 
+    /// The configuration in use.
+    pub fn config(&self) -> &ControllerConfig {
+        &self.config
+    }
+
     /// Replaces the configuration (before [`load`](Self::load), which draws the start delay).
     pub fn configure(&mut self, config: ControllerConfig) {
         self.config = config;

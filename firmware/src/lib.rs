@@ -22,6 +22,7 @@ pub mod hal;
 pub mod histogram;
 pub mod history;
 pub mod inference;
+pub mod mailbox;
 pub mod message;
 pub mod motion;
 pub mod neighbours;

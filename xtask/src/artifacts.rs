@@ -27,6 +27,10 @@ pub struct Artifacts {
     pub robot_elf: PathBuf,
     /// The same as Intel HEX, for flashing.
     pub robot_hex: PathBuf,
+    /// The firmware-in-the-loop build (mailbox instead of hardware) and its HEX.
+    pub fitl_elf: PathBuf,
+    /// See `fitl_elf`.
+    pub fitl_hex: PathBuf,
     /// The cycle benchmark (firmware with a built-in image).
     pub bench_elf: PathBuf,
     /// The dot-kernel self-test.
@@ -45,6 +49,7 @@ impl Artifacts {
         for (what, path) in [
             ("firmware ELF", &self.robot_elf),
             ("firmware HEX (policy region empty)", &self.robot_hex),
+            ("firmware-in-the-loop ELF (mailbox)", &self.fitl_elf),
             ("kilolib C library", &self.kilopolicy_lib),
             ("its header", &self.kilopolicy_header),
             ("built-in test policy", &self.default_policy),
@@ -101,6 +106,8 @@ pub fn avr_build() -> Result<Artifacts, Failure> {
     let artifacts = Artifacts {
         robot_elf: dir.join("robot.elf"),
         robot_hex: dir.join("robot.hex"),
+        fitl_elf: dir.join("fitl.elf"),
+        fitl_hex: dir.join("fitl.hex"),
         bench_elf: out.join("bench.elf"),
         kernel_elf: out.join("kernel.elf"),
         kilopolicy_lib: dir.join("libkilopolicy.a"),
@@ -110,6 +117,8 @@ pub fn avr_build() -> Result<Artifacts, Failure> {
     };
     copy(&out.join("robot.elf"), &artifacts.robot_elf)?;
     elf_to_hex(&artifacts.robot_elf, &artifacts.robot_hex)?;
+    copy(&out.join("fitl.elf"), &artifacts.fitl_elf)?;
+    elf_to_hex(&artifacts.fitl_elf, &artifacts.fitl_hex)?;
     copy(&out.join("libkilopolicy.a"), &artifacts.kilopolicy_lib)?;
     copy(
         &kilopolicy_dir().join("include/kilopolicy.h"),

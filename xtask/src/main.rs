@@ -13,11 +13,15 @@
 //!   with the reasons on stderr, when one is broken; see `report.rs`).
 //! - `cargo xtask avr-test` runs the robot firmware in libsimavr with good and bad policy
 //!   images and checks what its motors and LED do (see `avr_test.rs`).
+//! - `cargo xtask cortexm-report [--json]` builds the same firmware core for a Cortex-M0
+//!   (`robot-cortexm/`, `thumbv6m-none-eabi`, with and without defmt logging) and reports its
+//!   flash and RAM (see `cortexm.rs`).
 //!
 //! Missing tools exit with code 2 and name the apt packages.
 
 mod artifacts;
 mod avr_test;
+mod cortexm;
 mod kilolib;
 mod report;
 
@@ -30,7 +34,8 @@ use std::time::{Duration, Instant};
 /// Both programs halt in well under a second of host time; a crashed one waits for gdb.
 const SIMAVR_TIMEOUT: Duration = Duration::from_secs(30);
 
-const USAGE: &str = "usage: cargo xtask (avr-build | avr-report [--json] | avr-test)";
+const USAGE: &str =
+    "usage: cargo xtask (avr-build | avr-report [--json] | avr-test | cortexm-report [--json])";
 
 fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().skip(1).collect();
@@ -42,6 +47,7 @@ fn main() -> ExitCode {
         }),
         Some("avr-report") => report::avr_report(json),
         Some("avr-test") => avr_test::avr_test(),
+        Some("cortexm-report") => cortexm::cortexm_report(json).map_err(Failure::Other),
         _ => {
             eprintln!("{USAGE}");
             return ExitCode::from(2);

@@ -44,7 +44,7 @@ pub fn avr_report(json: bool) -> Result<bool, Failure> {
     let abi = fields(&run_abi_test(&art)?);
     let abi_test = abi.get("abi_test").cloned();
     let mut panics = Vec::new();
-    for elf in [robot, bench, kernel, &example.elf] {
+    for elf in [robot, bench, kernel, &art.fitl_elf, &example.elf] {
         panics.extend(panic_symbols(elf)?);
     }
     let policy_bytes = std::fs::metadata(&art.default_policy)

@@ -21,9 +21,12 @@
 //! one thread: the same seed gives bit-identical results.
 
 pub mod arena;
+#[cfg(feature = "avr")]
+pub mod avr;
 pub mod channel;
 pub mod config;
 pub mod eval;
+pub mod external;
 pub mod hal;
 pub mod image;
 pub mod motion;
@@ -39,6 +42,7 @@ pub use eval::{
     evaluate, evaluate_observed, evaluate_with_progress, EpisodeObserver, EpisodeReport, EvalError,
     EvalReport,
 };
+pub use external::{ExternalFirmware, ExternalOutput, ExternalStats, Mismatch};
 pub use hal::{SharedImage, SimController, SimFirmware, SimHal};
 pub use image::random_policy_image;
 pub use motion::{Pose, RobotTraits};

@@ -11,6 +11,7 @@
 use super::arena::{Arena, Body, Point};
 use super::channel::{Channel, ChannelStats, Node};
 use super::config::{KilobotConfig, Units, BEACON_ID, BODY_DIAMETER_MM, BODY_RADIUS_MM};
+use super::external::{ExternalFirmware, ExternalStats, Externals};
 use super::hal::{SharedImage, SimFirmware, SimHal};
 use super::motion::{MotorState, Pose, RobotTraits};
 use crate::rng::{stream, unit_f32, WorldRng};
@@ -109,6 +110,7 @@ pub struct World {
     localized: Vec<bool>,
     nodes: Vec<Node>,
     bodies: Vec<Body>,
+    externals: Externals,
 }
 
 /// The observation spec of an image, or the paper's when the image does not parse (a faulted
@@ -208,6 +210,7 @@ impl World {
             max_overlap_mm: 0.0,
             nodes: Vec::with_capacity(emitters),
             bodies: Vec::with_capacity(bodies),
+            externals: Externals::new(layout.robots.len()),
         };
         world.sync_bodies();
         world.update_truth();
@@ -239,15 +242,25 @@ impl World {
             });
         }
         let robots = &mut self.robots;
+        let externals = &mut self.externals;
         self.channel.tick(now, &self.arena, &nodes, |rx| {
-            robots
+            let accepted = robots
                 .get_mut(rx.to)
-                .is_some_and(|r| r.firmware.on_message(&rx.message, rx.distance_mm))
+                .is_some_and(|r| r.firmware.on_message(&rx.message, rx.distance_mm));
+            externals.record_rx(rx.to, rx.message, rx.distance_mm, accepted);
+            accepted
         });
         self.nodes = nodes;
-        for r in &mut self.robots {
+        for (i, r) in self.robots.iter_mut().enumerate() {
             r.firmware.hal.now = now;
             r.command = r.firmware.tick();
+            let hal = &mut r.firmware.hal;
+            if let Some((cmd, outgoing)) = self.externals.pass(i, now, &r.command, &hal.outgoing) {
+                // The external firmware drives the body and the radio.
+                r.command = cmd;
+                (hal.left, hal.right, hal.led, hal.outgoing) =
+                    (cmd.left, cmd.right, cmd.led, outgoing);
+            }
         }
     }
 
@@ -405,6 +418,33 @@ impl World {
     /// The paper's localization bits (latched once the target was within the comm radius).
     pub fn localized_truth(&self) -> &[bool] {
         &self.localized
+    }
+
+    /// The configuration robot `i`'s firmware runs with (after boot's seeding): what an
+    /// external firmware for that robot must be given.
+    pub fn robot_config(&self, i: usize) -> Option<ControllerConfig> {
+        self.robots.get(i).map(|r| *r.firmware.controller.config())
+    }
+
+    /// Runs robot `i` on `ext` from now on, its host firmware as the shadow it is compared
+    /// with (see [`super::external`]). Fails if `i` does not exist or `ext` booted into a
+    /// different state.
+    pub fn attach_external(
+        &mut self,
+        i: usize,
+        ext: Box<dyn ExternalFirmware>,
+    ) -> Result<(), String> {
+        let outgoing = self
+            .robots
+            .get(i)
+            .map(|r| r.firmware.hal.outgoing)
+            .ok_or_else(|| format!("no robot {i}"))?;
+        self.externals.attach(i, ext, outgoing)
+    }
+
+    /// Passes, receptions and mismatches of the external robots.
+    pub fn external_stats(&self) -> &ExternalStats {
+        self.externals.stats()
     }
 
     /// Robots whose firmware has latched "target found".
