@@ -131,6 +131,11 @@ struct RunArgs {
     /// (format: sim_harness::testkit::trace).
     #[arg(long)]
     trace: Option<PathBuf>,
+    /// Run these robots (indices, comma separated) as the real AVR firmware in simavr,
+    /// compared bit for bit with the host firmware (needs `--features avr` and
+    /// `cargo xtask avr-build`; any difference fails the run).
+    #[arg(long, value_delimiter = ',', num_args = 1..)]
+    avr_robots: Vec<usize>,
 }
 
 #[derive(clap::Args, Debug)]
@@ -268,10 +273,16 @@ fn config_for(args: &RunArgs) -> KilobotConfig {
 struct CliObserver {
     bar: ProgressBar,
     trace: Option<TraceWriter<BufWriter<File>>>,
+    #[cfg(feature = "avr")]
+    avr: Option<kilobot::avr::AvrInTheLoop>,
 }
 
 impl EpisodeObserver for CliObserver {
     fn start(&mut self, episode: usize, seed: u64, world: &mut World) {
+        #[cfg(feature = "avr")]
+        if let Some(a) = &mut self.avr {
+            a.attach(world);
+        }
         if let Some(t) = &mut self.trace {
             t.start(episode, seed, world);
         }
@@ -282,6 +293,10 @@ impl EpisodeObserver for CliObserver {
     }
 
     fn tick(&mut self, world: &mut World) {
+        #[cfg(feature = "avr")]
+        if let Some(a) = &mut self.avr {
+            a.observe(world);
+        }
         if let Some(t) = &mut self.trace {
             t.tick(world);
         }
@@ -294,8 +309,51 @@ impl EpisodeObserver for CliObserver {
     }
 }
 
+/// What the AVR robots did (`--avr-robots`), as JSON; `None` without them.
+type AvrReport = Option<serde_json::Value>;
+
+#[cfg(feature = "avr")]
+fn avr_observer(args: &RunArgs, bytes: &[u8]) -> Option<kilobot::avr::AvrInTheLoop> {
+    (!args.avr_robots.is_empty()).then(|| {
+        let files = kilobot::avr::AvrFiles::default_build();
+        kilobot::avr::AvrInTheLoop::new(files, bytes, args.avr_robots.clone())
+    })
+}
+
+#[cfg(feature = "avr")]
+fn avr_report(avr: &mut Option<kilobot::avr::AvrInTheLoop>) -> Result<AvrReport, Failure> {
+    let Some(a) = avr else {
+        return Ok(None);
+    };
+    let s = a.summary();
+    eprintln!(
+        "avr robots {:?}: {} passes, {} receptions, {} mismatches{}",
+        s.robots,
+        s.passes,
+        s.receptions,
+        s.mismatch_count,
+        s.error
+            .as_deref()
+            .map(|e| format!(", error: {e}"))
+            .unwrap_or_default()
+    );
+    if let Some(e) = &s.error {
+        return Err(Failure(1, format!("AVR in the loop: {e}")));
+    }
+    if s.mismatch_count > 0 {
+        return Err(Failure(
+            1,
+            format!(
+                "AVR firmware differs from the host firmware: {}",
+                s.mismatches.join("; ")
+            ),
+        ));
+    }
+    Ok(serde_json::to_value(&s).ok())
+}
+
 /// Reads and checks the image, evaluates it (with a progress bar and the trace, if asked).
-fn evaluate(args: &RunArgs) -> Result<(EvalReport, Vec<EpisodeReport>), Failure> {
+fn evaluate(args: &RunArgs) -> Result<(EvalReport, Vec<EpisodeReport>, AvrReport), Failure> {
     let bytes = std::fs::read(&args.policy)
         .map_err(|e| Failure(2, format!("cannot read {}: {e}", args.policy.display())))?;
     let task = TaskKind::from(args.task);
@@ -316,27 +374,47 @@ fn evaluate(args: &RunArgs) -> Result<(EvalReport, Vec<EpisodeReport>), Failure>
     ) {
         bar.set_style(style);
     }
-    let mut observer = CliObserver { bar, trace };
+    #[cfg(not(feature = "avr"))]
+    if !args.avr_robots.is_empty() {
+        return Err(Failure(
+            2,
+            "--avr-robots needs the AVR build: cargo run --release -p sim-harness --features avr"
+                .into(),
+        ));
+    }
+    let mut observer = CliObserver {
+        bar,
+        trace,
+        #[cfg(feature = "avr")]
+        avr: avr_observer(args, &bytes),
+    };
     let run = (args.agents as usize, args.episodes as usize, args.seed);
     let result = kilobot::evaluate_observed(&bytes, &config, task, run, &mut observer)
         .map_err(image_error)?;
     observer.bar.finish_and_clear();
+    #[cfg(feature = "avr")]
+    let avr = avr_report(&mut observer.avr)?;
+    #[cfg(not(feature = "avr"))]
+    let avr = None;
     if let (Some(t), Some(p)) = (observer.trace, &args.trace) {
         let n = t
             .finish()
             .map_err(|e| Failure(1, format!("cannot write {}: {e}", p.display())))?;
         eprintln!("trace: {} ({n} bytes)", p.display());
     }
-    Ok(result)
+    Ok((result.0, result.1, avr))
 }
 
 fn run(args: &RunArgs) -> Result<(), Failure> {
     let config = config_for(args);
-    let (report, _) = evaluate(args)?;
+    let (report, _, avr) = evaluate(args)?;
     if args.json {
         let mut value = serde_json::to_value(&report)
             .map_err(|e| Failure(1, format!("cannot encode the report: {e}")))?;
         if let Some(obj) = value.as_object_mut() {
+            if let Some(avr) = avr {
+                obj.insert("avr".into(), avr);
+            }
             obj.insert(
                 "channel".into(),
                 serde_json::to_value(config.channel).unwrap_or_default(),
@@ -382,7 +460,7 @@ fn thresholds(args: &CheckArgs) -> Result<Vec<Threshold>, Failure> {
 fn check(args: &CheckArgs) -> Result<(), Failure> {
     let thresholds = thresholds(args)?;
     let started = std::time::Instant::now();
-    let (report, episodes) = evaluate(&args.run)?;
+    let (report, episodes, _) = evaluate(&args.run)?;
     let gate = GateReport::judge(&thresholds, report, &episodes, args.run.trace.clone());
     if let Some(path) = &args.junit {
         let xml = junit_xml(&gate, started.elapsed().as_secs_f64());

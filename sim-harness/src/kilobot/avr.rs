@@ -247,3 +247,101 @@ impl ExternalFirmware for AvrFirmware {
         })
     }
 }
+
+/// Totals of an evaluation with AVR robots (what `sim-harness run --avr-robots` reports).
+#[derive(Debug, Clone, Default, serde::Serialize)]
+pub struct AvrSummary {
+    /// Robot indices run on simulated AVRs.
+    pub robots: Vec<usize>,
+    /// Episodes run.
+    pub episodes: usize,
+    /// Main-loop passes run on the simulated chips.
+    pub passes: u64,
+    /// Receptions fed to them.
+    pub receptions: u64,
+    /// Outputs that differed from the host firmware (0: bit for bit).
+    pub mismatch_count: u64,
+    /// The first differences, as text.
+    pub mismatches: Vec<String>,
+    /// The first error (a chip that failed to boot or stopped answering).
+    pub error: Option<String>,
+}
+
+/// Puts chosen robots of every episode's world on simulated AVRs (use from an
+/// `EpisodeObserver`: [`attach`](Self::attach) in `start`, [`observe`](Self::observe) in
+/// `tick`).
+pub struct AvrInTheLoop {
+    files: AvrFiles,
+    policy: Vec<u8>,
+    robots: Vec<usize>,
+    summary: AvrSummary,
+    episode: super::external::ExternalStats,
+}
+
+impl AvrInTheLoop {
+    /// Robots `robots` of each world run `files` with `policy` flashed.
+    pub fn new(files: AvrFiles, policy: &[u8], robots: Vec<usize>) -> Self {
+        AvrInTheLoop {
+            files,
+            policy: policy.to_vec(),
+            summary: AvrSummary {
+                robots: robots.clone(),
+                ..AvrSummary::default()
+            },
+            robots,
+            episode: Default::default(),
+        }
+    }
+
+    fn close_episode(&mut self) {
+        let e = std::mem::take(&mut self.episode);
+        let s = &mut self.summary;
+        s.passes += e.passes;
+        s.receptions += e.receptions;
+        s.mismatch_count += e.mismatch_count;
+        for m in e
+            .mismatches
+            .iter()
+            .take(16usize.saturating_sub(s.mismatches.len()))
+        {
+            s.mismatches.push(format!(
+                "robot {} tick {}: {} host {} avr {}",
+                m.robot, m.tick, m.field, m.host, m.external
+            ));
+        }
+        if s.error.is_none() {
+            s.error = e.error;
+        }
+    }
+
+    /// Boots the chips for a new episode's world.
+    pub fn attach(&mut self, world: &mut super::World) {
+        self.close_episode();
+        self.summary.episodes += 1;
+        for &r in &self.robots {
+            let Some(cfg) = world.robot_config(r) else {
+                self.summary.error.get_or_insert(format!(
+                    "no robot {r} in a world of {}",
+                    world.robots().len()
+                ));
+                continue;
+            };
+            let booted = AvrFirmware::boot(&self.files, &self.policy, &cfg)
+                .and_then(|avr| world.attach_external(r, Box::new(avr)));
+            if let Err(e) = booted {
+                self.summary.error.get_or_insert(format!("robot {r}: {e}"));
+            }
+        }
+    }
+
+    /// Records the world's external counters (call after each tick).
+    pub fn observe(&mut self, world: &super::World) {
+        self.episode.clone_from(world.external_stats());
+    }
+
+    /// The totals so far (the current episode included).
+    pub fn summary(&mut self) -> AvrSummary {
+        self.close_episode();
+        self.summary.clone()
+    }
+}
