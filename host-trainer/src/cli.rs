@@ -4,6 +4,8 @@
 use crate::bench_env::{self, BenchEnvArgs};
 use crate::bench_update::{self, BenchUpdateArgs};
 use crate::eval_cmd::{self, EvalArgs};
+use crate::export_cmd::{self, ExportArgs};
+use crate::inspect_cmd::{self, InspectArgs};
 use crate::train_cmd::{self, TrainArgs};
 use clap::{Parser, Subcommand};
 
@@ -23,6 +25,10 @@ pub enum Command {
     Train(TrainArgs),
     /// Evaluate a checkpoint, a policy image or a baseline.
     Eval(EvalArgs),
+    /// Quantize a checkpoint's actor into a policy image (+ HEX, C header, manifest, report).
+    Export(ExportArgs),
+    /// Validate and summarise a policy image (`.kpol` or `.hex`).
+    Inspect(InspectArgs),
     /// Time guided DDPG updates on random graph-task batches.
     BenchUpdate(BenchUpdateArgs),
     /// Time the paper world's batched environment step.
@@ -34,6 +40,8 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Train(args) => train_cmd::run(&args).map(|_| ()),
         Command::Eval(args) => eval_cmd::run(&args),
+        Command::Export(args) => export_cmd::run(&args).map(|_| ()),
+        Command::Inspect(args) => inspect_cmd::run(&args).map(|_| ()),
         Command::BenchUpdate(args) => bench_update::run(&args),
         Command::BenchEnv(args) => bench_env::run(&args),
     }

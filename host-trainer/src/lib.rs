@@ -2,8 +2,10 @@
 //! for Swarm Systems"): hand-written f32 networks ([`nn`]), the guided DDPG update with a
 //! central critic on the global state and one actor shared by all agents ([`ddpg`]), the frame
 //! replay memory ([`replay`]), the training run with checkpoints, metrics and learning curves
-//! ([`train`]), evaluation of checkpoints, policy images and baselines ([`eval_cmd`]), and the
-//! command line ([`cli`]: `train`, `eval`, `bench-update`, `bench-env`).
+//! ([`train`]), evaluation of checkpoints, policy images and baselines ([`eval_cmd`]), export of
+//! a trained actor as a calibrated int8 image with its HEX, C header, manifest and figures
+//! ([`export`]), and the command line ([`cli`]: `train`, `eval`, `export`, `inspect`,
+//! `bench-update`, `bench-env`).
 //!
 //! This crate owns training-time numerics, the training schedule and its files. It must not
 //! define the policy image format (that is `policy-format`), the observation pipeline
@@ -16,6 +18,9 @@ pub mod bench_update;
 pub mod cli;
 pub mod ddpg;
 pub mod eval_cmd;
+pub mod export;
+pub mod export_cmd;
+pub mod inspect_cmd;
 pub mod nn;
 pub mod replay;
 pub mod train;

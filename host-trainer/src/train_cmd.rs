@@ -1,6 +1,10 @@
-//! `train`: resolves the config (preset, then `--config FILE`, then flags), trains, and prints
-//! where the run went.
+//! `train`: resolves the config (preset, then `--config FILE`, then flags), trains, exports the
+//! best checkpoint into the run directory (`policy.kpol`, `policy.hex`, `policy.h`,
+//! `policy.manifest.json`, `policy.report.json`: train → export → firmware in the loop; skip it
+//! with `--no-export`), and prints where the run went.
 
+use crate::eval_cmd::load_checkpoint_actor;
+use crate::export::{self, ExportOptions, ExportReport};
 use crate::train::config::{Observation, Preset, Task, TrainConfig};
 use crate::train::{train, CriticInput, TrainOptions, TrainOutcome};
 use crate::BadInput;
@@ -44,6 +48,9 @@ pub struct TrainArgs {
     /// The actor's observation (no-communication: the localization baseline).
     #[arg(long, value_enum)]
     pub observation: Option<Observation>,
+    /// Do not export the best checkpoint as a policy image at the end.
+    #[arg(long)]
+    pub no_export: bool,
     /// Print one JSON object on stdout.
     #[arg(long)]
     pub json: bool,
@@ -74,6 +81,24 @@ pub struct TrainReport {
     pub best_episode: u64,
     /// The best evaluation.
     pub best_eval: crate::train::metrics::EvalSummary,
+    /// The export of the best checkpoint (absent with `--no-export`).
+    pub export: Option<ExportReport>,
+}
+
+/// Exports the run's best checkpoint (`best.safetensors`, or the final checkpoint when there is
+/// none) into the run directory with every file ([`ExportOptions::after_training`]).
+pub fn export_run(outcome: &TrainOutcome, progress: bool) -> anyhow::Result<ExportReport> {
+    let source = if outcome.best_checkpoint.exists() {
+        outcome.best_checkpoint.clone()
+    } else {
+        outcome.checkpoint.clone()
+    };
+    let (cfg, actor) = load_checkpoint_actor(&source)?;
+    let opts = ExportOptions {
+        progress,
+        ..ExportOptions::after_training(&outcome.run_dir, &cfg, source)
+    };
+    export::export(&actor, &cfg, &opts)
 }
 
 /// Resolves the config and options from the command line.
@@ -153,6 +178,11 @@ fn resolve(args: &TrainArgs) -> anyhow::Result<TrainConfig> {
 pub fn run(args: &TrainArgs) -> anyhow::Result<TrainOutcome> {
     let opts = options(args)?;
     let outcome = train(&opts)?;
+    let exported = if args.no_export {
+        None
+    } else {
+        Some(export_run(&outcome, opts.progress)?)
+    };
     let rec = &outcome.last_eval;
     let report = TrainReport {
         run_dir: outcome.run_dir.clone(),
@@ -166,6 +196,7 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<TrainOutcome> {
         best_checkpoint: outcome.best_checkpoint.clone(),
         best_episode: outcome.best_eval.episode,
         best_eval: outcome.best_eval.eval.clone(),
+        export: exported,
     };
     if args.json {
         println!("{}", serde_json::to_string(&report)?);
@@ -181,6 +212,9 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<TrainOutcome> {
             report.best_episode,
             report.random_baseline
         );
+        if let Some(e) = &report.export {
+            print!("{}", e.table());
+        }
     }
     Ok(outcome)
 }

@@ -1,5 +1,6 @@
-//! The command line end to end: a tiny `train`, `eval` of its checkpoint, of a quantized image
-//! of its actor (int8 path) and of the random baseline, `bench-env`, and bad input (exit 2).
+//! The command line end to end: a tiny `train` (which exports its best checkpoint), `eval` of
+//! its checkpoint, of a quantized image of its actor (int8 path) and of the random baseline,
+//! `export` and `inspect`, `bench-env`, and bad input (exit 2).
 
 use std::path::Path;
 use std::process::{Command, Output};
@@ -67,6 +68,31 @@ fn train_then_eval_float_int8_and_baselines() {
     ] {
         assert!(run_dir.join(f).exists(), "{f}");
     }
+    // `train` exported the best checkpoint into the run directory.
+    for f in [
+        "policy.kpol",
+        "policy.hex",
+        "policy.h",
+        "policy.manifest.json",
+        "policy.report.json",
+    ] {
+        assert!(run_dir.join(f).exists(), "{f}");
+    }
+    let kpol_bytes = std::fs::read(run_dir.join("policy.kpol")).unwrap();
+    assert_eq!(report["export"]["image"]["bytes"], kpol_bytes.len());
+    assert_eq!(report["export"]["figures"]["agents"], 3);
+    let inspected = json(&run(&[
+        "inspect",
+        run_dir.join("policy.kpol").to_str().unwrap(),
+        "--json",
+    ]));
+    assert_eq!(inspected, report["export"]["image"]);
+    let from_hex = json(&run(&[
+        "inspect",
+        run_dir.join("policy.hex").to_str().unwrap(),
+        "--json",
+    ]));
+    assert_eq!(from_hex, inspected);
     let saved = std::fs::read_to_string(run_dir.join("config.toml")).unwrap();
     assert!(
         saved.contains("horizon = 10") && saved.contains("agents = 3"),
@@ -129,6 +155,34 @@ fn train_then_eval_float_int8_and_baselines() {
     assert_eq!(e["inference"], "int8");
     assert!(e["mean_return"].is_number());
 
+    // `export` of the final checkpoint, every file.
+    let out = dir.path().join("exported").join("p.kpol");
+    let x = json(&run(&[
+        "export",
+        "--checkpoint",
+        ckpt.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--hex",
+        "--c-header",
+        "--calibration-episodes",
+        "1",
+        "--eval-episodes",
+        "2",
+        "--kilobot-episodes",
+        "1",
+        "--json",
+    ]));
+    for f in ["p.kpol", "p.hex", "p.h", "p.manifest.json", "p.report.json"] {
+        assert!(dir.path().join("exported").join(f).exists(), "{f}");
+    }
+    assert_eq!(x["figures"]["paper_world"]["episodes"], 2);
+    assert_eq!(x["figures"]["kilobot_world"]["episodes"], 1);
+    assert_eq!(x["figures"]["goals"].as_array().map(Vec::len), Some(2));
+    let human = run(&["inspect", out.to_str().unwrap()]);
+    assert!(human.status.success());
+    assert!(String::from_utf8_lossy(&human.stdout).contains("valid policy image"));
+
     let e = json(&run(&[
         "eval",
         "--baseline",
@@ -188,6 +242,31 @@ fn bad_input_is_one_line_and_exit_code_2() {
         "nothing",
     );
     assert_eq!(run(&["train", "--agents", "many"]).status.code(), Some(2));
+
+    // `inspect`: one line `error: FILE: reason`, exit 2.
+    let image =
+        sim_harness::kilobot::random_policy_image(policy_format::TaskKind::Graph, &[8], 2).unwrap();
+    let mut crc = image.clone();
+    crc[30] ^= 1;
+    let mut magic = image.clone();
+    magic[1] = 0;
+    std::fs::write(p("crc.kpol"), &crc).unwrap();
+    std::fs::write(p("short.kpol"), &image[..100]).unwrap();
+    std::fs::write(p("magic.kpol"), &magic).unwrap();
+    for (file, reason) in [
+        ("crc.kpol", "CRC mismatch"),
+        ("short.kpol", "truncated"),
+        ("magic.kpol", "bad magic"),
+        ("absent.kpol", "No such file"),
+    ] {
+        let out = run(&["inspect", &p(file)]);
+        assert_bad_input(&out, &format!("error: {}: {reason}", p(file)));
+        assert!(out.stdout.is_empty());
+    }
+    assert_bad_input(
+        &run(&["export", "--checkpoint", &p("missing.safetensors")]),
+        "missing.safetensors",
+    );
 }
 
 #[test]

@@ -44,6 +44,9 @@ pub const CHECKPOINT: &str = "checkpoint.safetensors";
 pub const BEST: &str = "best.safetensors";
 /// Replay memory file name in a run directory.
 pub const REPLAY: &str = "replay.safetensors";
+/// The replay file of the checkpoint before, kept until the next checkpoint is complete: a
+/// kill between writing the new replay and the new checkpoint leaves the old pair intact.
+pub const REPLAY_PREVIOUS: &str = "replay.prev.safetensors";
 const META_KEY: &str = "host_trainer";
 
 /// Everything about a run that is not a tensor.
@@ -155,7 +158,12 @@ pub fn save(
     replay: Option<&Replay>,
 ) -> anyhow::Result<()> {
     if let Some(replay) = replay {
-        save_replay(&dir.join(REPLAY), replay, state.episodes)?;
+        let (current, previous) = (dir.join(REPLAY), dir.join(REPLAY_PREVIOUS));
+        if current.exists() {
+            std::fs::rename(&current, &previous)
+                .with_context(|| format!("renaming {}", current.display()))?;
+        }
+        save_replay(&current, replay, state.episodes)?;
     }
     write_checkpoint(&dir.join(CHECKPOINT), learner, state)?;
     write_atomic(
@@ -290,11 +298,20 @@ fn save_replay(path: &Path, replay: &Replay, episodes: u64) -> anyhow::Result<()
     Ok(())
 }
 
-/// Restores `replay` from `dir`'s replay file if it belongs to the checkpoint of `episodes`;
-/// returns whether it did.
+/// Restores `replay` from `dir`'s replay file that belongs to the checkpoint of `episodes`
+/// (the current one, or the previous one when a kill came between the two writes); returns
+/// whether one did.
 pub fn load_replay(dir: &Path, replay: &mut Replay, episodes: u64) -> anyhow::Result<bool> {
-    let path = dir.join(REPLAY);
-    let Ok(bytes) = std::fs::read(&path) else {
+    for name in [REPLAY, REPLAY_PREVIOUS] {
+        if load_replay_file(&dir.join(name), replay, episodes)? {
+            return Ok(true);
+        }
+    }
+    Ok(false)
+}
+
+fn load_replay_file(path: &Path, replay: &mut Replay, episodes: u64) -> anyhow::Result<bool> {
+    let Ok(bytes) = std::fs::read(path) else {
         return Ok(false);
     };
     let st = SafeTensors::deserialize(&bytes)?;

@@ -277,3 +277,40 @@ fn the_baselines_train_with_their_inputs() {
     }
     assert!(out.last_eval.eval.localized_fraction_at_end.is_some());
 }
+
+#[test]
+fn a_kill_between_the_replay_and_the_checkpoint_write_loses_nothing() {
+    let root = tempfile::tempdir().unwrap();
+    let cfg = tiny(Task::Graph);
+    let whole = root.path().join("whole");
+    train(&opts(&cfg, &whole, false)).unwrap();
+
+    // Checkpoint at episode 4; then the next save got as far as its replay file (episode 6)
+    // when the process died: the checkpoint still says 4.
+    let split = root.path().join("split");
+    let at = |n| TrainConfig {
+        episodes: n,
+        ..cfg.clone()
+    };
+    train(&opts(&at(4), &split, false)).unwrap();
+    let ahead = root.path().join("ahead");
+    train(&opts(&at(6), &ahead, false)).unwrap();
+    std::fs::rename(
+        split.join(checkpoint::REPLAY),
+        split.join(checkpoint::REPLAY_PREVIOUS),
+    )
+    .unwrap();
+    std::fs::copy(
+        ahead.join(checkpoint::REPLAY),
+        split.join(checkpoint::REPLAY),
+    )
+    .unwrap();
+    assert_eq!(state(&split).episodes, 4);
+
+    train(&opts(&cfg, &split, true)).unwrap();
+    assert_eq!(
+        tensors(&whole),
+        tensors(&split),
+        "the replay of episode 4 was not used"
+    );
+}

@@ -1,0 +1,328 @@
+//! Export: a trained float actor becomes a calibrated int8 policy image and the files that put
+//! it on a robot, with the figures that say what quantization and the robot cost.
+//!
+//! [`export`] runs these steps (all deterministic from the options' seed `S`):
+//! 1. **Calibration.** Noise-free float episodes of the paper world (world streams
+//!    `0..calibration_episodes` of seed `S ^` [`CALIBRATION_SALT`]) record the histories the
+//!    actor sees; [`Calibration::record`] takes each layer's activation range over them.
+//! 2. **Quantization.** [`quantize`]: int8 weights, symmetric per output channel, int32 bias,
+//!    integer requantization, ELU tables (the TFLM scheme, see `policy_format::quant`).
+//! 3. **Held-out figures.** Noise-free float episodes on world streams `0..eval_episodes` of
+//!    seed `S` (disjoint from the calibration streams) give the float return and a held-out
+//!    sample of histories; the int8 image runs the same episodes through
+//!    `firmware::inference::forward` for the int8 return; float and int8 actions are compared
+//!    on the held-out histories. `eval --checkpoint C --seed S --episodes N` and
+//!    `eval --policy P.kpol --seed S --episodes N` reproduce the two returns.
+//! 4. **Firmware in the loop.** The image runs as firmware on every robot of the Kilobot world
+//!    (`sim_harness::kilobot::evaluate`, [`ExportOptions::kilobot`], default
+//!    `KilobotConfig::default()` with its episode length set to the paper world's horizon),
+//!    `kilobot_episodes` episodes from seed `S` (`sim-harness run --seed S` gives the same).
+//! 5. **Files** ([`ExportFiles`]), built in memory first so a refusal (image too large for the
+//!    Kilobot region, firmware overlapping it) writes nothing.
+//!
+//! The goals of the issue are checked and reported as pass/fail ([`report::Goal`]): the int8
+//! return at least 98 % of the float return in the paper world, and the firmware's return in
+//! the Kilobot world at least 95 % of the float paper-world return ("at least `p` of `f`" is
+//! `x >= f - (1 - p)|f|`, which is the plain ratio test for positive returns).
+
+pub mod figures;
+pub mod header;
+pub mod hex;
+pub mod inspect;
+pub mod manifest;
+pub mod report;
+mod table;
+
+#[cfg(test)]
+mod tests;
+
+use crate::nn::Mlp;
+use crate::train::config::TrainConfig;
+use crate::train::policy::{input_mask, ActorPolicy};
+use crate::BadInput;
+use policy_format::quant::{quantize, Calibration};
+use policy_format::{ActionSpec, PolicyView};
+use serde::Serialize;
+use sim_harness::kilobot::KilobotConfig;
+use sim_harness::paper::WorldSpec;
+use std::path::{Path, PathBuf};
+
+pub use report::{ExportFigures, ExportReport, Goal};
+
+/// Mixed into the seed for the calibration episodes, so they never coincide with the
+/// held-out episodes of the same seed.
+pub const CALIBRATION_SALT: u64 = 0xCA1B_0000_0000_0000;
+/// Default calibration episodes (16 × 500 steps × 4 agents, sampled down to about
+/// [`SAMPLE_HISTORIES`] histories).
+pub const DEFAULT_CALIBRATION_EPISODES: usize = 16;
+/// Default held-out paper-world episodes (the paper's cross-evaluation count). Returns vary
+/// by about ±35 % between episodes and float and int8 trajectories part ways within an
+/// episode, so with the paper's 50 evaluation episodes the int8/float ratio swings by ±5 %
+/// (the 98 % goal would be inside the noise); with 500 the paired standard error is about 1 %.
+/// The firmware preset's export takes a few seconds; the paper preset's int8 path is scalar
+/// on the host and takes many minutes: lower the counts for a quick look.
+pub const DEFAULT_EVAL_EPISODES: usize = 500;
+/// Default Kilobot-world episodes.
+pub const DEFAULT_KILOBOT_EPISODES: usize = 100;
+/// Histories kept for calibration and for the action-error figure (at most, each): every
+/// `k`-th control step is kept, `k` chosen so the episodes yield about this many.
+pub const SAMPLE_HISTORIES: usize = 16_384;
+
+/// What [`export`] does.
+#[derive(Debug, Clone)]
+pub struct ExportOptions {
+    /// The image file (`policy.kpol`); the other files go beside it ([`ExportFiles`]).
+    pub out: PathBuf,
+    /// Also write `<stem>.hex`: the image at [`policy_format::KILOBOT_POLICY_ADDR`].
+    pub hex: bool,
+    /// Also write `<stem>.h`: the image as a C array in program memory.
+    pub c_header: bool,
+    /// A firmware HEX to merge with the policy into `<stem>.combined.hex` (implies `hex`).
+    pub firmware_hex: Option<PathBuf>,
+    /// Paper-world episodes recorded for calibration (at least 1).
+    pub calibration_episodes: usize,
+    /// Held-out paper-world episodes for the float and int8 returns (at least 1).
+    pub eval_episodes: usize,
+    /// Kilobot-world episodes of the firmware (0 skips the Kilobot figures and goal).
+    pub kilobot_episodes: usize,
+    /// Seed of the held-out and Kilobot episodes (calibration uses `seed ^ CALIBRATION_SALT`).
+    pub seed: u64,
+    /// Agents in both worlds (default: the run's).
+    pub agents: Option<usize>,
+    /// The Kilobot world. Its `episode_steps` is replaced by the paper world's horizon so the
+    /// two returns sum over the same number of control steps.
+    pub kilobot: KilobotConfig,
+    /// The checkpoint the actor came from (named and hashed in the manifest).
+    pub source: Option<PathBuf>,
+    /// Draw progress bars on stderr.
+    pub progress: bool,
+}
+
+impl ExportOptions {
+    /// The defaults, writing the image to `out`.
+    pub fn new(out: impl Into<PathBuf>) -> Self {
+        ExportOptions {
+            out: out.into(),
+            hex: false,
+            c_header: false,
+            firmware_hex: None,
+            calibration_episodes: DEFAULT_CALIBRATION_EPISODES,
+            eval_episodes: DEFAULT_EVAL_EPISODES,
+            kilobot_episodes: DEFAULT_KILOBOT_EPISODES,
+            seed: 0,
+            agents: None,
+            kilobot: KilobotConfig::default(),
+            source: None,
+            progress: false,
+        }
+    }
+
+    /// What `train` exports at the end of a run: every file, the defaults for a real run,
+    /// and small counts (2 calibration, 4 held-out, 1 Kilobot episode) for a smoke run of
+    /// fewer than [`QUICK_RUN_EPISODES`] episodes, so `train --episodes 2` stays quick.
+    pub fn after_training(run_dir: &Path, cfg: &TrainConfig, source: PathBuf) -> Self {
+        let mut o = ExportOptions::new(run_dir.join("policy.kpol"));
+        o.hex = true;
+        o.c_header = true;
+        o.source = Some(source);
+        o.progress = true;
+        if cfg.episodes < QUICK_RUN_EPISODES {
+            (o.calibration_episodes, o.eval_episodes, o.kilobot_episodes) = (2, 4, 1);
+        }
+        o
+    }
+}
+
+/// Runs of fewer episodes than this are smoke runs: `train` exports them with small counts.
+pub const QUICK_RUN_EPISODES: usize = 200;
+
+/// The files of an export, all beside the image: for `--out DIR/policy.kpol` they are
+/// `DIR/policy.kpol`, `policy.report.json` (the [`ExportReport`]), `policy.manifest.json`
+/// ([`manifest::Manifest`]), and when asked `policy.hex`, `policy.combined.hex`, `policy.h`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ExportFiles {
+    /// The image.
+    pub policy: PathBuf,
+    /// The export report (JSON).
+    pub report: PathBuf,
+    /// The manifest (JSON).
+    pub manifest: PathBuf,
+    /// Intel HEX of the image at the Kilobot policy region.
+    pub hex: Option<PathBuf>,
+    /// The firmware's HEX merged with the policy's.
+    pub combined_hex: Option<PathBuf>,
+    /// The C header.
+    pub header: Option<PathBuf>,
+}
+
+impl ExportFiles {
+    /// The file names for `opts`.
+    pub fn for_options(opts: &ExportOptions) -> Self {
+        let out = &opts.out;
+        let hex = opts.hex || opts.firmware_hex.is_some();
+        ExportFiles {
+            policy: out.clone(),
+            report: sibling(out, "report.json"),
+            manifest: sibling(out, "manifest.json"),
+            hex: hex.then(|| sibling(out, "hex")),
+            combined_hex: opts
+                .firmware_hex
+                .as_ref()
+                .map(|_| sibling(out, "combined.hex")),
+            header: opts.c_header.then(|| sibling(out, "h")),
+        }
+    }
+}
+
+/// `dir/stem.kpol` → `dir/stem.<ext>`.
+fn sibling(out: &Path, ext: &str) -> PathBuf {
+    out.with_extension(ext)
+}
+
+/// The world both evaluations use: the paper's task and swarm with the run's horizon.
+pub fn world_spec(cfg: &TrainConfig, agents: usize) -> WorldSpec {
+    WorldSpec {
+        horizon: cfg.horizon,
+        ..WorldSpec::paper(cfg.task.kind(), agents)
+    }
+}
+
+/// Calibrates `actor` on `histories` (`[n][input_len]`, the float inputs) and quantizes it into
+/// image bytes for `spec`'s observation and the paper's action bounds.
+pub fn quantize_actor(actor: &Mlp, spec: &WorldSpec, histories: &[f32]) -> anyhow::Result<Vec<u8>> {
+    let float = actor.to_float_mlp();
+    let len = spec.input_len();
+    anyhow::ensure!(
+        float.layers.first().map(|l| l.inputs) == Some(len),
+        "the actor takes {:?} inputs, the world's history has {len}",
+        float.layers.first().map(|l| l.inputs)
+    );
+    let calibration = Calibration::record(&float, histories.chunks_exact(len));
+    let image = quantize(&float, spec.task, spec.obs, ActionSpec::PAPER, &calibration)
+        .map_err(|e| anyhow::anyhow!("quantizing the actor: {e}"))?;
+    image
+        .to_bytes()
+        .map_err(|e| anyhow::anyhow!("writing the image: {e}"))
+}
+
+/// Exports `actor` (trained with `cfg`) as `opts` says: calibrates, quantizes, measures, writes
+/// the files and returns the report (also written as JSON beside the image).
+pub fn export(
+    actor: &Mlp,
+    cfg: &TrainConfig,
+    opts: &ExportOptions,
+) -> anyhow::Result<ExportReport> {
+    if opts.calibration_episodes == 0 || opts.eval_episodes == 0 || opts.agents == Some(0) {
+        return Err(BadInput(
+            "calibration episodes, evaluation episodes and agents must be at least 1".into(),
+        )
+        .into());
+    }
+    let agents = opts.agents.unwrap_or(cfg.agents);
+    let spec = world_spec(cfg, agents);
+    spec.validate()?;
+    let firmware_hex = match &opts.firmware_hex {
+        Some(p) => {
+            let bad = |e: &dyn std::fmt::Display| BadInput(format!("{}: {e}", p.display()));
+            let text = std::fs::read_to_string(p).map_err(|e| bad(&e))?;
+            // Refuse a bad or overlapping firmware before the minutes of measuring.
+            hex::combine(&text, &[]).map_err(|e| bad(&e))?;
+            Some(text)
+        }
+        None => None,
+    };
+    let mut policy = ActorPolicy::new(actor.clone(), input_mask(&spec.obs, cfg.observation));
+    let bars = figures::Bars::new(opts.progress);
+
+    let calibration_seed = opts.seed ^ CALIBRATION_SALT;
+    let (_, calib) = figures::float_episodes(
+        spec,
+        &mut policy,
+        (opts.calibration_episodes, calibration_seed),
+        SAMPLE_HISTORIES,
+        &bars.paper("calibrate", spec, opts.calibration_episodes)?,
+    )?;
+    let bytes = quantize_actor(actor, &spec, &calib)?;
+    let view = PolicyView::parse(bytes.as_slice()).map_err(|e| anyhow::anyhow!("{e}"))?;
+
+    let (float_report, held_out) = figures::float_episodes(
+        spec,
+        &mut policy,
+        (opts.eval_episodes, opts.seed),
+        SAMPLE_HISTORIES,
+        &bars.paper("float", spec, opts.eval_episodes)?,
+    )?;
+    let int8_report = figures::int8_episodes(
+        spec,
+        &view,
+        (opts.eval_episodes, opts.seed),
+        &bars.paper("int8", spec, opts.eval_episodes)?,
+    )?;
+    let action_error = figures::action_error(&mut policy, &view, &held_out)?;
+    let mut kilobot_cfg = opts.kilobot;
+    kilobot_cfg.episode_steps = u32::try_from(spec.horizon)?;
+    let kilobot = match opts.kilobot_episodes {
+        0 => None,
+        n => Some(figures::kilobot_episodes(
+            &bytes,
+            &kilobot_cfg,
+            spec,
+            (n, opts.seed),
+            &bars.kilobot(n, kilobot_cfg.episode_steps)?,
+        )?),
+    };
+    let figures = ExportFigures::new(
+        cfg,
+        agents,
+        opts,
+        (calibration_seed, calib.len() / spec.input_len()),
+        action_error,
+        (&float_report, &int8_report),
+        kilobot,
+    );
+    let files = ExportFiles::for_options(opts);
+    let summary = inspect::summarize(&bytes).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let report = ExportReport {
+        files: files.clone(),
+        image: summary.clone(),
+        figures,
+    };
+
+    // Every output in memory first: a refusal writes nothing.
+    let mut outputs: Vec<(PathBuf, Vec<u8>)> = vec![(files.policy.clone(), bytes.clone())];
+    if let Some(path) = &files.hex {
+        outputs.push((path.clone(), hex::image_hex(&bytes)?.into_bytes()));
+    }
+    if let (Some(path), Some(text)) = (&files.combined_hex, &firmware_hex) {
+        let source = opts
+            .firmware_hex
+            .as_deref()
+            .unwrap_or(Path::new("firmware"));
+        let merged = hex::combine(text, &bytes)
+            .map_err(|e| BadInput(format!("{}: {e}", source.display())))?;
+        outputs.push((path.clone(), merged.into_bytes()));
+    }
+    if let Some(path) = &files.header {
+        outputs.push((
+            path.clone(),
+            header::c_header(&bytes, &summary).into_bytes(),
+        ));
+    }
+    let manifest = manifest::Manifest::new(summary, opts.source.as_deref(), &report)?;
+    outputs.push((
+        files.manifest.clone(),
+        serde_json::to_string_pretty(&manifest)?.into_bytes(),
+    ));
+    outputs.push((
+        files.report.clone(),
+        serde_json::to_string_pretty(&report)?.into_bytes(),
+    ));
+    if let Some(dir) = opts.out.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir)
+            .map_err(|e| anyhow::anyhow!("creating {}: {e}", dir.display()))?;
+    }
+    for (path, data) in outputs {
+        crate::train::checkpoint::write_atomic(&path, &data)?;
+    }
+    Ok(report)
+}

@@ -1,0 +1,79 @@
+//! `export`: a checkpoint's actor → a calibrated int8 image (`.kpol`) with its report and
+//! manifest, and on request an Intel HEX for the Kilobot policy region, a firmware+policy HEX
+//! and a C header (the steps and files are in [`crate::export`]).
+
+use crate::eval_cmd::load_checkpoint_actor;
+use crate::export::{self, ExportOptions, ExportReport};
+use clap::Args;
+use std::path::PathBuf;
+
+/// Arguments of `export`.
+#[derive(Debug, Clone, Args)]
+pub struct ExportArgs {
+    /// The training checkpoint (`best.safetensors` or `checkpoint.safetensors`).
+    #[arg(long)]
+    pub checkpoint: PathBuf,
+    /// The image file; the report (`<stem>.report.json`), manifest (`<stem>.manifest.json`)
+    /// and the optional files go beside it.
+    #[arg(long, default_value = "policy.kpol")]
+    pub out: PathBuf,
+    /// Also write `<stem>.hex`: the image as Intel HEX at the Kilobot policy region (0x4800).
+    #[arg(long)]
+    pub hex: bool,
+    /// Also write `<stem>.h`: the image as a `PROGMEM` C array.
+    #[arg(long)]
+    pub c_header: bool,
+    /// A firmware Intel HEX to merge with the policy into `<stem>.combined.hex` (also writes
+    /// `<stem>.hex`); refused when the firmware reaches into the policy region.
+    #[arg(long)]
+    pub firmware_hex: Option<PathBuf>,
+    /// Paper-world episodes whose histories calibrate the activation ranges.
+    #[arg(long, default_value_t = export::DEFAULT_CALIBRATION_EPISODES)]
+    pub calibration_episodes: usize,
+    /// Held-out paper-world episodes for the float and int8 returns and the action errors.
+    #[arg(long, default_value_t = export::DEFAULT_EVAL_EPISODES)]
+    pub eval_episodes: usize,
+    /// Kilobot-world episodes of the image as firmware (0: skip).
+    #[arg(long, default_value_t = export::DEFAULT_KILOBOT_EPISODES)]
+    pub kilobot_episodes: usize,
+    /// Seed of the held-out and Kilobot episodes (calibration uses a salted copy).
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Agents in both worlds (default: the checkpoint's).
+    #[arg(long)]
+    pub agents: Option<usize>,
+    /// Print the report as one JSON object on stdout.
+    #[arg(long)]
+    pub json: bool,
+}
+
+impl ExportArgs {
+    /// The library options these arguments ask for.
+    pub fn options(&self) -> ExportOptions {
+        ExportOptions {
+            hex: self.hex,
+            c_header: self.c_header,
+            firmware_hex: self.firmware_hex.clone(),
+            calibration_episodes: self.calibration_episodes,
+            eval_episodes: self.eval_episodes,
+            kilobot_episodes: self.kilobot_episodes,
+            seed: self.seed,
+            agents: self.agents,
+            source: Some(self.checkpoint.clone()),
+            progress: true,
+            ..ExportOptions::new(self.out.clone())
+        }
+    }
+}
+
+/// Runs `export` and prints its report.
+pub fn run(args: &ExportArgs) -> anyhow::Result<ExportReport> {
+    let (cfg, actor) = load_checkpoint_actor(&args.checkpoint)?;
+    let report = export::export(&actor, &cfg, &args.options())?;
+    if args.json {
+        println!("{}", serde_json::to_string(&report)?);
+    } else {
+        print!("{}", report.table());
+    }
+    Ok(report)
+}
