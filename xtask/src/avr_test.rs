@@ -2,8 +2,9 @@
 //! might flash, and its outputs are checked: a good image drives the motors; a missing,
 //! corrupted, wrong-version or too-large image leaves them off and blinks the red LED.
 //!
-//! The probe (`c/avr_probe.c`) loads the firmware's Intel HEX exactly as it is flashed, writes
-//! the image into the policy region, runs three simulated seconds and samples the motor PWM
+//! The probe (`c/avr_probe.c`) loads the firmware's Intel HEX exactly as it is flashed (alone,
+//! with the exporter's policy HEX over it, or the exporter's combined HEX), or writes a raw
+//! image into the policy region, runs three simulated seconds and samples the motor PWM
 //! registers and the LED pins. It is compiled here with the host C compiler against
 //! libsimavr (Debian: `libsimavr-dev`), so the host workspace itself never links libsimavr.
 
@@ -23,10 +24,16 @@ enum Expect {
     Refuses,
 }
 
-/// One policy-region content.
+/// What is flashed.
 enum Region {
+    /// The firmware HEX, and these bytes written raw at the policy region.
     Image(Vec<u8>),
+    /// The firmware HEX with the region erased.
     Erased,
+    /// Only this HEX (the exporter's `policy.combined.hex`: firmware and policy in one file).
+    Combined(String),
+    /// The firmware HEX, then this one over it (the exporter's `policy.hex`: an update).
+    PolicyHex(String),
 }
 
 struct Case {
@@ -69,9 +76,20 @@ fn with_version(mut image: Vec<u8>, version: u16) -> Vec<u8> {
     image
 }
 
-fn cases() -> Result<Vec<Case>, Failure> {
+fn cases(art: &Artifacts) -> Result<Vec<Case>, Failure> {
     let graph = default_policy_image(TaskKind::Graph)?;
+    let firmware_hex = std::fs::read_to_string(&art.robot_hex)
+        .map_err(|e| other(format!("{}: {e}", art.robot_hex.display())))?;
+    let hex_error = |e: host_trainer::export::hex::HexError| other(format!("policy HEX: {e}"));
+    let combined = host_trainer::export::hex::combine(&firmware_hex, &graph).map_err(hex_error)?;
+    let mut bad_crc_graph = graph.clone();
+    let last = bad_crc_graph.len() - 1;
+    bad_crc_graph[last] ^= 0x01;
+    let bad_combined =
+        host_trainer::export::hex::combine(&firmware_hex, &bad_crc_graph).map_err(hex_error)?;
     let localization = default_policy_image(TaskKind::Localization)?;
+    let localization_hex =
+        host_trainer::export::hex::image_hex(&localization).map_err(hex_error)?;
     let mut bad_crc = graph.clone();
     let mid = bad_crc.len() / 2;
     bad_crc[mid] ^= 0x10;
@@ -90,6 +108,21 @@ fn cases() -> Result<Vec<Case>, Failure> {
             name: "localization policy",
             region: Region::Image(localization),
             expect: Expect::Drives,
+        },
+        Case {
+            name: "combined HEX (firmware + graph policy)",
+            region: Region::Combined(combined),
+            expect: Expect::Drives,
+        },
+        Case {
+            name: "policy HEX flashed over the firmware",
+            region: Region::PolicyHex(localization_hex),
+            expect: Expect::Drives,
+        },
+        Case {
+            name: "combined HEX with a bad CRC",
+            region: Region::Combined(bad_combined),
+            expect: Expect::Refuses,
         },
         Case {
             name: "erased region (no policy)",
@@ -128,20 +161,29 @@ struct Observed {
 
 fn run_probe(probe: &Path, art: &Artifacts, case: &Case) -> Result<Observed, Failure> {
     let mut cmd = Command::new(probe);
+    let write = |name: &str, bytes: &[u8]| -> Result<PathBuf, Failure> {
+        let file = art.dir.join(name);
+        std::fs::write(&file, bytes).map_err(|e| other(format!("{}: {e}", file.display())))?;
+        Ok(file)
+    };
     match &case.region {
         Region::Image(bytes) => {
-            let file = art.dir.join("avr-test-image.kpol");
-            std::fs::write(&file, bytes).map_err(|e| other(format!("{}: {e}", file.display())))?;
-            cmd.arg("--kpol").arg(file);
+            cmd.arg("--kpol")
+                .arg(write("avr-test-image.kpol", bytes)?)
+                .arg(&art.robot_hex);
         }
         Region::Erased => {
-            cmd.arg("--erase-region");
+            cmd.arg("--erase-region").arg(&art.robot_hex);
+        }
+        Region::Combined(hex) => {
+            cmd.arg(write("avr-test-combined.hex", hex.as_bytes())?);
+        }
+        Region::PolicyHex(hex) => {
+            cmd.arg(&art.robot_hex)
+                .arg(write("avr-test-policy.hex", hex.as_bytes())?);
         }
     }
-    let out = cmd
-        .arg(&art.robot_hex)
-        .output()
-        .map_err(|e| other(format!("avr_probe: {e}")))?;
+    let out = cmd.output().map_err(|e| other(format!("avr_probe: {e}")))?;
     let line = String::from_utf8_lossy(&out.stdout).trim().to_string();
     if !out.status.success() {
         return Err(other(format!(
@@ -165,7 +207,7 @@ pub fn avr_test() -> Result<bool, Failure> {
     let art = avr_build()?;
     let probe = probe_binary(&art.dir)?;
     let mut all = true;
-    for case in cases()? {
+    for case in cases(&art)? {
         let seen = run_probe(&probe, &art, &case)?;
         let ok = match case.expect {
             Expect::Drives => seen.motors_on > 0,

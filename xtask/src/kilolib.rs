@@ -24,8 +24,13 @@ fn policy_header_dir(art: &Artifacts) -> Result<PathBuf, Failure> {
     let image = std::fs::read(&art.default_policy)
         .map_err(|e| other(format!("{}: {e}", art.default_policy.display())))?;
     let header = dir.join("policy.h");
-    std::fs::write(&header, policy_header(&image))
-        .map_err(|e| other(format!("{}: {e}", header.display())))?;
+    let summary = host_trainer::export::inspect::summarize(&image)
+        .map_err(|e| other(format!("{}: {e}", art.default_policy.display())))?;
+    std::fs::write(
+        &header,
+        host_trainer::export::header::c_header(&image, &summary),
+    )
+    .map_err(|e| other(format!("{}: {e}", header.display())))?;
     Ok(dir)
 }
 
@@ -99,19 +104,4 @@ pub fn run_abi_test(art: &Artifacts) -> Result<String, Failure> {
         &elf,
     )?;
     simavr(&elf)
-}
-
-/// `policy.h` for the example (the same shape as the exporter's `--c-header`).
-fn policy_header(image: &[u8]) -> String {
-    let bytes: Vec<String> = image.iter().map(|b| format!("{b:#04x}")).collect();
-    let rows: Vec<String> = bytes
-        .chunks(16)
-        .map(|r| format!("    {},", r.join(", ")))
-        .collect();
-    format!(
-        "#include <stdint.h>\n#include <avr/pgmspace.h>\n#define KPOL_POLICY_LEN {}\n\
-         static const uint8_t kpol_policy[KPOL_POLICY_LEN] PROGMEM = {{\n{}\n}};\n",
-        image.len(),
-        rows.join("\n")
-    )
 }
