@@ -102,7 +102,7 @@ pub fn random_report(spec: WorldSpec, episodes: usize, seed: u64) -> anyhow::Res
 pub fn load_checkpoint_actor(path: &Path) -> anyhow::Result<(TrainConfig, Mlp)> {
     let (state, bytes) = checkpoint::read(path)?;
     let cfg = state.config;
-    let spec = WorldSpec::paper(cfg.task.kind(), cfg.agents);
+    let spec = cfg.world_spec(cfg.agents);
     let ddpg = cfg.ddpg(spec.state_dim(), spec.input_len());
     let mut actor = Mlp::new(
         &ddpg.actor_spec(),

@@ -7,14 +7,14 @@
 //! frames and an animated GIF of it (`sim_harness::render`). `sim-harness check` is `run` as a
 //! CI gate (`sim_harness::testkit`): thresholds on its figures, exit 0 when all hold, 1 with a
 //! table of the failures, `--junit FILE` for CI. `--trace FILE` on `run` and `check` records
-//! every tick (`sim_harness::testkit::trace`). Bad flags or a bad image: one line on stderr,
-//! exit code 2.
+//! every tick (`sim_harness::testkit::trace`); a failed check names the trace and the worst
+//! episode of each failed threshold, and `sim-harness render --trace FILE --episode N` replays
+//! it (`sim_harness::render::trace`). Bad flags, a bad image or a bad trace: one line on
+//! stderr, exit code 2.
 
 use clap::{Parser, Subcommand, ValueEnum};
-use indicatif::{ProgressBar, ProgressStyle};
 use policy_format::TaskKind;
 use sim_harness::kilobot::{self, Boundary, EvalReport, KilobotConfig};
-use sim_harness::render::{self, RenderError, RenderOptions, RenderWorld};
 use sim_harness::testkit::{junit_xml, parse_step_value, GateReport, Threshold};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -38,7 +38,7 @@ enum Command {
     /// Write a seeded random (untrained) policy image, for smoke runs.
     RandomImage(RandomImageArgs),
     /// Render one episode as PNG frames and an animated GIF (the paper's Figures 2 and 3).
-    Render(RenderArgs),
+    Render(render_cmd::RenderArgs),
 }
 
 #[derive(Clone, Copy, Debug, ValueEnum)]
@@ -172,63 +172,6 @@ struct RandomImageArgs {
     hidden: Vec<usize>,
 }
 
-#[derive(Clone, Copy, Debug, ValueEnum)]
-enum WorldArg {
-    /// The paper world (torus, int8 firmware inference).
-    Paper,
-    /// The Kilobot world (every robot the firmware, IR channel, motor model).
-    Kilobot,
-}
-
-#[derive(clap::Args, Debug)]
-struct RenderArgs {
-    /// Policy image file.
-    #[arg(long)]
-    policy: PathBuf,
-    /// Task the image was trained for.
-    #[arg(long, value_enum)]
-    task: TaskArg,
-    /// Robots.
-    #[arg(long, default_value_t = 8, value_parser = clap::value_parser!(u16).range(1..))]
-    agents: u16,
-    /// Seed of the episode.
-    #[arg(long, default_value_t = 0)]
-    seed: u64,
-    /// World.
-    #[arg(long, value_enum, default_value_t = WorldArg::Paper)]
-    world: WorldArg,
-    /// Steps of the episode (default: 500).
-    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=100_000))]
-    steps: Option<u32>,
-    /// A frame every this many steps.
-    #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u32).range(1..))]
-    every: u32,
-    /// Folder for the PNG frames.
-    #[arg(long, default_value = "render")]
-    out: PathBuf,
-    /// The animated GIF (default: OUT/episode.gif).
-    #[arg(long)]
-    gif: Option<PathBuf>,
-    /// Write only the GIF, no PNG frames.
-    #[arg(long)]
-    no_frames: bool,
-    /// Frame side in pixels.
-    #[arg(long, default_value_t = 480, value_parser = clap::value_parser!(u32).range(64..=2048))]
-    size: u32,
-    /// GIF frames per second.
-    #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u16).range(1..=100))]
-    fps: u16,
-    /// Kilobot world: arena boundary.
-    #[arg(long, value_enum, default_value_t = ArenaArg::Box)]
-    arena: ArenaArg,
-    /// Kilobot world: ideal world (no motor spread or noise, no loss, no corruption).
-    #[arg(long)]
-    ideal: bool,
-    /// Print one JSON object with the files written on stdout.
-    #[arg(long)]
-    json: bool,
-}
-
 /// A failure with its exit code and one-line message.
 struct Failure(u8, String);
 
@@ -345,10 +288,7 @@ fn check(args: &CheckArgs) -> Result<(), Failure> {
         gate.describe()
     );
     eprint!("{}", gate.table(true));
-    match &args.run.trace {
-        Some(p) => eprintln!("trace of the run: {}", p.display()),
-        None => eprintln!("no trace recorded (rerun with --trace FILE)"),
-    }
+    eprint!("{}", gate.trace_hints());
     Err(Failure(1, String::new()))
 }
 
@@ -409,59 +349,7 @@ fn random_image(args: &RandomImageArgs) -> Result<(), Failure> {
     Ok(())
 }
 
-fn render(args: &RenderArgs) -> Result<(), Failure> {
-    let bytes = std::fs::read(&args.policy)
-        .map_err(|e| Failure(2, format!("cannot read {}: {e}", args.policy.display())))?;
-    let mut opts = RenderOptions::new(args.task.into(), args.agents as usize);
-    opts.world = match args.world {
-        WorldArg::Paper => RenderWorld::Paper,
-        WorldArg::Kilobot => RenderWorld::Kilobot,
-    };
-    opts.seed = args.seed;
-    opts.steps = args.steps.map(|s| s as usize);
-    opts.every = args.every as usize;
-    opts.size = args.size;
-    opts.frames_dir = (!args.no_frames).then(|| args.out.clone());
-    opts.gif = Some(
-        args.gif
-            .clone()
-            .unwrap_or_else(|| args.out.join("episode.gif")),
-    );
-    opts.gif_delay_cs = (100 / args.fps).max(1);
-    let config = base_config(args.ideal, args.arena);
-    opts.kilobot = config;
-    let steps = opts.steps.unwrap_or(config.episode_steps as usize);
-    let bar = ProgressBar::new(steps as u64);
-    if let Ok(style) = ProgressStyle::with_template(
-        "{spinner} [{elapsed_precise}] {wide_bar} {pos}/{len} steps rendered (eta {eta})",
-    ) {
-        bar.set_style(style);
-    }
-    let out = render::render_episode(&bytes, &opts, &mut || bar.inc(1)).map_err(|e| match e {
-        RenderError::Input(m) => Failure(2, format!("{}: {m}", args.policy.display())),
-        RenderError::Io(m) => Failure(1, m),
-    })?;
-    bar.finish_and_clear();
-    if args.json {
-        let value = serde_json::to_string(&out)
-            .map_err(|e| Failure(1, format!("cannot encode the report: {e}")))?;
-        println!("{value}");
-    } else {
-        let gif = out
-            .gif
-            .as_ref()
-            .map(|g| format!(", {} ({} frames)", g.display(), out.gif_frames))
-            .unwrap_or_default();
-        println!(
-            "rendered {} steps: {} PNG frames in {}{gif}",
-            out.steps,
-            out.frames.len(),
-            args.out.display()
-        );
-    }
-    Ok(())
-}
-
+mod render_cmd;
 mod run_eval;
 use run_eval::evaluate;
 
@@ -474,9 +362,18 @@ fn main() -> ExitCode {
             return ExitCode::SUCCESS;
         }
         Err(e) => {
+            // One line: clap's first paragraph (a conflict lists its flags below the message).
             let text = e.render().to_string();
-            let line = text.lines().next().unwrap_or("error: bad arguments");
-            eprintln!("{line}");
+            let line: Vec<&str> = text
+                .lines()
+                .take_while(|l| !l.trim().is_empty())
+                .map(str::trim)
+                .collect();
+            if line.is_empty() {
+                eprintln!("error: bad arguments");
+            } else {
+                eprintln!("{}", line.join(" "));
+            }
             return ExitCode::from(2);
         }
     };
@@ -484,7 +381,7 @@ fn main() -> ExitCode {
         Command::Run(args) => run(args),
         Command::Check(args) => check(args),
         Command::RandomImage(args) => random_image(args),
-        Command::Render(args) => render(args),
+        Command::Render(args) => render_cmd::render(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

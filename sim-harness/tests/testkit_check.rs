@@ -122,6 +122,13 @@ fn failing_thresholds_exit_1_with_the_table_junit_failures_and_the_trace() {
         stderr.contains(&format!("trace of the run: {}", trace.display())),
         "{stderr}"
     );
+    // Each failed threshold names its worst episode and the command that replays it.
+    let replay = format!("sim-harness render --trace {} --episode ", trace.display());
+    assert_eq!(stderr.matches(&replay).count(), 2, "{stderr}");
+    assert!(
+        stderr.contains("min-edges-at 12=40: worst episode"),
+        "{stderr}"
+    );
     let xml = std::fs::read_to_string(&junit).unwrap();
     let doc = roxmltree::Document::parse(&xml).unwrap();
     let failures: Vec<_> = doc

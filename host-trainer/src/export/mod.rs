@@ -181,10 +181,7 @@ fn sibling(out: &Path, ext: &str) -> PathBuf {
 
 /// The world both evaluations use: the paper's task and swarm with the run's horizon.
 pub fn world_spec(cfg: &TrainConfig, agents: usize) -> WorldSpec {
-    WorldSpec {
-        horizon: cfg.horizon,
-        ..WorldSpec::paper(cfg.task.kind(), agents)
-    }
+    cfg.world_spec(agents)
 }
 
 /// Calibrates `actor` on `histories` (`[n][input_len]`, the float inputs) and quantizes it into

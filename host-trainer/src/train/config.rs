@@ -6,6 +6,7 @@ use crate::ddpg::{ActionBounds, DdpgConfig};
 use crate::BadInput;
 use policy_format::TaskKind;
 use serde::{Deserialize, Serialize};
+use sim_harness::paper::{CriticState, WorldSpec};
 use std::path::Path;
 
 /// Which of the paper's tasks.
@@ -59,8 +60,11 @@ pub enum Preset {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "kebab-case")]
 pub enum CriticInput {
-    /// The guided critic `Q(s, a)` on the global state (the paper's method).
+    /// The guided critic `Q(s, a)` on the global state (the paper's method): poses.
     State,
+    /// The guided critic on the global state with every pair's (and agent–target) distance
+    /// added: the same information, in the form the reward is computed from.
+    StateAndDistances,
     /// The non-guided baseline `Q(h, a)` on the concatenated agent histories (Section 4.6).
     Histories,
 }
@@ -314,7 +318,7 @@ impl TrainConfig {
     /// `history_dim` history values per agent.
     pub fn ddpg(&self, state_dim: usize, history_dim: usize) -> DdpgConfig {
         let critic_state = match self.critic_input {
-            CriticInput::State => state_dim,
+            CriticInput::State | CriticInput::StateAndDistances => state_dim,
             CriticInput::Histories => self.agents * history_dim,
         };
         DdpgConfig {
@@ -327,6 +331,19 @@ impl TrainConfig {
             batch: self.batch,
             bounds: ActionBounds::paper(),
             ..DdpgConfig::paper(self.agents, critic_state, history_dim)
+        }
+    }
+
+    /// The paper world this run trains in, for `agents` agents (the critic state follows
+    /// `critic_input`).
+    pub fn world_spec(&self, agents: usize) -> WorldSpec {
+        WorldSpec {
+            horizon: self.horizon,
+            critic_state: match self.critic_input {
+                CriticInput::StateAndDistances => CriticState::PosesAndDistances,
+                CriticInput::State | CriticInput::Histories => CriticState::Poses,
+            },
+            ..WorldSpec::paper(self.task.kind(), agents)
         }
     }
 
@@ -350,8 +367,10 @@ impl TrainConfig {
                 Preset::Paper => "paper",
             }
         );
-        if self.critic_input == CriticInput::Histories {
-            name.push_str("-nonguided");
+        match self.critic_input {
+            CriticInput::Histories => name.push_str("-nonguided"),
+            CriticInput::StateAndDistances => name.push_str("-distances"),
+            CriticInput::State => {}
         }
         if self.observation == Observation::NoCommunication {
             name.push_str("-nocomm");

@@ -199,10 +199,7 @@ impl Run {
         std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
         checkpoint::write_atomic(&dir.join("config.toml"), cfg.to_toml()?.as_bytes())?;
 
-        let spec = WorldSpec {
-            horizon: cfg.horizon,
-            ..WorldSpec::paper(cfg.task.kind(), cfg.agents)
-        };
+        let spec = cfg.world_spec(cfg.agents);
         let env = BatchEnv::new(spec, cfg.envs, cfg.seed)?;
         let (h_dim, f_len) = (env.input_len(), env.frame_len());
         let ddpg = cfg.ddpg(env.state_dim(), h_dim);

@@ -328,7 +328,7 @@ impl World {
 
     fn update_truth(&mut self) {
         let Some(b) = self.beacon else { return };
-        let radius = self.units.to_mm(self.obs.comm_radius_q8 as f64 / 256.0);
+        let radius = self.comm_radius_mm();
         for (l, r) in self.localized.iter_mut().zip(&self.robots) {
             *l |= self.arena.distance(r.pose.pos, b.pos) <= radius;
         }
@@ -347,6 +347,16 @@ impl World {
     /// The unit bridge in use.
     pub fn units(&self) -> Units {
         self.units
+    }
+
+    /// The image's communication radius in mm (the localization bit latches within it).
+    pub fn comm_radius_mm(&self) -> f64 {
+        self.units.to_mm(self.obs.comm_radius_q8 as f64 / 256.0)
+    }
+
+    /// The configuration the world was built with.
+    pub fn config(&self) -> &KilobotConfig {
+        &self.config
     }
 
     /// The arena.

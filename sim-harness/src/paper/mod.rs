@@ -44,6 +44,12 @@
 //! `[cos(2πx_T/L), sin(2πx_T/L), cos(2πy_T/L), sin(2πy_T/L)]`. So [`state_dim`] is `6 M`
 //! (graph) or `7 M + 4` (localization).
 //!
+//! With [`CriticState::PosesAndDistances`] the state also carries what the reward is made of:
+//! every pair's torus distance `d_ij / d` (`d` the comm radius; pairs `(0,1), (0,2), …,
+//! (M−2, M−1)`), and for localization each agent's distance to the target `/ d`, appended in
+//! that order: `M(M−1)/2` more (graph), `M(M−1)/2 + M` more (localization). Still a function of
+//! the true state only; the critic no longer has to learn torus geometry from coordinates.
+//!
 //! # Neighbour search
 //! All pairs (each pair once) for small swarms; a uniform grid of cells (side `≥` the in-range
 //! cull radius, at least 3 cells per axis, each pair once via a half stencil) for large ones,
@@ -93,6 +99,16 @@ pub enum NeighbourSearch {
     CellList,
 }
 
+/// What the critic's global state holds (layouts in the module documentation).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum CriticState {
+    /// Poses (and latches and the target) on the torus, as circle coordinates: the paper's `s`.
+    #[default]
+    Poses,
+    /// Poses plus pairwise (and agent–target) distances.
+    PosesAndDistances,
+}
+
 /// Everything that defines one environment of the paper world.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct WorldSpec {
@@ -114,6 +130,8 @@ pub struct WorldSpec {
     pub action_penalty: f32,
     /// Neighbour search strategy.
     pub search: NeighbourSearch,
+    /// What the critic's state holds.
+    pub critic_state: CriticState,
 }
 
 impl WorldSpec {
@@ -133,12 +151,19 @@ impl WorldSpec {
             edge_band: (1.5, 3.0),
             action_penalty: 0.05,
             search: NeighbourSearch::Auto,
+            critic_state: CriticState::Poses,
         }
     }
 
     /// The critic's state length for this spec ([`state_dim`]).
     pub fn state_dim(&self) -> usize {
-        state_dim(self.task, self.agents)
+        let m = self.agents;
+        let extra = match (self.critic_state, self.task) {
+            (CriticState::Poses, _) => 0,
+            (CriticState::PosesAndDistances, TaskKind::Graph) => m * (m - 1) / 2,
+            (CriticState::PosesAndDistances, TaskKind::Localization) => m * (m - 1) / 2 + m,
+        };
+        state_dim(self.task, m) + extra
     }
 
     /// The actor's input length (η × frame length).
@@ -184,8 +209,8 @@ impl WorldSpec {
     }
 }
 
-/// The critic's global state length: `6 M` for the graph task, `7 M + 4` for localization
-/// (layout in the module documentation).
+/// The critic's global state length with [`CriticState::Poses`]: `6 M` for the graph task,
+/// `7 M + 4` for localization (layout in the module documentation).
 pub fn state_dim(task: TaskKind, agents: usize) -> usize {
     match task {
         TaskKind::Graph => 6 * agents,

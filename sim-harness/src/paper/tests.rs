@@ -131,3 +131,54 @@ fn specs_are_checked() {
     assert_eq!(state_dim(TaskKind::Graph, 5), 30);
     assert_eq!(state_dim(TaskKind::Localization, 5), 39);
 }
+
+#[test]
+fn distance_features_are_the_torus_distances_after_the_poses() {
+    use super::{BatchEnv, CriticState};
+    for task in [TaskKind::Graph, TaskKind::Localization] {
+        let m = 5;
+        let plain = WorldSpec::paper(task, m);
+        let spec = WorldSpec {
+            critic_state: CriticState::PosesAndDistances,
+            ..plain
+        };
+        let pairs = m * (m - 1) / 2;
+        let extra = pairs + if task == TaskKind::Localization { m } else { 0 };
+        assert_eq!(spec.state_dim(), plain.state_dim() + extra);
+        let (a, b) = (
+            BatchEnv::new(plain, 2, 3).unwrap(),
+            BatchEnv::new(spec, 2, 3).unwrap(),
+        );
+        let mut sa = vec![0.0; 2 * plain.state_dim()];
+        let mut sb = vec![0.0; 2 * spec.state_dim()];
+        a.write_states(&mut sa);
+        b.write_states(&mut sb);
+        let torus = Torus::new(plain.side);
+        let d = plain.obs.comm_radius_q8 as f32 / 256.0;
+        for env in 0..2 {
+            let (ra, rb) = (
+                &sa[env * plain.state_dim()..(env + 1) * plain.state_dim()],
+                &sb[env * spec.state_dim()..(env + 1) * spec.state_dim()],
+            );
+            assert_eq!(&rb[..ra.len()], ra, "the poses come first, unchanged");
+            let v = b.agent_view(env);
+            let mut at = ra.len();
+            for i in 0..m {
+                for j in i + 1..m {
+                    let want = torus.dist2(v.x[i], v.y[i], v.x[j], v.y[j]).sqrt() / d;
+                    assert!((rb[at] - want).abs() < 1e-5, "pair ({i},{j})");
+                    at += 1;
+                }
+            }
+            if task == TaskKind::Localization {
+                for i in 0..m {
+                    let t = v.target.expect("localization has a target");
+                    let want = torus.dist2(v.x[i], v.y[i], t[0], t[1]).sqrt() / d;
+                    assert!((rb[at] - want).abs() < 1e-5, "agent {i} to the target");
+                    at += 1;
+                }
+            }
+            assert_eq!(at, rb.len());
+        }
+    }
+}

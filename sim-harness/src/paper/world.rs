@@ -354,6 +354,27 @@ impl World {
             let [cy, sy] = p.torus.circle(self.target[1]);
             out[at..at + 4].copy_from_slice(&[cx, sx, cy, sy]);
         }
+        if p.spec.critic_state == super::CriticState::PosesAndDistances {
+            let m = p.spec.agents;
+            let inv_d = 256.0 / p.spec.obs.comm_radius_q8 as f32;
+            let mut at = per * m + if loc { 4 } else { 0 };
+            for i in 0..m {
+                for j in i + 1..m {
+                    let d2 = p.torus.dist2(self.x[i], self.y[i], self.x[j], self.y[j]);
+                    out[at] = d2.sqrt() * inv_d;
+                    at += 1;
+                }
+            }
+            if loc {
+                for i in 0..m {
+                    let d2 = p
+                        .torus
+                        .dist2(self.x[i], self.y[i], self.target[0], self.target[1]);
+                    out[at] = d2.sqrt() * inv_d;
+                    at += 1;
+                }
+            }
+        }
     }
 
     /// Writes every agent's history, dequantized, oldest frame first (`M × input_len`).

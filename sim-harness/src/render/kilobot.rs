@@ -19,7 +19,7 @@ use crate::rng::stream;
 use rand_core::RngCore;
 
 /// Drawn radius of a point-emitter beacon (when the beacon is not a body), mm.
-const POINT_BEACON_MM: f64 = 8.0;
+pub(super) const POINT_BEACON_MM: f64 = 8.0;
 
 /// The world's valid edges as segments (second end at the nearest image on a torus) and the
 /// count, with the world's own distance test ([`World::edges`]).
@@ -100,6 +100,7 @@ fn scene(world: &World, look: &Look, step: usize) -> (Scene, FrameStats) {
         arrow_len: BODY_RADIUS_MM * 1.7,
         robots,
         edges: if graph { edges.clone() } else { Vec::new() },
+        links: Vec::new(),
         target: world.beacon().map(|b| {
             let r = if beacon_body {
                 BODY_RADIUS_MM
@@ -115,6 +116,7 @@ fn scene(world: &World, look: &Look, step: usize) -> (Scene, FrameStats) {
             if graph { "graph" } else { "localization" },
         ),
         status: format!("step {step}  ({seconds:.1} s)   {counts}"),
+        note: None,
     };
     let stats = FrameStats {
         step,

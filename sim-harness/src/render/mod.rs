@@ -4,7 +4,10 @@
 //! This module owns the pictures only: it drives the worlds through their public interfaces
 //! (the paper world on the int8 firmware path, the Kilobot world with every robot the unchanged
 //! firmware) and never changes what they compute. Entry point: [`render_episode`]; the
-//! `sim-harness render` command (and the trainer's `render`) forward to it.
+//! `sim-harness render` command (and the trainer's `render`) forward to it. A recorded trace
+//! (`run`/`check --trace`) is replayed without a policy or a simulation by [`trace`]
+//! ([`render_trace_file`], `sim-harness render --trace FILE`), with the same scene and
+//! frame writer.
 //!
 //! # What a frame shows
 //! - Robots as dots with a heading arrow: green for the graph task; for localization red until
@@ -36,14 +39,19 @@ mod encode;
 pub mod kilobot;
 pub mod paper;
 pub mod scene;
+pub mod trace;
 
 pub use encode::write_png;
-pub use scene::{Mark, Scene, Tint};
+pub use scene::{Link, LinkKind, Mark, Scene, Tint};
+pub use trace::{
+    render_trace, render_trace_file, trace_frames, TraceFrame, TraceRenderOptions,
+    TraceRenderOutput,
+};
 
 use crate::kilobot::KilobotConfig;
 use policy_format::TaskKind;
 use serde::Serialize;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 /// Which world to run the episode in.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -173,6 +181,14 @@ pub fn frame_steps(steps: usize, every: usize) -> Vec<usize> {
     v
 }
 
+/// What a [`Recorder`] wrote.
+struct Written {
+    pngs: Vec<PathBuf>,
+    gif: Option<PathBuf>,
+    gif_frames: usize,
+    stats: Vec<FrameStats>,
+}
+
 /// Collects a world driver's frames: draws each scheduled [`Scene`] and writes it out.
 pub struct Recorder {
     size: u32,
@@ -184,6 +200,42 @@ pub struct Recorder {
 }
 
 impl Recorder {
+    /// A recorder of `size`-pixel frames every `every` steps: PNGs into `frames_dir` named
+    /// with `digits`-digit step numbers, and/or a GIF at `gif` with `delay_cs` a frame.
+    fn new(
+        size: u32,
+        every: usize,
+        frames_dir: Option<&Path>,
+        digits: usize,
+        gif: Option<&Path>,
+        delay_cs: u16,
+    ) -> Result<Self, RenderError> {
+        let writer = encode::FrameWriter::new(size, frames_dir, digits, gif, delay_cs)?;
+        let side = size as usize;
+        Ok(Recorder {
+            size,
+            every: every.max(1),
+            steps: 0,
+            buf: vec![255; 3 * side * side],
+            writer,
+            stats: Vec::new(),
+        })
+    }
+
+    /// Finishes the files.
+    fn finish(self) -> Result<Written, RenderError> {
+        let Recorder { writer, stats, .. } = self;
+        let pngs = writer.pngs.clone();
+        let gif_frames = writer.gif_frames;
+        let gif = writer.finish()?;
+        Ok(Written {
+            pngs,
+            gif,
+            gif_frames,
+            stats,
+        })
+    }
+
     /// Sets the episode length (the last step always gets a frame).
     pub fn schedule(&mut self, steps: usize) {
         self.steps = steps;
@@ -206,25 +258,40 @@ impl Recorder {
     }
 }
 
-fn validate(opts: &RenderOptions) -> Result<(), RenderError> {
+/// The checks every renderer makes on its output settings.
+fn validate_output(
+    every: usize,
+    size: u32,
+    frames_dir: Option<&Path>,
+    gif: Option<&Path>,
+) -> Result<(), RenderError> {
     let bad = |m: String| Err(RenderError::Input(m));
-    if opts.agents == 0 {
-        return bad("at least one agent".into());
-    }
-    if opts.every == 0 {
+    if every == 0 {
         return bad("--every must be at least 1".into());
     }
-    if opts.steps == Some(0) {
-        return bad("--steps must be at least 1".into());
-    }
     let (lo, hi) = SIZE_RANGE;
-    if !(lo..=hi).contains(&opts.size) {
-        return bad(format!("size {} px is outside {lo}..={hi}", opts.size));
+    if !(lo..=hi).contains(&size) {
+        return bad(format!("size {size} px is outside {lo}..={hi}"));
     }
-    if opts.frames_dir.is_none() && opts.gif.is_none() {
+    if frames_dir.is_none() && gif.is_none() {
         return bad("nothing to write: give a frames folder or a GIF path".into());
     }
     Ok(())
+}
+
+fn validate(opts: &RenderOptions) -> Result<(), RenderError> {
+    if opts.agents == 0 {
+        return Err(RenderError::Input("at least one agent".into()));
+    }
+    if opts.steps == Some(0) {
+        return Err(RenderError::Input("--steps must be at least 1".into()));
+    }
+    validate_output(
+        opts.every,
+        opts.size,
+        opts.frames_dir.as_deref(),
+        opts.gif.as_deref(),
+    )
 }
 
 /// Runs one episode of `policy` (image bytes) as `opts` says and writes its frames; `on_step`
@@ -248,30 +315,24 @@ pub fn render_episode(
         RenderWorld::Kilobot => opts.kilobot.episode_steps as usize,
     });
     let digits = longest.to_string().len().max(3);
-    let writer = encode::FrameWriter::new(
+    let mut rec = Recorder::new(
         opts.size,
+        opts.every,
         opts.frames_dir.as_deref(),
         digits,
         opts.gif.as_deref(),
         opts.gif_delay_cs,
     )?;
-    let side = opts.size as usize;
-    let mut rec = Recorder {
-        size: opts.size,
-        every: opts.every,
-        steps: 0,
-        buf: vec![255; 3 * side * side],
-        writer,
-        stats: Vec::new(),
-    };
     let steps = match opts.world {
         RenderWorld::Paper => paper::run(policy, opts, &mut rec, on_step)?,
         RenderWorld::Kilobot => kilobot::run(policy, opts, &mut rec, on_step)?,
     };
-    let Recorder { writer, stats, .. } = rec;
-    let frames = writer.pngs.clone();
-    let gif_frames = writer.gif_frames;
-    let gif = writer.finish()?;
+    let Written {
+        pngs: frames,
+        gif,
+        gif_frames,
+        stats,
+    } = rec.finish()?;
     Ok(RenderOutput {
         world: opts.world,
         task: match opts.task {

@@ -96,12 +96,14 @@ fn scene(env: &PaperEnv, spec: &WorldSpec, step: usize, seed: u64) -> (Scene, Fr
         arrow_len: ARROW_LEN,
         robots,
         edges: if graph { edges.clone() } else { Vec::new() },
+        links: Vec::new(),
         target: view.target.map(|t| ((t[0] as f64, t[1] as f64), 0.45)),
         title: format!(
             "paper world, {}, {m} agents, seed {seed}",
             if graph { "graph" } else { "localization" }
         ),
         status,
+        note: None,
     };
     let stats = FrameStats {
         step,

@@ -1,5 +1,5 @@
 //! One frame as a picture: the [`Scene`] a world driver fills in (square extent, robots,
-//! edges, target, text) and [`Scene::draw`], which paints it with plotters into an RGB buffer.
+//! edges, messages, target, text) and [`Scene::draw`], which paints it with plotters into an RGB buffer.
 //!
 //! Coordinates are the world's own (paper units or mm); the extent is a square `[lo, hi]²`.
 //! On a torus every element is also drawn at its images shifted by `±side` on each axis, and
@@ -34,6 +34,43 @@ pub enum Tint {
     Found,
     /// Localization: has not found it yet (red).
     Searching,
+    /// The robot's LED, kilolib's packed colour byte (`r | g << 2 | b << 4`, two bits each);
+    /// drawn outlined, off as grey.
+    Led(u8),
+}
+
+impl Tint {
+    /// The fill colour.
+    pub fn rgb(self) -> (u8, u8, u8) {
+        match self {
+            Tint::Agent | Tint::Found => (AGENT.0, AGENT.1, AGENT.2),
+            Tint::Searching => (SEARCHING.0, SEARCHING.1, SEARCHING.2),
+            Tint::Led(0) => LED_OFF,
+            Tint::Led(p) => ((p & 3) * 85, (p >> 2 & 3) * 85, (p >> 4 & 3) * 85),
+        }
+    }
+}
+
+/// What happened to a message drawn as a [`Link`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum LinkKind {
+    /// The receiver's firmware accepted it (thin blue line).
+    Delivered,
+    /// The channel dropped it at the receiver (orange).
+    Lost,
+    /// A bit was flipped on the way, or the firmware rejected it (magenta).
+    Corrupted,
+}
+
+/// A message from a sender to a receiver, drawn as a thin line between their centres.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Link {
+    /// Sender's centre.
+    pub from: (f64, f64),
+    /// Receiver's centre (its nearest image on a torus).
+    pub to: (f64, f64),
+    /// What happened.
+    pub kind: LinkKind,
 }
 
 /// A robot in a frame.
@@ -72,12 +109,16 @@ pub struct Scene {
     pub robots: Vec<Mark>,
     /// Valid edges as segments (second end at the nearest image on a torus).
     pub edges: Vec<[(f64, f64); 2]>,
+    /// Messages drawn as thin lines over the edges (trace replay; empty otherwise).
+    pub links: Vec<Link>,
     /// The target (centre, radius).
     pub target: Option<((f64, f64), f64)>,
     /// First text line (what is shown).
     pub title: String,
     /// Second text line (step and counts).
     pub status: String,
+    /// An optional third, smaller text line.
+    pub note: Option<String>,
 }
 
 const BAND: RGBColor = RGBColor(120, 210, 120);
@@ -87,6 +128,11 @@ const SEARCHING: RGBColor = RGBColor(215, 30, 30);
 const TARGET: RGBColor = RGBColor(30, 80, 220);
 const WALL: RGBColor = RGBColor(60, 60, 60);
 const EDGE: RGBColor = BLACK;
+const LED_OFF: (u8, u8, u8) = (185, 185, 185);
+const OUTLINE: RGBColor = RGBColor(50, 50, 50);
+const DELIVERED: RGBColor = RGBColor(30, 100, 235);
+const LOST: RGBColor = RGBColor(245, 140, 0);
+const CORRUPTED: RGBColor = RGBColor(205, 0, 205);
 
 type Root<'a> = DrawingArea<BitMapBackend<'a>, plotters::coord::Shift>;
 type DrawResult<'a> =
@@ -160,7 +206,15 @@ impl Scene {
         let root = BitMapBackend::with_buffer(buf, (size, size)).into_drawing_area();
         root.fill(&WHITE).map_err(|e| err(&e))?;
         let s = size as f64;
-        let text_top = (s * 0.11).round() as u32;
+        let title_px = (s / 30.0).max(7.0);
+        let status_px = (s / 22.0).max(8.0);
+        let note_px = (s / 36.0).max(7.0);
+        let note_y = s * 0.012 + title_px * 1.25 + status_px * 1.2;
+        let text_top = if self.note.is_some() {
+            (note_y + note_px * 1.3).round() as u32
+        } else {
+            (s * 0.11).round() as u32
+        };
         let label = (s * 0.085).round() as u32;
         let pad = (s * 0.02).round().max(2.0) as u32;
         // A square plotting area: equal vertical and horizontal extents.
@@ -227,8 +281,6 @@ impl Scene {
             ))
             .map_err(|e| err(&e))?;
         }
-        let title_px = (s / 30.0).max(7.0);
-        let status_px = (s / 22.0).max(8.0);
         let x = (left + label) as i32;
         root.draw(&Text::new(
             self.title.clone(),
@@ -242,6 +294,14 @@ impl Scene {
             (FONT, status_px).into_font().color(&BLACK),
         ))
         .map_err(|e| err(&e))?;
+        if let Some(note) = &self.note {
+            root.draw(&Text::new(
+                note.clone(),
+                (x, note_y as i32),
+                (FONT, note_px).into_font().color(&RGBColor(70, 70, 70)),
+            ))
+            .map_err(|e| err(&e))?;
+        }
         root.present().map_err(|e| err(&e))?;
         Ok(())
     }
@@ -283,12 +343,14 @@ impl Scene {
         // that nearly touch), then heading arrows on top.
         let body = (px.len(self.body_radius).round() as i32).max(2);
         for m in &self.robots {
-            let colour = match m.tint {
-                Tint::Agent | Tint::Found => AGENT,
-                Tint::Searching => SEARCHING,
-            };
+            let (r, g, b) = m.tint.rgb();
+            let outlined = matches!(m.tint, Tint::Led(_));
             for d in self.images(m.pos, reach) {
-                area.draw(&Circle::new(shifted(m.pos, d), body, colour.filled()))?;
+                let c = shifted(m.pos, d);
+                area.draw(&Circle::new(c, body, RGBColor(r, g, b).filled()))?;
+                if outlined {
+                    area.draw(&Circle::new(c, body, OUTLINE.stroke_width(line)))?;
+                }
             }
         }
         for seg in &self.edges {
@@ -297,6 +359,25 @@ impl Scene {
             for d in self.images(mid, half) {
                 let pts = vec![shifted(seg[0], d), shifted(seg[1], d)];
                 area.draw(&PathElement::new(pts, EDGE.stroke_width(line + 1)))?;
+            }
+        }
+        for l in &self.links {
+            let colour = match l.kind {
+                LinkKind::Delivered => DELIVERED.mix(0.75),
+                LinkKind::Lost => LOST.mix(0.9),
+                LinkKind::Corrupted => CORRUPTED.mix(0.9),
+            };
+            // Offset to the right of the direction of travel, so a message does not hide
+            // under an edge and the two directions of a pair show side by side.
+            let (dx, dy) = (l.to.0 - l.from.0, l.to.1 - l.from.1);
+            let len = dx.hypot(dy).max(1e-9);
+            let off = 2.0 * (line + 1) as f64 / px.px_per_unit;
+            let (ox, oy) = (dy / len * off, -dx / len * off);
+            let (a, b) = ((l.from.0 + ox, l.from.1 + oy), (l.to.0 + ox, l.to.1 + oy));
+            let mid = ((a.0 + b.0) / 2.0, (a.1 + b.1) / 2.0);
+            for d in self.images(mid, len / 2.0) {
+                let pts = vec![shifted(a, d), shifted(b, d)];
+                area.draw(&PathElement::new(pts, colour.stroke_width(line + 1)))?;
             }
         }
         for m in &self.robots {

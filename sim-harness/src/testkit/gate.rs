@@ -117,6 +117,20 @@ impl Threshold {
         }
     }
 
+    /// The episode (0-based, as in the trace) that did worst on what this threshold measures:
+    /// fewest edges at the step, lowest return, most contacts, fewest localized at the end.
+    pub fn worst_episode(&self, episodes: &[EpisodeReport]) -> Option<usize> {
+        let score = |e: &EpisodeReport| match *self {
+            Threshold::MinEdgesAt { step, .. } => {
+                e.state_at.get(step as usize - 1).copied().unwrap_or(0.0)
+            }
+            Threshold::MinReturn(_) => e.ret,
+            Threshold::MaxCollisionsPerStep(_) => -(e.collisions as f64),
+            Threshold::MinLocalizedAtEnd(_) => e.localized_fraction,
+        };
+        (0..episodes.len()).min_by(|&a, &b| score(&episodes[a]).total_cmp(&score(&episodes[b])))
+    }
+
     /// Measures and judges this threshold.
     pub fn judge(&self, report: &EvalReport, episodes: &[EpisodeReport]) -> Outcome {
         let measured = self.measure(report, episodes);
@@ -133,6 +147,7 @@ impl Threshold {
             margin,
             passed: margin >= 0.0,
             at_least: self.is_minimum(),
+            worst_episode: self.worst_episode(episodes),
         }
     }
 }
@@ -152,6 +167,9 @@ pub struct Outcome {
     pub passed: bool,
     /// Whether the limit is a minimum (else a maximum).
     pub at_least: bool,
+    /// The episode that did worst on it (0-based, the trace's episode index; see
+    /// [`Threshold::worst_episode`]).
+    pub worst_episode: Option<usize>,
 }
 
 impl Outcome {
@@ -237,6 +255,30 @@ impl GateReport {
                 o.margin,
                 if o.passed { "pass" } else { "FAIL" }
             );
+        }
+        out
+    }
+
+    /// Where to look at a failed check: the trace, and for each failed threshold the command
+    /// that replays its worst episode. Empty when every threshold held; without a trace, how
+    /// to record one.
+    pub fn trace_hints(&self) -> String {
+        if self.passed {
+            return String::new();
+        }
+        let Some(path) = &self.trace else {
+            return "no trace recorded (rerun with --trace FILE)\n".into();
+        };
+        let mut out = format!("trace of the run: {}\n", path.display());
+        for o in self.thresholds.iter().filter(|o| !o.passed) {
+            if let Some(e) = o.worst_episode {
+                let _ = writeln!(
+                    out,
+                    "  {}: worst episode {e}, replay it with `sim-harness render --trace {} --episode {e}`",
+                    o.threshold,
+                    path.display()
+                );
+            }
         }
         out
     }

@@ -80,6 +80,13 @@ pub fn junit_xml(gate: &GateReport, seconds: f64) -> String {
         let mut body = format!("{}\n{}\n", o.message(), gate.describe());
         if let Some(t) = &gate.trace {
             let _ = writeln!(body, "trace: {}", t.display());
+            if let Some(e) = o.worst_episode {
+                let _ = writeln!(
+                    body,
+                    "worst episode {e}: sim-harness render --trace {} --episode {e}",
+                    t.display()
+                );
+            }
         }
         let _ = writeln!(
             x,

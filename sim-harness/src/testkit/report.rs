@@ -5,7 +5,7 @@
 //! step that failed) and the `check_*` / `assert_*` pairs: `check_*` returns the failure,
 //! `assert_*` panics with it at the caller's line.
 
-use crate::kilobot::{Boundary, ChannelStats, EpisodeReport, Pose};
+use crate::kilobot::{Boundary, ChannelStats, EpisodeReport, ExternalStats, Pose};
 use firmware::{Led, Status};
 use policy_format::TaskKind;
 use std::fmt::Write as _;
@@ -37,6 +37,8 @@ pub struct ScenarioSummary {
     pub mm_per_unit: f64,
     /// How long it ran.
     pub stop: Stop,
+    /// Robots that ran an external firmware (indices).
+    pub external_robots: Vec<usize>,
 }
 
 impl core::fmt::Display for ScenarioSummary {
@@ -53,7 +55,15 @@ impl core::fmt::Display for ScenarioSummary {
             f,
             "{:?} task, {} robots, {boundary} {:.0} mm (1 u = {:.2} mm), {stop}, seed {}",
             self.task, self.robots, self.arena_side_mm, self.mm_per_unit, self.seed
-        )
+        )?;
+        if !self.external_robots.is_empty() {
+            write!(
+                f,
+                ", external firmware on robots {:?}",
+                self.external_robots
+            )?;
+        }
+        Ok(())
     }
 }
 
@@ -117,6 +127,10 @@ pub struct RunReport {
     pub status: Vec<Status>,
     /// The trace file written, if one was asked for.
     pub trace_file: Option<PathBuf>,
+    /// How the external robots did ([`Scenario::external`](super::Scenario::external)):
+    /// passes, receptions, mismatches with their host shadows (the first few in full) and the
+    /// first error. Empty without external robots.
+    pub external: ExternalStats,
 }
 
 /// A failed check: what was asserted, what was measured, and the run it was measured on.
@@ -142,6 +156,8 @@ impl core::fmt::Display for Failure {
 
 impl std::error::Error for Failure {}
 
+/// Mismatches listed in a failure at most.
+const SHOWN_MISMATCHES: usize = 5;
 /// Rows shown in a failure's table at most (plus the rows around the step asserted on).
 const TABLE_ROWS: usize = 16;
 
@@ -214,7 +230,13 @@ impl RunReport {
         let trace = self
             .trace_file
             .as_ref()
-            .map(|p| format!("  trace: {}\n", p.display()))
+            .map(|p| {
+                format!(
+                    "  trace: {} (replay: sim-harness render --trace {})\n",
+                    p.display(),
+                    p.display()
+                )
+            })
             .unwrap_or_default();
         Failure {
             assertion,
@@ -339,6 +361,57 @@ impl RunReport {
             return Ok(());
         }
         Err(self.failure("every robot running".into(), faulted.join("; "), None))
+    }
+
+    /// Every external robot's outputs equalled its host shadow's on every pass, and none
+    /// reported an error. Fails too when no robot ran external firmware (nothing was
+    /// compared). The failure lists the first mismatches (robot, tick, output, host and
+    /// external values) and flags the step during which the first one happened.
+    pub fn check_no_external_mismatch(&self) -> Result<(), Failure> {
+        let x = &self.external;
+        let what = "external firmware matches the host firmware".to_string();
+        if x.robots.is_empty() {
+            return Err(self.failure(
+                what,
+                "no robot ran external firmware (add Scenario::external)".into(),
+                None,
+            ));
+        }
+        if x.mismatch_count == 0 && x.error.is_none() {
+            return Ok(());
+        }
+        let mut measured = format!(
+            "{} mismatches over {} passes of robots {:?}",
+            x.mismatch_count, x.passes, x.robots
+        );
+        if let Some(e) = &x.error {
+            let _ = write!(measured, "; error: {e}");
+        }
+        for m in x.mismatches.iter().take(SHOWN_MISMATCHES) {
+            let _ = write!(
+                measured,
+                "\n    robot {} tick {}: {}: host {} external {}",
+                m.robot, m.tick, m.field, m.host, m.external
+            );
+        }
+        if x.mismatches.len() > SHOWN_MISMATCHES {
+            let _ = write!(measured, "\n    ...");
+        }
+        // The step the first mismatch happened in: the first row completed at or after it.
+        let mark = x
+            .mismatches
+            .first()
+            .and_then(|m| self.rows.iter().find(|r| r.tick >= m.tick))
+            .map(|r| r.step);
+        Err(self.failure(what, measured, mark))
+    }
+
+    /// [`check_no_external_mismatch`](Self::check_no_external_mismatch), panicking with the
+    /// failure.
+    #[track_caller]
+    pub fn assert_no_external_mismatch(&self) -> &Self {
+        fail(self.check_no_external_mismatch());
+        self
     }
 
     /// [`check_edges_at_least`](Self::check_edges_at_least), panicking with the failure.

@@ -6,17 +6,47 @@
 //! ([`drive_episode`], [`finish_episode`]), so a scenario measures steps exactly as `run` and
 //! `check` do; with a random layout, `Scenario::seed(s)` builds the same world as episode seed
 //! `s` of an evaluation.
+//!
+//! Chosen robots can run an [`ExternalFirmware`] instead of the host firmware
+//! ([`Scenario::external`]; with feature `avr`, `Scenario::avr_robots` for the real AVR
+//! binary in simavr): the world keeps each one's host firmware as a shadow and counts every
+//! output where they differ, which the report carries ([`RunReport::external`]).
 
 use super::report::{RobotTrace, RunReport, ScenarioSummary, StepRow, Stop, TracePoint};
 use super::trace::TraceWriter;
 use crate::kilobot::eval::{check_image, drive_episode, finish_episode, tick_cap, EpisodeObserver};
 use crate::kilobot::world::{image_obs, random_layout};
 use crate::kilobot::{
-    Arena, Boundary, ChannelConfig, EpisodeReport, EvalError, KilobotConfig, Layout, MotorModel,
-    Point, Pose, SharedImage, Units, World,
+    Arena, Boundary, ChannelConfig, EpisodeReport, EvalError, ExternalFirmware, KilobotConfig,
+    Layout, MotorModel, Point, Pose, SharedImage, Units, World,
 };
 use policy_format::{FormatError, TaskKind};
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+/// What [`Scenario::external`] takes: builds the external firmware for robot `robot` of a
+/// freshly built world (use `world.robot_config(robot)` for the configuration it must boot
+/// with, so its first message matches the host firmware's).
+pub type ExternalFactory =
+    dyn Fn(&World, usize) -> Result<Box<dyn ExternalFirmware>, String> + Send + Sync;
+
+/// Where an external robot's firmware comes from.
+#[derive(Clone)]
+enum ExternalSource {
+    Factory(Arc<ExternalFactory>),
+    #[cfg(feature = "avr")]
+    Avr,
+}
+
+impl core::fmt::Debug for ExternalSource {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            ExternalSource::Factory(_) => f.write_str("Factory(..)"),
+            #[cfg(feature = "avr")]
+            ExternalSource::Avr => f.write_str("Avr"),
+        }
+    }
+}
 
 /// Why a scenario could not run.
 #[derive(Debug)]
@@ -29,6 +59,13 @@ pub enum ScenarioError {
     Eval(EvalError),
     /// The trace file could not be written.
     Trace(std::io::Error),
+    /// An external firmware could not be built or attached.
+    External {
+        /// Robot index.
+        robot: usize,
+        /// Why.
+        message: String,
+    },
 }
 
 impl core::fmt::Display for ScenarioError {
@@ -38,6 +75,9 @@ impl core::fmt::Display for ScenarioError {
             ScenarioError::RandomImage(e) => write!(f, "cannot build the random image: {e}"),
             ScenarioError::Eval(e) => write!(f, "{e}"),
             ScenarioError::Trace(e) => write!(f, "cannot write the trace: {e}"),
+            ScenarioError::External { robot, message } => {
+                write!(f, "robot {robot}'s external firmware: {message}")
+            }
         }
     }
 }
@@ -65,6 +105,7 @@ pub struct Scenario {
     seed: u64,
     sample_every: u32,
     trace: Option<PathBuf>,
+    externals: Vec<(usize, ExternalSource)>,
 }
 
 impl Scenario {
@@ -80,6 +121,7 @@ impl Scenario {
             seed: 0,
             sample_every: 1,
             trace: None,
+            externals: Vec::new(),
         }
     }
 
@@ -189,6 +231,66 @@ impl Scenario {
         self
     }
 
+    /// Runs robot `robot` (index; firmware id `robot + 1`) on the external firmware `factory`
+    /// builds, called once per run on the freshly built world, before the first tick. The
+    /// robot's host firmware becomes its shadow: both get the same receptions and main-loop
+    /// passes, the external one's outputs drive the body and the radio, and every output
+    /// where they differ is counted in [`RunReport::external`]
+    /// ([`RunReport::assert_no_external_mismatch`]). Giving a robot again replaces its
+    /// firmware. A factory error, or a firmware that boots with another message than the
+    /// host's, fails the run ([`ScenarioError::External`]).
+    pub fn external<F>(mut self, robot: usize, factory: F) -> Self
+    where
+        F: Fn(&World, usize) -> Result<Box<dyn ExternalFirmware>, String> + Send + Sync + 'static,
+    {
+        self.set_external(robot, ExternalSource::Factory(Arc::new(factory)));
+        self
+    }
+
+    /// Runs these robots (indices) as the real AVR firmware in libsimavr
+    /// ([`crate::kilobot::avr::AvrFirmware`], booted with the scenario's policy and each
+    /// robot's `World::robot_config`), as [`external`](Self::external) robots. Needs the
+    /// firmware build (`cargo xtask avr-build`, `AvrFiles::default_build`).
+    #[cfg(feature = "avr")]
+    pub fn avr_robots(mut self, robots: &[usize]) -> Self {
+        for &r in robots {
+            self.set_external(r, ExternalSource::Avr);
+        }
+        self
+    }
+
+    fn set_external(&mut self, robot: usize, source: ExternalSource) {
+        self.externals.retain(|(r, _)| *r != robot);
+        self.externals.push((robot, source));
+    }
+
+    /// Builds and attaches every external firmware to a fresh world.
+    fn attach_externals(&self, world: &mut World, _policy: &[u8]) -> Result<(), ScenarioError> {
+        for (robot, source) in &self.externals {
+            let robot = *robot;
+            let fail = |message: String| ScenarioError::External { robot, message };
+            let n = world.robots().len();
+            if robot >= n {
+                return Err(fail(format!("no robot {robot} (the scenario has {n})")));
+            }
+            let ext = match source {
+                ExternalSource::Factory(f) => f(world, robot),
+                #[cfg(feature = "avr")]
+                ExternalSource::Avr => world
+                    .robot_config(robot)
+                    .ok_or_else(|| format!("no robot {robot}"))
+                    .and_then(|cfg| {
+                        let files = crate::kilobot::avr::AvrFiles::default_build();
+                        crate::kilobot::avr::AvrFirmware::boot(&files, _policy, &cfg)
+                    })
+                    .map(|a| Box::new(a) as Box<dyn ExternalFirmware>),
+            };
+            ext.and_then(|e| world.attach_external(robot, e))
+                .map_err(fail)?;
+        }
+        Ok(())
+    }
+
     /// The world configuration as built so far.
     pub fn config(&self) -> &KilobotConfig {
         &self.config
@@ -245,6 +347,7 @@ impl Scenario {
         let layout = self.layout(bytes, &config)?;
         let mut world = World::with_layout(&image, &config, self.task, &layout, self.seed)
             .map_err(EvalError::from)?;
+        self.attach_externals(&mut world, bytes)?;
         let trace = match &self.trace {
             Some(p) => {
                 Some(TraceWriter::create(p, self.seed, steps).map_err(ScenarioError::Trace)?)
@@ -276,6 +379,7 @@ impl Scenario {
                 arena_side_mm: world.arena().side_mm,
                 mm_per_unit: world.units().mm_per_unit,
                 stop,
+                external_robots: world.external_stats().robots.clone(),
             },
             rows: rec.rows,
             episode,
@@ -286,6 +390,7 @@ impl Scenario {
                 .map(|r| r.firmware.controller.status())
                 .collect(),
             trace_file: self.trace.clone(),
+            external: world.external_stats().clone(),
         })
     }
 }

@@ -2,12 +2,13 @@
 //! `check`, [`Scenario::trace_file`](super::Scenario::trace_file) in tests) and its decoder.
 //!
 //! This module owns the trace format, the writer (an [`EpisodeObserver`], so it records any
-//! evaluation) and the reader. Replay rendering of a trace is not here yet.
+//! evaluation) and the reader. Replaying a trace as pictures is
+//! [`crate::render::trace`] (`sim-harness render --trace FILE`).
 //!
-//! # Format (version 1)
+//! # Format (version 2)
 //! ```text
 //! file    := magic header record*
-//! magic   := "KBTRACE" 0x01                  8 bytes; the last byte is the format version
+//! magic   := "KBTRACE" 0x02                  8 bytes; the last byte is the format version
 //! header  := postcard(TraceHeader)
 //! record  := postcard(Record)                one after another until the end of the file
 //! ```
@@ -23,16 +24,23 @@
 //! `index + 1`), then the beacon (`agents`); [`NO_RECEIVER`] marks broadcast-level events
 //! (`Sent`, `Collided`). A six-robot tick takes about 80 to 110 bytes: a 100-step episode
 //! (some 7,700 ticks) is about 0.8 MB.
+//!
+//! Version 2 added the comm radius, the edge band and whether the beacon is a body to the
+//! header, so a trace can be drawn without the image or the configuration. Files of another
+//! version are refused with [`TraceError::Version`] (record them again).
 
 use crate::kilobot::eval::{EpisodeObserver, EpisodeReport};
+use crate::kilobot::world::EDGE_BAND_UNITS;
 use crate::kilobot::{ChannelEvent, ChannelEventKind, World};
 use policy_format::TaskKind;
 use serde::{Deserialize, Serialize};
 use std::io::Write;
 use std::path::Path;
 
-/// The first 8 bytes of a trace file (format version 1).
-pub const MAGIC: [u8; 8] = *b"KBTRACE\x01";
+/// The trace format version this build writes and reads.
+pub const FORMAT_VERSION: u8 = 2;
+/// The first 8 bytes of a trace file: `KBTRACE` and the format version.
+pub const MAGIC: [u8; 8] = *b"KBTRACE\x02";
 /// The receiver of broadcast-level events (`Sent`, `Collided`).
 pub const NO_RECEIVER: u16 = u16::MAX;
 
@@ -55,6 +63,14 @@ pub struct TraceHeader {
     pub mm_per_unit: f32,
     /// kilo_ticks per second.
     pub ticks_per_second: f32,
+    /// The image's communication radius, mm (the localization bit latches within it of the
+    /// beacon).
+    pub comm_radius_mm: f32,
+    /// The paper's edge band `[lo, hi]` in world units (a robot pair at a distance inside it is
+    /// an edge).
+    pub edge_band_units: [f32; 2],
+    /// Whether the beacon is a body (else a point emitter).
+    pub beacon_is_body: bool,
 }
 
 /// One robot at one tick.
@@ -132,6 +148,11 @@ pub enum Record {
 pub enum TraceError {
     /// The file does not start with [`MAGIC`].
     BadMagic,
+    /// A trace of another format version.
+    Version {
+        /// The file's version.
+        found: u8,
+    },
     /// A record (or the header) does not decode; `offset` is where it starts.
     Corrupt {
         /// Byte offset.
@@ -145,6 +166,11 @@ impl core::fmt::Display for TraceError {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         match self {
             TraceError::BadMagic => write!(f, "not a Kilobot trace (bad magic)"),
+            TraceError::Version { found } => write!(
+                f,
+                "trace format version {found} is not supported (this build reads version \
+                 {FORMAT_VERSION}): record the run again with --trace"
+            ),
             TraceError::Corrupt { offset } => write!(f, "corrupt trace record at byte {offset}"),
             TraceError::Io(e) => write!(f, "{e}"),
         }
@@ -165,7 +191,11 @@ pub struct Trace {
 impl Trace {
     /// Decodes a whole trace file's bytes.
     pub fn decode(bytes: &[u8]) -> Result<Trace, TraceError> {
-        let rest = bytes.strip_prefix(&MAGIC).ok_or(TraceError::BadMagic)?;
+        let rest = match bytes.strip_prefix(&MAGIC[..7]) {
+            Some([v, rest @ ..]) if *v == FORMAT_VERSION => rest,
+            Some([v, ..]) => return Err(TraceError::Version { found: *v }),
+            _ => return Err(TraceError::BadMagic),
+        };
         let corrupt = |rest: &[u8]| TraceError::Corrupt {
             offset: bytes.len() - rest.len(),
         };
@@ -186,6 +216,21 @@ impl Trace {
         let bytes = std::fs::read(path)
             .map_err(|e| TraceError::Io(format!("cannot read {}: {e}", path.display())))?;
         Trace::decode(&bytes)
+    }
+
+    /// Each episode's records: its [`Record::Episode`] first, then its ticks and (unless the
+    /// run was cut short) its [`Record::EpisodeEnd`]. Records before the first episode are
+    /// left out.
+    pub fn episodes(&self) -> Vec<&[Record]> {
+        let starts: Vec<usize> = (0..self.records.len())
+            .filter(|&i| matches!(self.records[i], Record::Episode { .. }))
+            .collect();
+        let ends = starts.iter().skip(1).copied().chain([self.records.len()]);
+        starts
+            .iter()
+            .zip(ends)
+            .map(|(&a, b)| &self.records[a..b])
+            .collect()
     }
 
     /// The tick records, in order.
@@ -310,6 +355,9 @@ impl<W: Write> EpisodeObserver for TraceWriter<W> {
                 arena_side_mm: world.arena().side_mm as f32,
                 mm_per_unit: world.units().mm_per_unit as f32,
                 ticks_per_second: crate::kilobot::TICKS_PER_SECOND as f32,
+                comm_radius_mm: world.comm_radius_mm() as f32,
+                edge_band_units: [EDGE_BAND_UNITS.0 as f32, EDGE_BAND_UNITS.1 as f32],
+                beacon_is_body: world.config().beacon.is_body,
             };
             if let Err(e) = self.out.write_all(&MAGIC) {
                 self.error = Some(e);
