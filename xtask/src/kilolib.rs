@@ -15,6 +15,9 @@ pub struct Example {
     pub flash: u64,
     /// data + bss.
     pub ram_static: u64,
+    /// text + data of the variant that reads the policy region (`-DKP_POLICY_IN_REGION`):
+    /// with kilolib it must end below the region at 0x4800.
+    pub region_variant_flash: u64,
 }
 
 /// Writes `policy.h` (the default test policy) into `target/robot/kilolib-example/`.
@@ -39,6 +42,7 @@ fn link_c(
     art: &Artifacts,
     sources: &[PathBuf],
     includes: &[PathBuf],
+    defines: &[&str],
     elf: &Path,
 ) -> Result<(), Failure> {
     let out = Command::new("avr-gcc")
@@ -49,6 +53,7 @@ fn link_c(
             "-Wall",
             "-Werror",
         ])
+        .args(defines)
         .args(includes.iter().map(|i| format!("-I{}", i.display())))
         .args(sources)
         // libgcc's and avr-libc's small routines before the Rust library's generic ones.
@@ -74,20 +79,27 @@ pub fn link_example(art: &Artifacts) -> Result<Example, Failure> {
     let dir = policy_header_dir(art)?;
     let src = kilopolicy_dir();
     let elf = dir.join("policy_bot.elf");
+    let sources = [
+        src.join("example/policy_bot.c"),
+        src.join("standin/kilolib_standin.c"),
+    ];
+    let includes = [src.join("standin"), src.join("include"), dir.clone()];
+    link_c(art, &sources, &includes, &[], &elf)?;
+    let region_elf = dir.join("policy_bot_region.elf");
     link_c(
         art,
-        &[
-            src.join("example/policy_bot.c"),
-            src.join("standin/kilolib_standin.c"),
-        ],
-        &[src.join("standin"), src.join("include"), dir.clone()],
-        &elf,
+        &sources,
+        &includes,
+        &["-DKP_POLICY_IN_REGION"],
+        &region_elf,
     )?;
     let (text, data, bss) = sizes(&elf)?;
+    let (rt, rd, _) = sizes(&region_elf)?;
     Ok(Example {
         elf,
         flash: text + data,
         ram_static: data + bss,
+        region_variant_flash: rt + rd,
     })
 }
 
@@ -101,6 +113,7 @@ pub fn run_abi_test(art: &Artifacts) -> Result<String, Failure> {
         art,
         &[src.join("test/abi_test.c")],
         &[src.join("include"), dir],
+        &[],
         &elf,
     )?;
     simavr(&elf)

@@ -140,6 +140,7 @@ pub fn avr_report(json: bool) -> Result<bool, Failure> {
         "flash_bytes": flash,
         "kilolib_example_flash_bytes": example.flash,
         "kilolib_example_ram_static_bytes": example.ram_static,
+        "kilolib_example_region_variant_bytes": example.region_variant_flash,
         "ram_static_bytes": ram_static,
         "stack_peak_bytes": stack_peak,
         "stack_peak_boot_bytes": number(&bench_out, "stack_peak_boot"),
@@ -194,6 +195,10 @@ fn print_table(report: &Value) {
         (
             "kilolib_example_flash_bytes",
             format!("C example + lib + policy, budget {KILOLIB_FLASH_BUDGET}"),
+        ),
+        (
+            "kilolib_example_region_variant_bytes",
+            "reads 0x4800; with kilolib must end below it".to_string(),
         ),
         (
             "ram_static_bytes",
