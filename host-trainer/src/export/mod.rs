@@ -52,9 +52,11 @@ pub use report::{ExportFigures, ExportReport, Goal};
 /// Mixed into the seed for the calibration episodes, so they never coincide with the
 /// held-out episodes of the same seed.
 pub const CALIBRATION_SALT: u64 = 0xCA1B_0000_0000_0000;
-/// Default calibration episodes (16 × 500 steps × 4 agents, sampled down to about
-/// [`SAMPLE_HISTORIES`] histories).
-pub const DEFAULT_CALIBRATION_EPISODES: usize = 16;
+/// Default calibration episodes (64 × 500 steps × 4 agents, sampled down to about
+/// [`SAMPLE_HISTORIES`] histories). With 16, the default graph-4 policy's int8/float return
+/// ratio on 500 held-out episodes was 96.9 %; with 4, 99.6 %; with 64, 100.2 %: the ranges'
+/// extremes come from rare histories, and more episodes see them.
+pub const DEFAULT_CALIBRATION_EPISODES: usize = 64;
 /// Default held-out paper-world episodes (the paper's cross-evaluation count). Returns vary
 /// by about ±35 % between episodes and float and int8 trajectories part ways within an
 /// episode, so with the paper's 50 evaluation episodes the int8/float ratio swings by ±5 %

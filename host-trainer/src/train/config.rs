@@ -184,7 +184,10 @@ impl TrainConfig {
             eval_episodes: 50,
             eval_seed: 1_000_003,
             threads: 2,
-            critic_input: CriticInput::State,
+            // Poses plus pairwise distances: the same global state in the form the reward is
+            // made of. On graph-4 it learned 1.5x faster per episode than poses alone (best
+            // eval 4.84 vs 3.14 edges within 1,500 episodes; README, "Guided, with distances").
+            critic_input: CriticInput::StateAndDistances,
             observation: Observation::Full,
             checkpoint_replay: true,
         };
@@ -199,6 +202,7 @@ impl TrainConfig {
                 batch: 32,
                 reward_scale: 1.0,
                 minutes: 0.0,
+                critic_input: CriticInput::State,
                 ..firmware
             },
         }
@@ -367,10 +371,12 @@ impl TrainConfig {
                 Preset::Paper => "paper",
             }
         );
-        match self.critic_input {
-            CriticInput::Histories => name.push_str("-nonguided"),
-            CriticInput::StateAndDistances => name.push_str("-distances"),
-            CriticInput::State => {}
+        // The preset's own critic gets no suffix.
+        match (self.critic_input, self.preset) {
+            (CriticInput::Histories, _) => name.push_str("-nonguided"),
+            (CriticInput::StateAndDistances, Preset::Paper) => name.push_str("-distances"),
+            (CriticInput::State, Preset::Firmware) => name.push_str("-poses"),
+            _ => {}
         }
         if self.observation == Observation::NoCommunication {
             name.push_str("-nocomm");
