@@ -6,6 +6,8 @@ use crate::bench_update::{self, BenchUpdateArgs};
 use crate::eval_cmd::{self, EvalArgs};
 use crate::export_cmd::{self, ExportArgs};
 use crate::inspect_cmd::{self, InspectArgs};
+use crate::report_cmd::{self, ReportArgs};
+use crate::sweep_cmd::{self, SweepArgs};
 use crate::train_cmd::{self, TrainArgs};
 use clap::{Parser, Subcommand};
 
@@ -33,6 +35,10 @@ pub enum Command {
     BenchUpdate(BenchUpdateArgs),
     /// Time the paper world's batched environment step.
     BenchEnv(BenchEnvArgs),
+    /// The paper's evaluation of a folder of runs: REPORT.md with figures and tables.
+    Report(ReportArgs),
+    /// Train every run of a TOML grid (the paper's evaluation), resumably, N at once.
+    Sweep(SweepArgs),
 }
 
 /// Runs one parsed command line.
@@ -44,5 +50,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Inspect(args) => inspect_cmd::run(&args).map(|_| ()),
         Command::BenchUpdate(args) => bench_update::run(&args),
         Command::BenchEnv(args) => bench_env::run(&args),
+        Command::Report(args) => report_cmd::run(&args).map(|_| ()),
+        Command::Sweep(args) => sweep_cmd::run(&args),
     }
 }

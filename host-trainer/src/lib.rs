@@ -23,6 +23,10 @@ pub mod export_cmd;
 pub mod inspect_cmd;
 pub mod nn;
 pub mod replay;
+pub mod report;
+pub mod report_cmd;
+pub mod sweep;
+pub mod sweep_cmd;
 pub mod train;
 pub mod train_cmd;
 

@@ -1,0 +1,349 @@
+//! The robustness table: each policy image as int8 firmware on every robot of the Kilobot world
+//! (`sim_harness::kilobot::evaluate_observed`) under one changed factor at a time (IR loss,
+//! distance noise, motor noise, arena boundary), next to the float checkpoint and the int8 image
+//! in the paper world.
+//!
+//! The images are the `*.kpol` files of a folder (each may have `<stem>.manifest.json` from
+//! `export`, which names the source checkpoint and the agents it was exported for); without
+//! any, the report exports every group's best checkpoint with [`crate::export::export`].
+//! Every condition runs the same episode seeds, so the rows differ by the factor alone.
+
+use super::cross::{self, LoadedPolicy};
+use crate::eval_cmd::load_checkpoint_actor;
+use crate::export::{self, figures::int8_episodes, ExportOptions};
+use crate::train::config::{Task, TrainConfig};
+use crate::train::metrics::EvalSummary;
+use crate::BadInput;
+use indicatif::ProgressBar;
+use policy_format::PolicyView;
+use serde::Serialize;
+use sim_harness::kilobot::eval::check_image;
+use sim_harness::kilobot::{
+    evaluate_observed, Boundary, EpisodeObserver, EpisodeReport, KilobotConfig, World,
+};
+use sim_harness::paper::WorldSpec;
+use std::path::{Path, PathBuf};
+
+/// One Kilobot-world setting: the default with one factor changed.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Condition {
+    /// Which factor (`default`, `IR loss`, `distance noise`, `motor noise`, `arena`).
+    pub factor: &'static str,
+    /// Its level, e.g. `25 %`.
+    pub level: String,
+    /// The world.
+    pub config: KilobotConfig,
+}
+
+/// The conditions: the default (IR loss 5 %, distance σ 3 mm, motor noise low,
+/// walled box), then IR loss 0 / 10 / 25 / 50 %, distance σ 0 / 5 / 10 mm, motor noise high
+/// (the per-tick speed and heading noise and the per-robot speed and turn spreads doubled),
+/// and the torus arena, each from `base` (whose `episode_steps` is kept).
+pub fn conditions(base: KilobotConfig) -> Vec<Condition> {
+    let mut v = vec![Condition {
+        factor: "default",
+        level: format!(
+            "IR loss {} %, σ {} mm, motor noise low, box",
+            100.0 * base.channel.loss_probability,
+            base.channel.distance.sigma_mm
+        ),
+        config: base,
+    }];
+    for loss in [0.0, 0.10, 0.25, 0.50] {
+        let mut c = base;
+        c.channel.loss_probability = loss;
+        v.push(Condition {
+            factor: "IR loss",
+            level: format!("{:.0} %", 100.0 * loss),
+            config: c,
+        });
+    }
+    for sigma in [0.0, 5.0, 10.0] {
+        let mut c = base;
+        c.channel.distance.sigma_mm = sigma;
+        v.push(Condition {
+            factor: "distance noise",
+            level: format!("σ {sigma:.0} mm"),
+            config: c,
+        });
+    }
+    let mut c = base;
+    let m = &mut c.motors;
+    m.speed_noise *= 2.0;
+    m.heading_noise_rad *= 2.0;
+    m.speed_spread *= 2.0;
+    m.turn_spread *= 2.0;
+    v.push(Condition {
+        factor: "motor noise",
+        level: "high (noise and spread ×2)".into(),
+        config: c,
+    });
+    let mut c = base;
+    c.arena.boundary = Boundary::Torus;
+    v.push(Condition {
+        factor: "arena",
+        level: "torus".into(),
+        config: c,
+    });
+    v
+}
+
+/// A policy image to test.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct PolicyImage {
+    /// A short name (the file stem, or the group's name when exported here).
+    pub name: String,
+    /// The image file.
+    pub image: PathBuf,
+    /// The float checkpoint it came from, when known and present.
+    pub checkpoint: Option<PathBuf>,
+    /// Agents to run it with (the manifest's, the checkpoint's, or 4).
+    pub agents: usize,
+    /// Whether the report exported it.
+    pub exported: bool,
+}
+
+/// The `*.kpol` files of `dir` (sorted), with their manifests' source checkpoints.
+pub fn find_images(dir: &Path, notes: &mut Vec<String>) -> anyhow::Result<Vec<PolicyImage>> {
+    let bad = |e: &dyn std::fmt::Display| BadInput(format!("{}: {e}", dir.display()));
+    let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
+        .map_err(|e| bad(&e))?
+        .map(|e| e.map(|e| e.path()).map_err(|e| bad(&e)))
+        .collect::<Result<Vec<_>, _>>()?
+        .into_iter()
+        .filter(|p| p.extension().is_some_and(|x| x == "kpol") && p.is_file())
+        .collect();
+    files.sort();
+    let mut out = Vec::new();
+    for image in files {
+        let manifest = image.with_extension("manifest.json");
+        let m: Option<serde_json::Value> = std::fs::read_to_string(&manifest)
+            .ok()
+            .and_then(|t| serde_json::from_str(&t).ok());
+        let source = m
+            .as_ref()
+            .and_then(|m| m.pointer("/source/path"))
+            .and_then(|v| v.as_str())
+            .map(PathBuf::from);
+        let checkpoint = match source {
+            Some(p) if p.is_file() => Some(p),
+            Some(p) => {
+                notes.push(format!(
+                    "{}: source checkpoint {} not found; no float column",
+                    image.display(),
+                    p.display()
+                ));
+                None
+            }
+            None => None,
+        };
+        let agents = m
+            .as_ref()
+            .and_then(|m| m.pointer("/export/agents"))
+            .and_then(|v| v.as_u64())
+            .map(|a| a as usize)
+            .or_else(|| {
+                let c = checkpoint.as_deref()?;
+                Some(crate::train::checkpoint::read(c).ok()?.0.config.agents)
+            })
+            .unwrap_or(4);
+        let name = image
+            .file_stem()
+            .map_or_else(String::new, |s| s.to_string_lossy().into_owned());
+        out.push(PolicyImage {
+            name,
+            image,
+            checkpoint,
+            agents,
+            exported: false,
+        });
+    }
+    Ok(out)
+}
+
+/// Exports every policy into `dir/<group>.kpol` (with its manifest and report; no Kilobot
+/// episodes: the table measures those), `paper_episodes` held-out episodes from `seed`.
+pub fn export_images(
+    policies: &[LoadedPolicy],
+    dir: &Path,
+    (paper_episodes, seed): (usize, u64),
+    progress: bool,
+) -> anyhow::Result<Vec<PolicyImage>> {
+    let mut out = Vec::new();
+    for p in policies {
+        let image = dir.join(format!("{}.kpol", p.group));
+        let opts = ExportOptions {
+            eval_episodes: paper_episodes.max(1),
+            kilobot_episodes: 0,
+            seed,
+            source: Some(p.checkpoint.clone()),
+            progress,
+            ..ExportOptions::new(image.clone())
+        };
+        export::export(&p.actor, &p.config, &opts)?;
+        out.push(PolicyImage {
+            name: p.group.clone(),
+            image,
+            checkpoint: Some(p.checkpoint.clone()),
+            agents: p.config.agents,
+            exported: true,
+        });
+    }
+    Ok(out)
+}
+
+/// One condition's figures.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RobustnessRow {
+    /// Factor changed.
+    pub factor: &'static str,
+    /// Its level.
+    pub level: String,
+    /// Mean return (the paper's reward in world units).
+    pub mean_return: f64,
+    /// Its standard deviation over episodes.
+    pub std_return: f64,
+    /// Graph: mean edges over the last 100 control steps; localization: fraction localized
+    /// at the end.
+    pub headline: f64,
+    /// Body contacts started per episode.
+    pub collisions_per_episode: f64,
+    /// Episodes the tick cap ended.
+    pub truncated_episodes: usize,
+}
+
+/// One image's table.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RobustnessTable {
+    /// The image.
+    pub policy: PolicyImage,
+    /// Task.
+    pub task: Task,
+    /// Robots.
+    pub agents: usize,
+    /// Kilobot episodes per condition.
+    pub episodes: usize,
+    /// Control steps per episode.
+    pub episode_steps: u32,
+    /// Seed (the same episode seeds in every condition).
+    pub seed: u64,
+    /// The float checkpoint in the paper world (absent when the checkpoint is not known).
+    pub float_paper: Option<EvalSummary>,
+    /// The int8 image in the paper world (absent with a float column missing).
+    pub int8_paper: Option<EvalSummary>,
+    /// Paper-world episodes of those two.
+    pub paper_episodes: usize,
+    /// One row per condition.
+    pub rows: Vec<RobustnessRow>,
+}
+
+struct StepBar<'a>(&'a ProgressBar);
+
+impl EpisodeObserver for StepBar<'_> {
+    fn step(&mut self, _step: u32, _world: &World) {
+        self.0.inc(1);
+    }
+}
+
+/// The horizon and checkpoint config of an image (the paper's 500 steps without one).
+fn checkpoint_config(image: &PolicyImage) -> anyhow::Result<Option<TrainConfig>> {
+    match &image.checkpoint {
+        Some(c) => Ok(Some(load_checkpoint_actor(c)?.0)),
+        None => Ok(None),
+    }
+}
+
+/// Control steps of one Kilobot episode of `image` (its run's horizon, or 500).
+pub fn episode_steps(image: &PolicyImage) -> anyhow::Result<u32> {
+    let horizon = checkpoint_config(image)?.map_or(500, |c| c.horizon);
+    Ok(u32::try_from(horizon)?)
+}
+
+/// Runs every condition on `image`: `episodes` Kilobot episodes each, and `paper_episodes`
+/// paper-world episodes of the float checkpoint and the int8 image.
+pub fn evaluate(
+    image: &PolicyImage,
+    (episodes, paper_episodes, seed): (usize, usize, u64),
+    bar: &ProgressBar,
+) -> anyhow::Result<RobustnessTable> {
+    let bytes = std::fs::read(&image.image)
+        .map_err(|e| BadInput(format!("{}: {e}", image.image.display())))?;
+    let view = PolicyView::parse(bytes.as_slice())
+        .map_err(|e| BadInput(format!("{}: {e}", image.image.display())))?;
+    let meta = view.meta().clone();
+    let task = Task::from_kind(meta.task);
+    check_image(&bytes, meta.task)
+        .map_err(|e| BadInput(format!("{}: {e}", image.image.display())))?;
+    let steps = episode_steps(image)?;
+    let (mut float_paper, mut int8_paper) = (None, None);
+    if let Some(ckpt) = &image.checkpoint {
+        let (config, actor) = load_checkpoint_actor(ckpt)?;
+        let loaded = LoadedPolicy {
+            group: image.name.clone(),
+            checkpoint: ckpt.clone(),
+            config,
+            actor,
+        };
+        let hidden = ProgressBar::hidden();
+        let float = loaded.run(image.agents, paper_episodes, seed, &hidden)?;
+        float_paper = Some(EvalSummary::from_report(task, &float));
+        let spec = WorldSpec {
+            obs: meta.obs,
+            action: meta.action,
+            ..cross::spec(&loaded.config, image.agents)
+        };
+        let int8 = int8_episodes(spec, &view, (paper_episodes, seed), &hidden)?;
+        int8_paper = Some(EvalSummary::from_report(task, &int8));
+    }
+    let base = KilobotConfig {
+        episode_steps: steps,
+        ..KilobotConfig::default()
+    };
+    let mut rows = Vec::new();
+    for c in conditions(base) {
+        let run = (image.agents, episodes, seed);
+        let (r, per_episode) =
+            evaluate_observed(&bytes, &c.config, meta.task, run, &mut StepBar(bar))
+                .map_err(|e| anyhow::anyhow!("{}: Kilobot world: {e}", image.image.display()))?;
+        rows.push(RobustnessRow {
+            factor: c.factor,
+            level: c.level,
+            mean_return: r.mean_return,
+            std_return: r.std_return,
+            headline: headline(task, &per_episode),
+            collisions_per_episode: r.collisions as f64 / r.episodes.max(1) as f64,
+            truncated_episodes: r.truncated_episodes,
+        });
+    }
+    Ok(RobustnessTable {
+        policy: image.clone(),
+        task,
+        agents: image.agents,
+        episodes,
+        episode_steps: steps,
+        seed,
+        float_paper,
+        int8_paper,
+        paper_episodes,
+        rows,
+    })
+}
+
+/// The headline figure of Kilobot episodes, as the paper world's [`EvalSummary::headline`]:
+/// mean edges over the last 100 control steps (graph), or the fraction localized at the end.
+pub fn headline(task: Task, episodes: &[EpisodeReport]) -> f64 {
+    let n = episodes.len().max(1) as f64;
+    match task {
+        Task::Graph => {
+            episodes
+                .iter()
+                .map(|e| {
+                    let tail = &e.state_at[e.state_at.len().saturating_sub(100)..];
+                    tail.iter().sum::<f64>() / tail.len().max(1) as f64
+                })
+                .sum::<f64>()
+                / n
+        }
+        Task::Localization => episodes.iter().map(|e| e.localized_fraction).sum::<f64>() / n,
+    }
+}
