@@ -14,7 +14,7 @@ use std::time::Instant;
 #[derive(Debug, Clone, Args)]
 pub struct SweepArgs {
     /// The grid (TOML: tasks, agents, trials or seeds, presets, critic_inputs, observations,
-    /// episodes, minutes, export, [train], [[extra]]; see `sweeps/paper.toml`).
+    /// episodes, minutes, export, `[train]`, `[[extra]]`; see `sweeps/paper.toml`).
     #[arg(long)]
     pub config: PathBuf,
     /// Runs at once (default: the number of cores).

@@ -11,7 +11,7 @@ pub type Crc32 = crc::Crc<u32, crc::NoTable>;
 pub const IMAGE_CRC: Crc32 = crc::Crc::<u32, crc::NoTable>::new(&crc::CRC_32_ISO_HDLC);
 
 /// CRC-32 of `len` bytes of `store` starting at `offset`, bit by bit (reflected polynomial
-/// 0xEDB88320, init and final xor all ones: the same function as [`IMAGE_CRC`], written out so
+/// 0xEDB88320, init and final xor all ones: the same function as `IMAGE_CRC`, written out so
 /// the robot's copy is a few dozen instructions and needs no table).
 pub fn crc32_of_store<S: ImageStore + ?Sized>(store: &S, offset: usize, len: usize) -> u32 {
     let mut crc = !0u32;

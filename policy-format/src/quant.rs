@@ -4,7 +4,7 @@
 //! The scheme is the TFLM / CMSIS-NN one: weights int8 symmetric per output channel, int32
 //! bias at scale `s_in * s_w[o]`, requantization by an integer multiplier and shift,
 //! activations int8 asymmetric with a zero point calibrated on recorded inputs. The network
-//! input is the robot's int8 frame itself (see [`crate::meta`]): its per-element scales are
+//! input is the robot's int8 frame itself (see `policy_format::ObservationSpec::feature_scale`): its per-element scales are
 //! folded into the first layer's weights, so the robot feeds the ring buffer in unchanged.
 
 use crate::meta::{

@@ -123,7 +123,7 @@ pub(crate) fn decode_meta_into<S: ImageStore + ?Sized>(
     Some(c.at - start)
 }
 
-/// [`decode_meta`] over a byte slice, for the property test against postcard.
+/// `decode_meta` over a byte slice, for the property test against postcard.
 #[cfg(feature = "std")]
 pub fn decode_meta_for_tests(bytes: &[u8]) -> Option<(ImageMeta, usize)> {
     decode_meta(&bytes, 0, bytes.len())

@@ -1,6 +1,6 @@
 //! The IR channel: who broadcasts when, who hears it, what distance they estimate, and what
 //! gets lost or corrupted on the way. The model and its defaults are documented on
-//! [`ChannelConfig`](super::config::ChannelConfig).
+//! [`ChannelConfig`].
 //!
 //! The channel knows emitters only as [`Node`]s (position, current message, whether it
 //! receives); the world hands each reception to the receiving firmware and reports back

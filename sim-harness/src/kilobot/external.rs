@@ -1,5 +1,5 @@
 //! Robots whose firmware runs outside the harness process model: the real AVR binary in
-//! libsimavr ([`super::avr`], feature `avr`), or any [`ExternalFirmware`].
+//! libsimavr (`super::avr`, feature `avr`), or any [`ExternalFirmware`].
 //!
 //! An external robot keeps its host firmware instance as a shadow. Both see the same inputs
 //! (every reception, every main-loop pass at the same kilo_tick); the external one's outputs

@@ -2,7 +2,7 @@
 //!
 //! This module owns the per-robot motor traits (speed and turn-rate multipliers, best duties)
 //! and the pose update; the model and its defaults are documented on
-//! [`MotorModel`](super::config::MotorModel).
+//! [`MotorModel`].
 
 use super::arena::Point;
 use super::config::{MotorModel, TICKS_PER_SECOND};
