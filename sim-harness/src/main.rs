@@ -354,6 +354,13 @@ mod run_eval;
 use run_eval::evaluate;
 
 fn main() -> ExitCode {
+    // `... --json | head` closes the pipe early: end quietly, as Unix tools do, instead of
+    // panicking on the next print.
+    #[cfg(unix)]
+    // SAFETY: restoring the default disposition of one signal before any thread starts.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     let cli = match Cli::try_parse() {
         Ok(cli) => cli,
         Err(e) if !e.use_stderr() => {
