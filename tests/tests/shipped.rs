@@ -1,0 +1,155 @@
+//! Regression tests of the shipped artifacts in `policies/` (produced by the commands in the
+//! README, "Shipped policies"): each image decodes and matches its manifest and float
+//! checkpoint, the int8 firmware path stays within 5 % of the float policy in the paper world,
+//! and each policy keeps at least the level it was measured at when it was shipped (fixed
+//! seeds; the floors are those measurements less a margin, not the trainer issue's goals,
+//! which these policies do not all reach: see the README).
+
+use host_trainer::eval_cmd::{evaluate, EvalArgs};
+use policy_format::{PolicyView, TaskKind};
+use std::path::PathBuf;
+
+fn shipped(name: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../policies")
+        .join(name)
+}
+
+fn eval(
+    checkpoint: Option<&str>,
+    policy: Option<&str>,
+    agents: usize,
+    episodes: usize,
+) -> host_trainer::train::metrics::EvalSummary {
+    let args = EvalArgs {
+        checkpoint: checkpoint.map(shipped),
+        policy: policy.map(shipped),
+        baseline: None,
+        task: None,
+        agents: Some(agents),
+        episodes,
+        seed: 11,
+        float: false,
+        json: true,
+    };
+    evaluate(&args).expect("evaluation").summary
+}
+
+fn manifest(name: &str) -> serde_json::Value {
+    let text = std::fs::read_to_string(shipped(name)).expect("manifest");
+    serde_json::from_str(&text).expect("manifest is JSON")
+}
+
+/// Every shipped image decodes, and its manifest describes exactly these bytes.
+#[test]
+fn shipped_images_decode_and_match_their_manifests() {
+    for stem in ["graph-3", "graph-6", "localization"] {
+        let bytes = std::fs::read(shipped(&format!("{stem}.kpol"))).expect("image");
+        let view = PolicyView::parse(bytes.as_slice()).expect("valid image");
+        let m = manifest(&format!("{stem}.manifest.json"));
+        let text = m.to_string();
+        assert!(
+            text.contains(&bytes.len().to_string()),
+            "{stem}: size not in the manifest"
+        );
+        let want = if stem == "localization" {
+            TaskKind::Localization
+        } else {
+            TaskKind::Graph
+        };
+        assert_eq!(view.meta().task, want, "{stem}");
+        assert!(
+            shipped(&format!("{stem}.safetensors")).exists(),
+            "{stem}: float checkpoint"
+        );
+    }
+}
+
+#[test]
+fn graph_6_int8_stays_within_5_percent_of_float_and_keeps_its_level() {
+    let float = eval(Some("graph-6.safetensors"), None, 6, 30);
+    let int8 = eval(None, Some("graph-6.kpol"), 6, 30);
+    assert!(
+        int8.mean_return >= 0.95 * float.mean_return,
+        "int8 {} vs float {}",
+        int8.mean_return,
+        float.mean_return
+    );
+    // Measured when shipped: 6.18 edges per step over the last 100 steps (float, 30 episodes).
+    let edges = float.mean_edges_last_100.unwrap();
+    assert!(edges >= 5.2, "graph-6 on 6 agents: {edges} edges");
+    // On 8 agents (measured 5.23 at t = 150, 9.0 at t = 350).
+    let eight = eval(Some("graph-6.safetensors"), None, 8, 30);
+    let at = eight.edges_per_step_at.unwrap();
+    assert!(at["350"] >= 7.5, "graph-6 on 8 agents: {at:?}");
+}
+
+/// The graph-6 image as firmware on every robot of the default Kilobot world (IR loss,
+/// distance and motor noise, bodies, walls). The issue asks for 95 % of the float policy's
+/// paper-world return; the shipped policy reaches about a fifth of it (the README's export
+/// section explains the gap), so this holds the level it was shipped at.
+#[test]
+fn graph_6_firmware_in_the_kilobot_world_keeps_its_level() {
+    let bytes = std::fs::read(shipped("graph-6.kpol")).unwrap();
+    let config = sim_harness::kilobot::KilobotConfig::default();
+    let report =
+        sim_harness::kilobot::evaluate(&bytes, &config, TaskKind::Graph, 6, 3, 11).expect("runs");
+    // Measured when shipped: 468 (3 episodes, seed 11); a random image scores about 0.
+    assert!(report.mean_return >= 350.0, "return {}", report.mean_return);
+    assert_eq!(report.truncated_episodes, 0);
+}
+
+#[test]
+fn graph_3_int8_stays_within_5_percent_of_float_and_keeps_its_level() {
+    let float = eval(Some("graph-3.safetensors"), None, 3, 30);
+    let int8 = eval(None, Some("graph-3.kpol"), 3, 30);
+    assert!(
+        int8.mean_return >= 0.95 * float.mean_return,
+        "int8 {} vs float {}",
+        int8.mean_return,
+        float.mean_return
+    );
+    // Measured when shipped: 3.0 of the 3 possible edges (float, 30 episodes).
+    let edges = float.mean_edges_last_100.unwrap();
+    assert!(edges >= 2.7, "graph-3 on 3 agents: {edges} edges");
+    // On 8 agents at t = 150: measured 11.0 (the paper reports about 6 for its 3-agent policy).
+    let eight = eval(Some("graph-3.safetensors"), None, 8, 30);
+    let at = eight.edges_per_step_at.unwrap();
+    assert!(at["150"] >= 9.0, "graph-3 on 8 agents: {at:?}");
+}
+
+#[test]
+fn graph_3_firmware_in_the_kilobot_world_keeps_its_level() {
+    let bytes = std::fs::read(shipped("graph-3.kpol")).unwrap();
+    let config = sim_harness::kilobot::KilobotConfig::default();
+    let report =
+        sim_harness::kilobot::evaluate(&bytes, &config, TaskKind::Graph, 3, 3, 11).expect("runs");
+    // Measured when shipped: 383 (3 episodes, seed 11).
+    assert!(report.mean_return >= 290.0, "return {}", report.mean_return);
+}
+
+#[test]
+fn localization_int8_stays_within_5_percent_of_float_and_keeps_its_level() {
+    let float = eval(Some("localization.safetensors"), None, 8, 30);
+    let int8 = eval(None, Some("localization.kpol"), 8, 30);
+    assert!(
+        int8.mean_return >= 0.95 * float.mean_return,
+        "int8 {} vs float {}",
+        int8.mean_return,
+        float.mean_return
+    );
+    // Measured when shipped: 99.2 % localized at the end (float), 97.1 % (int8).
+    let end = float.localized_fraction_at_end.unwrap();
+    assert!(end >= 0.9, "localization: {end} localized at the end");
+}
+
+#[test]
+fn localization_firmware_in_the_kilobot_world_keeps_its_level() {
+    let bytes = std::fs::read(shipped("localization.kpol")).unwrap();
+    let config = sim_harness::kilobot::KilobotConfig::default();
+    let report = sim_harness::kilobot::evaluate(&bytes, &config, TaskKind::Localization, 8, 3, 11)
+        .expect("runs");
+    // Measured when shipped: 62.5 % localized at the end, return 1788 (3 episodes, seed 11).
+    let end = report.localized_fraction_at_end.unwrap();
+    assert!(end >= 0.45, "{end} localized at the end");
+}
