@@ -83,6 +83,10 @@ pub struct TrainReport {
     pub best_eval: crate::train::metrics::EvalSummary,
     /// The export of the best checkpoint (absent with `--no-export`).
     pub export: Option<ExportReport>,
+    /// `RUN/report/REPORT.md`: the run's learning curve, cross-evaluation on other swarm
+    /// sizes and Kilobot-world robustness of its image (absent with `--no-export`, or when the
+    /// report failed: its error is printed and the run and image are kept).
+    pub report: Option<PathBuf>,
 }
 
 /// Exports the run's best checkpoint (`best.safetensors`, or the final checkpoint when there is
@@ -183,6 +187,10 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<TrainOutcome> {
     } else {
         Some(export_run(&outcome, opts.progress)?)
     };
+    let report_md = match exported {
+        Some(_) => report_run(&outcome.run_dir, opts.progress),
+        None => None,
+    };
     let rec = &outcome.last_eval;
     let report = TrainReport {
         run_dir: outcome.run_dir.clone(),
@@ -197,6 +205,7 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<TrainOutcome> {
         best_episode: outcome.best_eval.episode,
         best_eval: outcome.best_eval.eval.clone(),
         export: exported,
+        report: report_md,
     };
     if args.json {
         println!("{}", serde_json::to_string(&report)?);
@@ -215,6 +224,34 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<TrainOutcome> {
         if let Some(e) = &report.export {
             print!("{}", e.table());
         }
+        if let Some(r) = &report.report {
+            println!("report: {}", r.display());
+        }
     }
     Ok(outcome)
+}
+
+/// Episodes per cross-evaluation cell of the report `train` writes.
+const RUN_REPORT_CROSS_EPISODES: usize = 100;
+/// Kilobot episodes per robustness condition of that report.
+const RUN_REPORT_ROBUSTNESS_EPISODES: usize = 5;
+
+/// The run's own report (`RUN/report/`), over the run folder and the image just exported.
+fn report_run(run_dir: &std::path::Path, progress: bool) -> Option<PathBuf> {
+    let opts = crate::report::ReportOptions {
+        runs: run_dir.to_path_buf(),
+        out: run_dir.join("report"),
+        cross_episodes: RUN_REPORT_CROSS_EPISODES,
+        robustness_episodes: RUN_REPORT_ROBUSTNESS_EPISODES,
+        policies: Some(run_dir.to_path_buf()),
+        seed: 0,
+        progress,
+    };
+    match crate::report::report(&opts) {
+        Ok(summary) => Some(summary.report),
+        Err(e) => {
+            eprintln!("warning: the run's report failed (run and image are kept): {e:#}");
+            None
+        }
+    }
 }

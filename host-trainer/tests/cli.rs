@@ -80,6 +80,11 @@ fn train_then_eval_float_int8_and_baselines() {
     }
     let kpol_bytes = std::fs::read(run_dir.join("policy.kpol")).unwrap();
     assert_eq!(report["export"]["image"]["bytes"], kpol_bytes.len());
+    // ...and wrote its report: the run's curve, cross-evaluation and the image's robustness.
+    let md = run_dir.join("report/REPORT.md");
+    assert_eq!(report["report"], md.to_str().unwrap());
+    let text = std::fs::read_to_string(&md).unwrap();
+    assert!(text.contains("Robustness in the Kilobot world"), "{text}");
     assert_eq!(report["export"]["figures"]["agents"], 3);
     let inspected = json(&run(&[
         "inspect",
