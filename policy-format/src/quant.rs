@@ -340,3 +340,29 @@ pub fn random_mlp(obs: &ObservationSpec, hidden: &[usize], seed: u64) -> FloatMl
         .collect();
     FloatMlp { layers }
 }
+
+/// The robot builds' built-in image (robot-avr's benchmark, robot-cortexm's firmware): a
+/// seeded random actor with hidden layers `hidden` for `task`'s paper observation, calibrated
+/// on 64 frame-encoded inputs spread over the int8 range a robot produces. Deterministic in
+/// `seed`, so every build carries the same bytes.
+pub fn builtin_image(task: TaskKind, hidden: &[usize], seed: u64) -> Result<Vec<u8>, FormatError> {
+    let obs = ObservationSpec::paper(task);
+    let action = ActionSpec::PAPER;
+    let mlp = random_mlp(&obs, hidden, seed);
+    let mut state = seed;
+    let inputs: Vec<Vec<f32>> = (0..64)
+        .map(|_| {
+            let q: Vec<i8> = (0..obs.input_len())
+                .map(|_| {
+                    state ^= state << 13;
+                    state ^= state >> 7;
+                    state ^= state << 17;
+                    (state % 128) as i8
+                })
+                .collect();
+            dequantize_input(&obs, &action, &q)
+        })
+        .collect();
+    let calibration = Calibration::record(&mlp, inputs.iter().map(|v| v.as_slice()));
+    quantize(&mlp, task, obs, action, &calibration)?.to_bytes()
+}

@@ -4,25 +4,11 @@
 //! curves, guided vs non-guided, episode progressions), and a heat map with a value in every
 //! cell (the cross-evaluation).
 
+use crate::train::plot::ensure_font;
 use plotters::coord::ranged1d::SegmentValue;
 use plotters::element::DashedPathElement;
 use plotters::prelude::*;
-use plotters::style::{register_font, FontStyle};
 use std::path::Path;
-use std::sync::Once;
-
-static FONT: Once = Once::new();
-
-fn ensure_font() {
-    FONT.call_once(|| {
-        // Registration only fails on a malformed font; the bundled one is not.
-        let _ = register_font(
-            "sans-serif",
-            FontStyle::Normal,
-            epaint_default_fonts::UBUNTU_LIGHT,
-        );
-    });
-}
 
 /// Line colours, one per series in order (matplotlib's tab10).
 pub const PALETTE: [RGBColor; 10] = [

@@ -13,7 +13,8 @@ use std::sync::Once;
 
 static FONT: Once = Once::new();
 
-fn ensure_font() {
+/// Registers the bundled font once (every PNG this crate draws uses it).
+pub(crate) fn ensure_font() {
     FONT.call_once(|| {
         // Registration only fails on a malformed font; the bundled one is not.
         let _ = register_font(
