@@ -7,7 +7,7 @@ use firmware::inference::{forward, ActionQ, Scratch};
 use host_trainer::eval_cmd::load_checkpoint_actor;
 use host_trainer::export::inspect::inspect_file;
 use host_trainer::export::{export, ExportOptions};
-use host_trainer::train::{train, Preset, Task, TrainConfig, TrainOptions};
+use host_trainer::train::{train, Task, TrainConfig, TrainOptions};
 use policy_format::{PolicyView, TaskKind};
 use sim_harness::kilobot::{evaluate_observed, EpisodeObserver, KilobotConfig, World};
 
@@ -15,23 +15,12 @@ use sim_harness::kilobot::{evaluate_observed, EpisodeObserver, KilobotConfig, Wo
 /// high enough that eight episodes move the actor's actions away from zero.
 fn tiny() -> TrainConfig {
     TrainConfig {
-        episodes: 8,
-        minutes: 0.0,
-        envs: 2,
-        horizon: 12,
-        actor_hidden: vec![8],
-        critic_hidden: vec![16],
-        batch: 8,
-        replay_capacity: 200,
-        warmup_transitions: 20,
-        noise_decay_episodes: 6,
         lr_actor: 1e-2,
         lr_critic: 1e-2,
         updates_per_step: 4,
         eval_every: 4,
-        checkpoint_every: 4,
         eval_episodes: 2,
-        ..TrainConfig::preset(Preset::Firmware, Task::Graph, 3)
+        ..TrainConfig::tiny(Task::Graph, 3)
     }
 }
 

@@ -302,21 +302,10 @@ fn a_report_on_two_tiny_runs_writes_every_figure_it_references() {
     for agents in [2, 3] {
         let config = TrainConfig {
             episodes: 4,
-            minutes: 0.0,
-            envs: 2,
-            horizon: 12,
-            actor_hidden: vec![8],
-            critic_hidden: vec![16],
-            batch: 8,
-            replay_capacity: 200,
-            warmup_transitions: 20,
             noise_decay_episodes: 4,
-            eval_every: 2,
-            checkpoint_every: 4,
-            eval_episodes: 3,
             checkpoint_replay: false,
             threads: 1,
-            ..TrainConfig::preset(Preset::Firmware, Task::Graph, agents)
+            ..TrainConfig::tiny(Task::Graph, agents)
         };
         let out = runs.join(format!("graph-{agents}-firmware-seed0"));
         names.push(stem(&config));

@@ -318,6 +318,29 @@ impl TrainConfig {
         Ok(())
     }
 
+    /// A run of the firmware preset small enough for tests and smoke checks (seconds in the
+    /// test profile): T = 12, 2 environments, 8 episodes, tiny networks, an evaluation of 3
+    /// episodes every 2 episodes, a checkpoint every 4.
+    pub fn tiny(task: Task, agents: usize) -> Self {
+        TrainConfig {
+            episodes: 8,
+            minutes: 0.0,
+            envs: 2,
+            horizon: 12,
+            actor_hidden: vec![8],
+            critic_hidden: vec![16],
+            batch: 8,
+            replay_capacity: 200,
+            warmup_transitions: 20,
+            noise_decay_episodes: 6,
+            updates_per_step: 2,
+            eval_every: 2,
+            checkpoint_every: 4,
+            eval_episodes: 3,
+            ..TrainConfig::preset(Preset::Firmware, task, agents)
+        }
+    }
+
     /// The learner's configuration for a world with `state_dim` state values and
     /// `history_dim` history values per agent.
     pub fn ddpg(&self, state_dim: usize, history_dim: usize) -> DdpgConfig {

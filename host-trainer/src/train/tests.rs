@@ -2,7 +2,7 @@
 //! the baselines' configurations.
 
 use super::checkpoint::{self, CHECKPOINT};
-use super::config::{CriticInput, Observation, Preset, Task, TrainConfig};
+use super::config::{CriticInput, Observation, Task, TrainConfig};
 use super::policy::input_mask;
 use super::{train, TrainOptions};
 use crate::ddpg::Batch;
@@ -13,25 +13,9 @@ use safetensors::SafeTensors;
 use sim_harness::paper::{BatchEnv, WorldSpec};
 use std::path::Path;
 
-/// A run small enough for the test profile: 3 agents, T = 12, tiny networks.
+/// A run small enough for the test profile: 3 agents ([`TrainConfig::tiny`]).
 fn tiny(task: Task) -> TrainConfig {
-    TrainConfig {
-        episodes: 8,
-        minutes: 0.0,
-        envs: 2,
-        horizon: 12,
-        actor_hidden: vec![8],
-        critic_hidden: vec![16],
-        batch: 8,
-        replay_capacity: 200,
-        warmup_transitions: 20,
-        noise_decay_episodes: 6,
-        updates_per_step: 2,
-        eval_every: 2,
-        checkpoint_every: 4,
-        eval_episodes: 3,
-        ..TrainConfig::preset(Preset::Firmware, task, 3)
-    }
+    TrainConfig::tiny(task, 3)
 }
 
 fn opts(cfg: &TrainConfig, dir: &Path, resume: bool) -> TrainOptions {
