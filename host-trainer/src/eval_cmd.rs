@@ -3,7 +3,7 @@
 
 use crate::nn::Mlp;
 use crate::train::checkpoint;
-use crate::train::config::{one_line, Observation, Task, TrainConfig};
+use crate::train::config::{one_line, Observation, Task, TrainConfig, TrainWorld};
 use crate::train::metrics::EvalSummary;
 use crate::train::policy::{input_mask, ActorPolicy};
 use crate::BadInput;
@@ -58,6 +58,14 @@ pub struct EvalArgs {
     /// Episode `k` starts from world stream `k` of this seed.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
+    /// The world (kilobot: the paper world with the robot model a `--world kilobot` run
+    /// trains in; a quick proxy of the Kilobot world).
+    #[arg(long, value_enum, default_value_t = TrainWorld::Paper)]
+    pub world: TrainWorld,
+    /// With `--world kilobot`: switch these effects of the robot model off (comma
+    /// separated), to see what each costs a policy.
+    #[arg(long, value_enum, value_delimiter = ',', num_args = 1..)]
+    pub robot_off: Vec<RobotEffect>,
     /// Float inference (the only path for a checkpoint; a `.kpol` holds int8 weights only).
     #[arg(long)]
     pub float: bool,
@@ -131,6 +139,9 @@ pub fn evaluate(args: &EvalArgs) -> anyhow::Result<EvalOutput> {
     if args.episodes == 0 || args.agents == Some(0) {
         return Err(BadInput("episodes and agents must be at least 1".into()).into());
     }
+    if !args.robot_off.is_empty() && args.world != TrainWorld::Kilobot {
+        return Err(BadInput("--robot-off needs --world kilobot".into()).into());
+    }
     let (source, path) = match (&args.checkpoint, &args.policy, args.baseline) {
         (Some(p), None, None) => ("checkpoint", Some(p.clone())),
         (None, Some(p), None) => ("policy", Some(p.clone())),
@@ -169,7 +180,7 @@ pub fn evaluate(args: &EvalArgs) -> anyhow::Result<EvalOutput> {
             }
             let task = check_task(args.task, cfg.task)?;
             let agents = args.agents.unwrap_or(cfg.agents);
-            let spec = WorldSpec::paper(task.kind(), agents);
+            let spec = world_spec(task, agents, args.world, &args.robot_off);
             let mut policy = ActorPolicy::new(actor, input_mask(&spec.obs, cfg.observation));
             let bar = bar(args.episodes, spec.horizon, show)?;
             let report = run_episodes_spec(spec, args.episodes, args.seed, &mut |x, rows, out| {
@@ -196,7 +207,7 @@ pub fn evaluate(args: &EvalArgs) -> anyhow::Result<EvalOutput> {
         _ => {
             let task = args.task.unwrap_or(Task::Graph);
             let agents = args.agents.unwrap_or(4);
-            let spec = WorldSpec::paper(task.kind(), agents);
+            let spec = world_spec(task, agents, args.world, &args.robot_off);
             (
                 task,
                 agents,
@@ -214,6 +225,53 @@ pub fn evaluate(args: &EvalArgs) -> anyhow::Result<EvalOutput> {
         seed: args.seed,
         summary: EvalSummary::from_report(task, &report),
     })
+}
+
+/// One effect of the robot model, to switch off for an ablation.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum RobotEffect {
+    /// Bodies pass through each other.
+    Bodies,
+    /// Turns in place.
+    Pivot,
+    /// Every robot has the nominal speed and turn rate.
+    Spread,
+    /// No per-step motion or heading noise.
+    MotionNoise,
+    /// Exact distances.
+    DistanceNoise,
+    /// Neighbours observed where they are now.
+    Lag,
+}
+
+impl RobotEffect {
+    fn switch_off(self, m: &mut sim_harness::paper::RobotModel) {
+        match self {
+            RobotEffect::Bodies => m.body_diameter = 0.0,
+            RobotEffect::Pivot => m.pivot_offset = 0.0,
+            RobotEffect::Spread => (m.speed_spread, m.turn_spread) = (0.0, 0.0),
+            RobotEffect::MotionNoise => (m.motion_noise, m.heading_noise) = (0.0, 0.0),
+            RobotEffect::DistanceNoise => m.distance_noise = 0.0,
+            RobotEffect::Lag => m.sensing_lag = false,
+        }
+    }
+}
+
+/// The evaluation world: the paper's for `task` and `agents`, with `world`'s robot model
+/// less the effects in `without`.
+fn world_spec(task: Task, agents: usize, world: TrainWorld, without: &[RobotEffect]) -> WorldSpec {
+    let cfg = TrainConfig {
+        world,
+        ..TrainConfig::preset(crate::train::Preset::Firmware, task, agents)
+    };
+    let mut spec = WorldSpec {
+        critic_state: Default::default(),
+        ..cfg.world_spec(agents)
+    };
+    for effect in without {
+        effect.switch_off(&mut spec.robot);
+    }
+    spec
 }
 
 fn check_task(asked: Option<Task>, trained: Task) -> anyhow::Result<Task> {
@@ -248,7 +306,7 @@ fn eval_image(
     let spec = WorldSpec {
         obs: meta.obs,
         action: meta.action,
-        ..WorldSpec::paper(task.kind(), agents)
+        ..world_spec(task, agents, args.world, &args.robot_off)
     };
     spec.validate()?;
     let len = spec.input_len();

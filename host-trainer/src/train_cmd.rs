@@ -5,7 +5,7 @@
 
 use crate::eval_cmd::load_checkpoint_actor;
 use crate::export::{self, ExportOptions, ExportReport};
-use crate::train::config::{Observation, Preset, Task, TrainConfig};
+use crate::train::config::{Observation, Preset, Task, TrainConfig, TrainWorld};
 use crate::train::{train, CriticInput, TrainOptions, TrainOutcome};
 use crate::BadInput;
 use clap::Args;
@@ -48,6 +48,14 @@ pub struct TrainArgs {
     /// The actor's observation (no-communication: the localization baseline).
     #[arg(long, value_enum)]
     pub observation: Option<Observation>,
+    /// The training world (kilobot: the paper world with the robot's bodies, leg pivots,
+    /// motor and distance noise and sensing lag).
+    #[arg(long, value_enum)]
+    pub world: Option<TrainWorld>,
+    /// Fine-tune: start from this checkpoint's networks (same shapes; fresh optimisers,
+    /// replay and episode count).
+    #[arg(long)]
+    pub init_from: Option<PathBuf>,
     /// Do not export the best checkpoint as a policy image at the end.
     #[arg(long)]
     pub no_export: bool,
@@ -114,7 +122,9 @@ pub fn options(args: &TrainArgs) -> anyhow::Result<TrainOptions> {
             || args.config.is_some()
             || args.seed.is_some()
             || args.critic_input.is_some()
-            || args.observation.is_some();
+            || args.observation.is_some()
+            || args.world.is_some()
+            || args.init_from.is_some();
         if conflicting && args.out.is_some() {
             return Err(BadInput(
                 "with --resume and --out only --episodes and --minutes may be given".into(),
@@ -173,6 +183,12 @@ fn resolve(args: &TrainArgs) -> anyhow::Result<TrainConfig> {
     }
     if let Some(o) = args.observation {
         cfg.observation = o;
+    }
+    if let Some(w) = args.world {
+        cfg.world = w;
+    }
+    if let Some(p) = &args.init_from {
+        cfg.init_from = Some(p.clone());
     }
     cfg.validate()?;
     Ok(cfg)

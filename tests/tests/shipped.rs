@@ -29,6 +29,8 @@ fn eval(
         agents: Some(agents),
         episodes,
         seed: 11,
+        world: Default::default(),
+        robot_off: Vec::new(),
         float: false,
         json: true,
     };

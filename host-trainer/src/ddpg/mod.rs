@@ -244,6 +244,17 @@ impl GuidedDdpg {
     /// One guided DDPG update on `batch`: a critic step, an actor step through the updated
     /// critic, and soft updates of both targets.
     pub fn update(&mut self, batch: &Batch) -> Result<UpdateStats, UpdateError> {
+        self.update_parts(batch, true)
+    }
+
+    /// The critic step of [`Self::update`] and its target's soft update only; the actor and
+    /// its target stay as they are (`actor_q` reports 0). Fine-tuning in a new world starts
+    /// with these, so the actor follows a critic that has seen the new world.
+    pub fn update_critic(&mut self, batch: &Batch) -> Result<UpdateStats, UpdateError> {
+        self.update_parts(batch, false)
+    }
+
+    fn update_parts(&mut self, batch: &Batch, actor: bool) -> Result<UpdateStats, UpdateError> {
         batch.check(&self.config)?;
         let c = &self.config;
         let (b, m) = (c.batch, c.agents);
@@ -301,6 +312,15 @@ impl GuidedDdpg {
             self.critic_target.params_mut(),
             c.tau,
         );
+        if !actor {
+            self.updates += 1;
+            return Ok(UpdateStats {
+                critic_loss,
+                mean_q,
+                mean_target,
+                actor_q: 0.0,
+            });
+        }
 
         // ---- Actor step --------------------------------------------------------------
         // Every agent's action from its own history, through the one shared actor.

@@ -181,9 +181,14 @@ fn sibling(out: &Path, ext: &str) -> PathBuf {
     out.with_extension(ext)
 }
 
-/// The world both evaluations use: the paper's task and swarm with the run's horizon.
+/// The world calibration and both paper-world evaluations use: the paper's task and swarm
+/// with the run's horizon, without the robot model a `world = "kilobot"` run trained with
+/// (the export's goals compare against the paper world; the Kilobot world is measured apart).
 pub fn world_spec(cfg: &TrainConfig, agents: usize) -> WorldSpec {
-    cfg.world_spec(agents)
+    WorldSpec {
+        robot: sim_harness::paper::RobotModel::NONE,
+        ..cfg.world_spec(agents)
+    }
 }
 
 /// Calibrates `actor` on `histories` (`[n][input_len]`, the float inputs) and quantizes it into

@@ -251,6 +251,18 @@ pub fn restore(bytes: &[u8], state: &TrainState, learner: &mut GuidedDdpg) -> an
     Ok(())
 }
 
+/// Loads the four networks of a checkpoint into `learner` (built for the same shapes) and
+/// leaves its optimisers and counters fresh: the start of a fine-tuning run.
+pub fn warm_start(bytes: &[u8], learner: &mut GuidedDdpg) -> anyhow::Result<()> {
+    let st = SafeTensors::deserialize(bytes).map_err(|e| BadInput(format!("checkpoint: {e}")))?;
+    let parts = learner.parts_mut();
+    load_net(&st, "actor", parts.actor)?;
+    load_net(&st, "critic", parts.critic)?;
+    load_net(&st, "actor_target", parts.actor_target)?;
+    load_net(&st, "critic_target", parts.critic_target)?;
+    Ok(())
+}
+
 fn save_replay(path: &Path, replay: &Replay, episodes: u64) -> anyhow::Result<()> {
     let c = replay.contents();
     let frames: &[u8] = bytemuck::cast_slice(&c.frames);

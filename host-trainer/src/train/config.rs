@@ -6,7 +6,8 @@ use crate::ddpg::{ActionBounds, DdpgConfig};
 use crate::BadInput;
 use policy_format::TaskKind;
 use serde::{Deserialize, Serialize};
-use sim_harness::paper::{CriticState, WorldSpec};
+use sim_harness::kilobot::Units;
+use sim_harness::paper::{CriticState, RobotModel, WorldSpec};
 use std::path::Path;
 
 /// Which of the paper's tasks.
@@ -82,6 +83,19 @@ pub enum Observation {
     NoCommunication,
 }
 
+/// The world the agents train in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum TrainWorld {
+    /// The paper's world: point agents that turn in place and observe the present.
+    #[default]
+    Paper,
+    /// The paper world with the Kilobot's effects folded into each step
+    /// ([`RobotModel::kilobot`]: 33 mm bodies, leg pivots, motor spread and noise, distance
+    /// noise, sensing lag), so the policy learns what the robot will meet.
+    Kilobot,
+}
+
 /// One training run, fully specified. Episodes count single-environment episodes; the `E`
 /// parallel environments finish `E` of them at once.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -151,6 +165,19 @@ pub struct TrainConfig {
     /// Save the replay memory with every checkpoint (`replay.safetensors`), so `--resume`
     /// continues bit for bit; without it a resumed run refills the memory by fresh collection.
     pub checkpoint_replay: bool,
+    /// The training world (configs written before it existed train in the paper world).
+    #[serde(default)]
+    pub world: TrainWorld,
+    /// Start from this checkpoint's four networks (same shapes) instead of fresh ones, with
+    /// fresh optimisers, replay and episode count: fine-tuning, e.g. a paper-world policy in
+    /// `world = "kilobot"`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub init_from: Option<std::path::PathBuf>,
+    /// Updates at the start that train only the critic (the actor waits for a critic that
+    /// knows the world; meant for `init_from` runs, where a critic from another world would
+    /// otherwise pull a good actor apart in the first few thousand updates).
+    #[serde(default)]
+    pub critic_warmup_updates: usize,
 }
 
 impl TrainConfig {
@@ -190,6 +217,9 @@ impl TrainConfig {
             critic_input: CriticInput::StateAndDistances,
             observation: Observation::Full,
             checkpoint_replay: true,
+            world: TrainWorld::Paper,
+            init_from: None,
+            critic_warmup_updates: 0,
         };
         match preset {
             Preset::Firmware => firmware,
@@ -364,13 +394,20 @@ impl TrainConfig {
     /// The paper world this run trains in, for `agents` agents (the critic state follows
     /// `critic_input`).
     pub fn world_spec(&self, agents: usize) -> WorldSpec {
+        let paper = WorldSpec::paper(self.task.kind(), agents);
         WorldSpec {
             horizon: self.horizon,
             critic_state: match self.critic_input {
                 CriticInput::StateAndDistances => CriticState::PosesAndDistances,
                 CriticInput::State | CriticInput::Histories => CriticState::Poses,
             },
-            ..WorldSpec::paper(self.task.kind(), agents)
+            robot: match self.world {
+                TrainWorld::Paper => RobotModel::NONE,
+                TrainWorld::Kilobot => {
+                    RobotModel::kilobot(Units::from_obs(&paper.obs).mm_per_unit as f32)
+                }
+            },
+            ..paper
         }
     }
 
@@ -403,6 +440,9 @@ impl TrainConfig {
         }
         if self.observation == Observation::NoCommunication {
             name.push_str("-nocomm");
+        }
+        if self.world == TrainWorld::Kilobot {
+            name.push_str("-kilobot");
         }
         std::path::Path::new("runs").join(format!("{name}-seed{}", self.seed))
     }

@@ -1,7 +1,7 @@
 //! The run loop (schedule in the module documentation of [`super`]).
 
 use super::checkpoint::{self, TrainState, BEST, CHECKPOINT};
-use super::config::{CriticInput, TrainConfig};
+use super::config::{one_line, CriticInput, TrainConfig};
 use super::metrics::{self, EvalRecord, EvalSummary};
 use super::plot;
 use super::policy::{apply_mask, input_mask, zero_masked_columns, ActorPolicy};
@@ -204,6 +204,16 @@ impl Run {
         let (h_dim, f_len) = (env.input_len(), env.frame_len());
         let ddpg = cfg.ddpg(env.state_dim(), h_dim);
         let mut learner = GuidedDdpg::new(ddpg.clone(), cfg.seed);
+        if let (None, Some(from)) = (&saved, &cfg.init_from) {
+            let (_, bytes) = checkpoint::read(from)?;
+            checkpoint::warm_start(&bytes, &mut learner).map_err(|e| {
+                BadInput(format!(
+                    "init_from {}: {} (it must have this run's network shapes)",
+                    from.display(),
+                    one_line(&e)
+                ))
+            })?;
+        }
         let mask = input_mask(&spec.obs, cfg.observation);
         if let Some(mask) = &mask {
             let parts = learner.parts_mut();
@@ -424,14 +434,18 @@ impl Run {
         let updates = if learn { cfg.updates_per_step } else { 0 };
         let critic_histories = cfg.critic_input == CriticInput::Histories;
         let (batch_size, mask) = (cfg.batch, mask.as_deref());
+        let critic_warmup = cfg.critic_warmup_updates as u64;
         let mut learn_job = move || -> anyhow::Result<(f64, f64)> {
             let (mut loss, mut q) = (0.0, 0.0);
             for _ in 0..updates {
                 replay.sample(batch_size, sample_rng, batch);
                 prepare_batch(batch, mask, critic_histories);
-                let stats = learner
-                    .update(batch)
-                    .map_err(|e| anyhow::anyhow!("{e} at update {}", learner.updates() + 1))?;
+                let stats = if learner.updates() < critic_warmup {
+                    learner.update_critic(batch)
+                } else {
+                    learner.update(batch)
+                }
+                .map_err(|e| anyhow::anyhow!("{e} at update {}", learner.updates() + 1))?;
                 loss += stats.critic_loss as f64;
                 q += stats.mean_q as f64;
             }

@@ -50,6 +50,12 @@
 //! that order: `M(M−1)/2` more (graph), `M(M−1)/2 + M` more (localization). Still a function of
 //! the true state only; the critic no longer has to learn torus geometry from coordinates.
 //!
+//! # Robot model (off by default)
+//! [`WorldSpec::robot`] folds the Kilobot's effects into each step (bodies, leg pivots, motor
+//! spread and noise, distance noise, sensing lag; [`robot`] has the exact model). With
+//! [`RobotModel::NONE`] the world is the paper's, bit for bit; with any observation effect on,
+//! neighbours are found by scanning all pairs.
+//!
 //! # Neighbour search
 //! All pairs (each pair once) for small swarms; a uniform grid of cells (side `≥` the in-range
 //! cull radius, at least 3 cells per axis, each pair once via a half stencil) for large ones,
@@ -59,6 +65,7 @@ mod batch;
 mod bench;
 mod cells;
 mod eval;
+pub mod robot;
 mod torus;
 mod world;
 
@@ -71,6 +78,7 @@ pub use eval::{
     run_episodes, run_episodes_i8, run_episodes_spec, EvalReport, FloatPolicy, Int8Policy,
     PaperEnv, StepInfo, EVAL_BATCH_ENVS,
 };
+pub use robot::RobotModel;
 pub use torus::Torus;
 
 pub use firmware::history::History;
@@ -132,6 +140,9 @@ pub struct WorldSpec {
     pub search: NeighbourSearch,
     /// What the critic's state holds.
     pub critic_state: CriticState,
+    /// Kilobot effects folded into the paper step ([`robot`]); [`RobotModel::NONE`] is the
+    /// paper's world.
+    pub robot: RobotModel,
 }
 
 impl WorldSpec {
@@ -152,6 +163,7 @@ impl WorldSpec {
             action_penalty: 0.05,
             search: NeighbourSearch::Auto,
             critic_state: CriticState::Poses,
+            robot: RobotModel::NONE,
         }
     }
 
@@ -205,6 +217,7 @@ impl WorldSpec {
             self.obs.comm_radius_q8 > 0,
             "communication radius must be positive"
         );
+        self.robot.validate()?;
         Ok(())
     }
 }

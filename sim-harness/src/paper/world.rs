@@ -3,6 +3,7 @@
 //! reward. Everything per step runs in preallocated buffers.
 
 use super::cells::CellGrid;
+use super::robot::{self, AgentTraits};
 use super::torus::{wrap_angle, Torus};
 use super::{NeighbourSearch, TaskKind, WorldSpec, CELL_LIST_MIN_AGENTS, HISTORY_CAP};
 use crate::rng::{stream, unit_f32, WorldRng};
@@ -47,7 +48,9 @@ impl Params {
             NeighbourSearch::AllPairs => false,
             NeighbourSearch::CellList => true,
             NeighbourSearch::Auto => spec.agents >= CELL_LIST_MIN_AGENTS,
-        } && CellGrid::cells_for(spec.side, reach).is_some();
+        } && CellGrid::cells_for(spec.side, reach).is_some()
+            // The robot model measures every pair itself.
+            && !spec.robot.alters_observation();
         let scales = (0..spec.obs.input_len())
             .map(|j| spec.obs.feature_scale(j, &spec.action))
             .collect();
@@ -104,6 +107,13 @@ pub(crate) struct World {
     /// Executed action of the last step, frame encoding.
     pub prev: Vec<ActionQ>,
     pub histories: Vec<History<HISTORY_CAP>>,
+    /// Robot model: each agent's motor multipliers this episode.
+    traits: Vec<AgentTraits>,
+    /// Robot model: positions before the last step (where the sensing lag interpolates from).
+    x_prev: Vec<f32>,
+    y_prev: Vec<f32>,
+    /// Robot model: the moment of its last move each agent was heard at.
+    lambda: Vec<f32>,
     grid: Option<CellGrid>,
     scratch: Scratch,
     pub reward: f32,
@@ -134,6 +144,10 @@ impl World {
             target: [0.0; 2],
             prev: vec![ActionQ::default(); m],
             histories: vec![history; m],
+            traits: vec![AgentTraits::NOMINAL; m],
+            x_prev: vec![0.0; m],
+            y_prev: vec![0.0; m],
+            lambda: vec![0.0; m],
             grid,
             scratch: Scratch {
                 d2: vec![0.0; m],
@@ -143,7 +157,7 @@ impl World {
                     vec![Vec::new(); m]
                 },
                 frame: vec![0; p.spec.obs.frame_len()],
-                pair_near: if grid_none {
+                pair_near: if grid_none || p.spec.robot.alters_observation() {
                     vec![0; m * m]
                 } else {
                     Vec::new()
@@ -171,11 +185,20 @@ impl World {
             self.y[i] = p.torus.wrap((unit_f32(&mut self.rng) - 0.5) * side);
             self.phi[i] = wrap_angle((unit_f32(&mut self.rng) * 2.0 - 1.0) * PI);
         }
+        robot::separate_bodies(
+            &p.torus,
+            &mut self.x,
+            &mut self.y,
+            p.spec.robot.body_diameter,
+        );
         if p.localization() {
             self.target = [
                 p.torus.wrap((unit_f32(&mut self.rng) - 0.5) * side),
                 p.torus.wrap((unit_f32(&mut self.rng) - 0.5) * side),
             ];
+        }
+        for t in &mut self.traits {
+            *t = AgentTraits::draw(&p.spec.robot, &mut self.rng);
         }
         self.restart(p);
     }
@@ -188,6 +211,8 @@ impl World {
         for h in &mut self.histories {
             h.clear();
         }
+        self.x_prev.copy_from_slice(&self.x);
+        self.y_prev.copy_from_slice(&self.y);
         self.observe(p);
         self.reward = 0.0;
     }
@@ -195,18 +220,34 @@ impl World {
     /// Executes `actions` (`[a_r, a_phi]` per agent), observes, and computes the reward.
     pub fn step(&mut self, p: &Params, actions: &[f32]) {
         let (r_max, phi_max) = (p.spec.action.r_max(), p.spec.action.phi_max());
+        let model = &p.spec.robot;
+        let robot = !model.is_none();
+        if robot {
+            self.x_prev.copy_from_slice(&self.x);
+            self.y_prev.copy_from_slice(&self.y);
+        }
         let mut effort = 0.0f32;
         for (i, a) in actions.chunks_exact(2).take(p.spec.agents).enumerate() {
             let ar = clip(a[0], 0.0, r_max);
             let ap = clip(a[1], -phi_max, phi_max);
-            let phi = wrap_angle(self.phi[i] + ap);
-            let (s, c) = phi.sin_cos();
-            self.phi[i] = phi;
-            self.x[i] = p.torus.wrap(self.x[i] + ar * c);
-            self.y[i] = p.torus.wrap(self.y[i] + ar * s);
+            // The action as commanded is what the robot records and is penalised for.
             self.prev[i] = ActionQ::from_real(ar, ap, &p.spec.action);
             effort += (ar * ar + ap * ap).sqrt();
+            let (r, turn, jitter, (px, py)) = if robot {
+                let (r, turn, jitter) =
+                    robot::executed(model, &self.traits[i], ar, ap, &mut self.rng);
+                let pivot = robot::pivot_displacement(self.phi[i], turn, model.pivot_offset);
+                (r, turn, jitter, pivot)
+            } else {
+                (ar, ap, 0.0, (0.0, 0.0))
+            };
+            let phi = wrap_angle(self.phi[i] + turn + jitter);
+            let (s, c) = phi.sin_cos();
+            self.phi[i] = phi;
+            self.x[i] = p.torus.wrap(self.x[i] + px + r * c);
+            self.y[i] = p.torus.wrap(self.y[i] + py + r * s);
         }
+        robot::separate_bodies(&p.torus, &mut self.x, &mut self.y, model.body_diameter);
         self.observe(p);
         let gain = match p.spec.task {
             TaskKind::Graph => self.edges as f32,
@@ -247,6 +288,10 @@ impl World {
             histories,
             grid,
             scratch,
+            rng,
+            x_prev,
+            y_prev,
+            lambda,
             ..
         } = self;
         let mut edges = 0u32;
@@ -325,6 +370,19 @@ impl World {
                             pair_b[j] |= sees[i];
                         }
                     }
+                }
+                if p.spec.robot.alters_observation() {
+                    robot::observe_measured(
+                        &p.spec.robot,
+                        &p.torus,
+                        p.radius_q8,
+                        (x, y),
+                        (x_prev, y_prev),
+                        sees,
+                        rng,
+                        lambda,
+                        (pair_near, pair_len, pair_b),
+                    );
                 }
                 for i in 0..m {
                     let near = &pair_near[i * m..i * m + pair_len[i] as usize];

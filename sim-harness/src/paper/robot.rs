@@ -1,0 +1,356 @@
+//! Kilobot effects inside the paper world: bodies that cannot overlap, turns that pivot on a
+//! leg, per-robot motor differences and motion noise, and observations heard while neighbours
+//! were still moving. Off by default ([`RobotModel::NONE`]: the paper's world, bit for bit).
+//!
+//! This module owns the model's settings and its geometry (pivot displacement, body
+//! separation, sensing lag); [`super::world`] calls it from the step and the observation pass.
+//! It must not simulate ticks, motors or the IR channel: that is the Kilobot world's job
+//! ([`crate::kilobot`]); here every effect is folded into one paper step so training stays fast.
+//!
+//! # Why
+//! A policy trained in the paper world scores a third to a half of its paper-world return as
+//! firmware in the Kilobot world. Removing the differences one at a time there (README,
+//! export section) attributes the gap to the leg pivot, the 33 mm bodies, stale observations
+//! and motor noise. Training with this model on lets the policy learn with them.
+//!
+//! # The model, per step
+//! 1. Agent `i`'s action is scaled by its own multipliers (drawn per episode, `1 + spread·N`,
+//!    clamped to `[0.3, 1.7]`: `speed` on `a_r`, `turn_left`/`turn_right` on `a_φ > 0`/`< 0`)
+//!    and by per-step noise `1 + motion_noise·N`; the heading gets `heading_noise·N` rad.
+//! 2. The turn pivots on a leg `pivot_offset` to the side (counter-clockwise about the right
+//!    leg, clockwise about the left), so the centre moves by
+//!    `sign(a_φ)·o·(left(φ + a_φ) − left(φ))` with `left(θ) = (−sin θ, cos θ)`; then the agent
+//!    drives `a_r` along its new heading.
+//! 3. Bodies: pairs closer than `body_diameter` are pushed apart symmetrically along their
+//!    torus offset (Gauss-Seidel sweeps, at most [`SEPARATION_SWEEPS`]), as the Kilobot world
+//!    resolves collisions. Initial placements are separated the same way.
+//! 4. Observation: with `sensing_lag`, each sender `j` is heard at a uniformly random moment
+//!    `λ_j` of the step just taken, so receiver `i` measures the distance between both agents'
+//!    positions at that moment (straight-line interpolation of each agent's move); every
+//!    measured distance gets `distance_noise·N` (units). Edges, rewards and the critic's state
+//!    always use the true positions.
+//!
+//! The random draws come from the environment's own stream, after the placement draws; with
+//! [`RobotModel::NONE`] nothing is drawn, so the paper world is unchanged.
+
+use super::torus::Torus;
+use crate::rng::{normal_f32, WorldRng};
+
+/// Most push-apart sweeps per step (the Kilobot world resolves to 0.01 mm; a few sweeps
+/// separate small swarms to well under a millimetre).
+pub const SEPARATION_SWEEPS: usize = 8;
+
+/// Which Kilobot effects the paper world applies (module docs; all in world units).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct RobotModel {
+    /// Bodies closer than this (centre to centre) are pushed apart; 0: point agents.
+    pub body_diameter: f32,
+    /// Lateral offset of the pivot legs from the centre; 0: turns in place.
+    pub pivot_offset: f32,
+    /// Per-episode sd of each agent's speed multiplier.
+    pub speed_spread: f32,
+    /// Per-episode sd of each agent's left and right turn multipliers.
+    pub turn_spread: f32,
+    /// Per-step multiplicative sd on `a_r` and `a_φ`.
+    pub motion_noise: f32,
+    /// Per-step heading noise, radians.
+    pub heading_noise: f32,
+    /// sd of every measured neighbour distance, world units.
+    pub distance_noise: f32,
+    /// Neighbours are heard at a random moment of their last move.
+    pub sensing_lag: bool,
+}
+
+impl Default for RobotModel {
+    fn default() -> Self {
+        Self::NONE
+    }
+}
+
+impl RobotModel {
+    /// The paper's agents: points that turn in place, move exactly and observe the present.
+    pub const NONE: RobotModel = RobotModel {
+        body_diameter: 0.0,
+        pivot_offset: 0.0,
+        speed_spread: 0.0,
+        turn_spread: 0.0,
+        motion_noise: 0.0,
+        heading_noise: 0.0,
+        distance_noise: 0.0,
+        sensing_lag: false,
+    };
+
+    /// The Kilobot world's defaults at `mm_per_unit` (17.5 at the 70 mm IR range): 33 mm
+    /// bodies, legs 15 mm to the side, ±10 % per-robot speed and turn spread, the per-tick
+    /// motion noise of a typical step folded into one (3 % on the action, 0.05 rad heading),
+    /// the 3 mm distance noise at range averaged over the range (about 2 mm), and lag.
+    pub fn kilobot(mm_per_unit: f32) -> Self {
+        RobotModel {
+            body_diameter: 33.0 / mm_per_unit,
+            pivot_offset: 15.0 / mm_per_unit,
+            speed_spread: 0.1,
+            turn_spread: 0.1,
+            motion_noise: 0.03,
+            heading_noise: 0.05,
+            distance_noise: 2.0 / mm_per_unit,
+            sensing_lag: true,
+        }
+    }
+
+    /// Whether every effect is off.
+    pub fn is_none(&self) -> bool {
+        *self == Self::NONE
+    }
+
+    /// Whether the observation pass differs from the true distances.
+    pub fn alters_observation(&self) -> bool {
+        self.sensing_lag || self.distance_noise > 0.0
+    }
+
+    /// Checks the settings.
+    pub fn validate(&self) -> anyhow::Result<()> {
+        let values = [
+            self.body_diameter,
+            self.pivot_offset,
+            self.speed_spread,
+            self.turn_spread,
+            self.motion_noise,
+            self.heading_noise,
+            self.distance_noise,
+        ];
+        anyhow::ensure!(
+            values.iter().all(|v| v.is_finite() && *v >= 0.0),
+            "robot model values must be finite and >= 0"
+        );
+        Ok(())
+    }
+}
+
+/// One agent's motor multipliers for an episode.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AgentTraits {
+    /// On `a_r`.
+    pub speed: f32,
+    /// On `a_φ > 0`.
+    pub turn_left: f32,
+    /// On `a_φ < 0`.
+    pub turn_right: f32,
+}
+
+impl AgentTraits {
+    /// The nominal agent.
+    pub const NOMINAL: AgentTraits = AgentTraits {
+        speed: 1.0,
+        turn_left: 1.0,
+        turn_right: 1.0,
+    };
+
+    /// Draws an agent for `model` (no draws when both spreads are zero).
+    pub fn draw(model: &RobotModel, rng: &mut WorldRng) -> Self {
+        if model.speed_spread == 0.0 && model.turn_spread == 0.0 {
+            return Self::NOMINAL;
+        }
+        let mut mult = |sd: f32| (1.0 + sd * normal_f32(rng)).clamp(0.3, 1.7);
+        AgentTraits {
+            speed: mult(model.speed_spread),
+            turn_left: mult(model.turn_spread),
+            turn_right: mult(model.turn_spread),
+        }
+    }
+}
+
+/// The executed `(a_r, a_φ, heading jitter)` for a commanded, already clipped action.
+pub fn executed(
+    model: &RobotModel,
+    traits: &AgentTraits,
+    a_r: f32,
+    a_phi: f32,
+    rng: &mut WorldRng,
+) -> (f32, f32, f32) {
+    let turn = if a_phi >= 0.0 {
+        traits.turn_left
+    } else {
+        traits.turn_right
+    };
+    let (mut r, mut p) = (a_r * traits.speed, a_phi * turn);
+    if model.motion_noise > 0.0 {
+        r *= (1.0 + model.motion_noise * normal_f32(rng)).max(0.0);
+        p *= (1.0 + model.motion_noise * normal_f32(rng)).max(0.0);
+    }
+    let jitter = if model.heading_noise > 0.0 {
+        model.heading_noise * normal_f32(rng)
+    } else {
+        0.0
+    };
+    (r, p, jitter)
+}
+
+/// How far the centre moves when a robot heading `phi` pivots by `turn` on a leg `offset` to
+/// the side (module docs, step 2).
+pub fn pivot_displacement(phi: f32, turn: f32, offset: f32) -> (f32, f32) {
+    if offset == 0.0 || turn == 0.0 {
+        return (0.0, 0.0);
+    }
+    let (s0, c0) = phi.sin_cos();
+    let (s1, c1) = (phi + turn).sin_cos();
+    let sign = turn.signum();
+    (sign * offset * (-s1 + s0), sign * offset * (c1 - c0))
+}
+
+/// Pushes apart every pair closer than `diameter` on `torus` (module docs, step 3); returns
+/// the sweeps it took (0 when nothing overlapped).
+pub fn separate_bodies(torus: &Torus, x: &mut [f32], y: &mut [f32], diameter: f32) -> usize {
+    if diameter <= 0.0 {
+        return 0;
+    }
+    let d2_min = diameter * diameter;
+    let m = x.len();
+    for sweep in 0..SEPARATION_SWEEPS {
+        let mut moved = false;
+        for i in 0..m {
+            for j in i + 1..m {
+                let (dx, dy) = (torus.fold(x[j], x[i]), torus.fold(y[j], y[i]));
+                let d2 = dx * dx + dy * dy;
+                if d2 >= d2_min {
+                    continue;
+                }
+                let d = d2.sqrt();
+                // Coincident centres: separate along x (deterministic).
+                let (ux, uy) = if d > 1e-6 {
+                    (dx / d, dy / d)
+                } else {
+                    (1.0, 0.0)
+                };
+                let push = (diameter - d) * 0.5 + 1e-4;
+                x[i] = torus.wrap(x[i] - ux * push);
+                y[i] = torus.wrap(y[i] - uy * push);
+                x[j] = torus.wrap(x[j] + ux * push);
+                y[j] = torus.wrap(y[j] + uy * push);
+                moved = true;
+            }
+        }
+        if !moved {
+            return sweep;
+        }
+    }
+    SEPARATION_SWEEPS
+}
+
+/// Where `sensing_lag` and `distance_noise` put each agent's neighbours: fills, for every
+/// agent `i`, `near[i * m..][..len[i]]` with the measured in-range distances (Q8.8) and
+/// `b[i]` with whether one of those neighbours sees the target now (module docs, step 4).
+/// `lambda` is scratch of `m` values. All pairs: the model is for robot-sized swarms.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn observe_measured(
+    model: &RobotModel,
+    torus: &Torus,
+    radius_q8: u16,
+    (x, y): (&[f32], &[f32]),
+    (x_prev, y_prev): (&[f32], &[f32]),
+    sees: &[bool],
+    rng: &mut WorldRng,
+    lambda: &mut [f32],
+    (near, len, b): (&mut [u16], &mut [u32], &mut [bool]),
+) {
+    let m = x.len();
+    for l in lambda.iter_mut() {
+        *l = if model.sensing_lag {
+            crate::rng::unit_f32(rng)
+        } else {
+            1.0
+        };
+    }
+    // Position of agent `k` at fraction `t` of its last move.
+    let at = |k: usize, t: f32| {
+        (
+            x_prev[k] + t * torus.fold(x[k], x_prev[k]),
+            y_prev[k] + t * torus.fold(y[k], y_prev[k]),
+        )
+    };
+    len.fill(0);
+    b.fill(false);
+    for i in 0..m {
+        for j in 0..m {
+            if i == j {
+                continue;
+            }
+            // `i` hears `j`'s message sent at `lambda[j]`.
+            let t = lambda[j];
+            let ((xi, yi), (xj, yj)) = (at(i, t), at(j, t));
+            let mut d = torus.dist2(xi, yi, xj, yj).sqrt();
+            if model.distance_noise > 0.0 {
+                d = (d + model.distance_noise * normal_f32(rng)).max(0.0);
+            }
+            let q = firmware::histogram::units_to_q8(d);
+            if q <= radius_q8 {
+                near[i * m + len[i] as usize] = q;
+                len[i] += 1;
+                b[i] |= sees[j];
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rng::stream;
+
+    #[test]
+    fn pivot_on_the_right_leg_moves_the_centre_around_it() {
+        // Heading +x, right leg at (0, -o). A quarter turn counter-clockwise about it swings
+        // the centre from (0, 0) to (-o, -o).
+        let o = 0.857;
+        let (dx, dy) = pivot_displacement(0.0, core::f32::consts::FRAC_PI_2, o);
+        assert!((dx + o).abs() < 1e-5 && (dy + o).abs() < 1e-5, "{dx} {dy}");
+        // Clockwise about the left leg (0, +o): to (-o, o).
+        let (dx, dy) = pivot_displacement(0.0, -core::f32::consts::FRAC_PI_2, o);
+        assert!((dx + o).abs() < 1e-5 && (dy - o).abs() < 1e-5, "{dx} {dy}");
+        // A half turn puts the centre two offsets to the side, at the same distance from
+        // the leg.
+        let (dx, dy) = pivot_displacement(0.3, core::f32::consts::PI, o);
+        assert!(((dx * dx + dy * dy).sqrt() - 2.0 * o).abs() < 1e-4);
+        assert_eq!(pivot_displacement(1.0, 0.0, o), (0.0, 0.0));
+        assert_eq!(pivot_displacement(1.0, 2.0, 0.0), (0.0, 0.0));
+    }
+
+    #[test]
+    fn separation_leaves_no_pair_overlapping_even_across_the_seam() {
+        let torus = Torus::new(20.0);
+        let mut x = vec![9.9, -9.9, 0.0, 0.1, 0.1, 5.0];
+        let mut y = vec![0.0, 0.0, 0.0, 0.0, 0.05, 5.0];
+        let diameter = 1.886;
+        let sweeps = separate_bodies(&torus, &mut x, &mut y, diameter);
+        assert!(sweeps >= 1);
+        for i in 0..x.len() {
+            for j in i + 1..x.len() {
+                let d = torus.dist2(x[i], y[i], x[j], y[j]).sqrt();
+                assert!(d >= diameter - 0.02, "pair {i},{j} at {d}");
+            }
+        }
+        // Far apart: untouched.
+        let (mut x, mut y) = (vec![0.0, 5.0], vec![0.0, 0.0]);
+        assert_eq!(separate_bodies(&torus, &mut x, &mut y, diameter), 0);
+        assert_eq!((x, y), (vec![0.0, 5.0], vec![0.0, 0.0]));
+    }
+
+    #[test]
+    fn the_none_model_draws_nothing_and_changes_nothing() {
+        let mut rng = stream(3, 0);
+        let before = rng.clone();
+        let t = AgentTraits::draw(&RobotModel::NONE, &mut rng);
+        assert_eq!(t, AgentTraits::NOMINAL);
+        assert_eq!(
+            executed(&RobotModel::NONE, &t, 0.7, -1.2, &mut rng),
+            (0.7, -1.2, 0.0)
+        );
+        assert_eq!(format!("{rng:?}"), format!("{before:?}"));
+        assert!(RobotModel::NONE.is_none() && !RobotModel::NONE.alters_observation());
+        assert!(RobotModel::kilobot(17.5).validate().is_ok());
+        let bad = RobotModel {
+            body_diameter: f32::NAN,
+            ..RobotModel::NONE
+        };
+        assert!(bad.validate().is_err());
+    }
+}

@@ -1,0 +1,127 @@
+//! The paper world's robot model (`sim_harness::paper::robot`) through the batch API: bodies
+//! never end a step overlapping, a turn pivots on a leg, the model is reproducible, and with
+//! the model off nothing changes.
+
+use sim_harness::paper::{BatchEnv, RobotModel, TaskKind, Torus, WorldSpec};
+
+fn spec(robot: RobotModel, agents: usize) -> WorldSpec {
+    WorldSpec {
+        robot,
+        ..WorldSpec::paper(TaskKind::Graph, agents)
+    }
+}
+
+/// Steps `env` with a fixed pseudo-random action pattern for `steps` steps, returning every
+/// step's positions.
+fn roll(env: &mut BatchEnv, steps: usize) -> Vec<(Vec<f32>, Vec<f32>)> {
+    let n = env.rows();
+    let mut out = Vec::new();
+    for t in 0..steps {
+        let actions: Vec<f32> = (0..n)
+            .flat_map(|i| {
+                let k = (i * 7 + t * 3) % 11;
+                [k as f32 / 10.0, (k as f32 - 5.0) * 0.6]
+            })
+            .collect();
+        env.step(&actions);
+        let v = env.agent_view(0);
+        out.push((v.x.to_vec(), v.y.to_vec()));
+    }
+    out
+}
+
+#[test]
+fn bodies_never_end_a_step_overlapping() {
+    let model = RobotModel::kilobot(17.5);
+    // 12 agents crowd a 20 x 20 torus enough to collide often.
+    let mut env = BatchEnv::new(spec(model, 12), 1, 5).unwrap();
+    env.reset();
+    let torus = Torus::new(20.0);
+    let mut closest = f32::MAX;
+    for (x, y) in roll(&mut env, 300) {
+        for i in 0..x.len() {
+            for j in i + 1..x.len() {
+                closest = closest.min(torus.dist2(x[i], y[i], x[j], y[j]).sqrt());
+            }
+        }
+    }
+    // Eight sweeps settle a dozen bodies to within a few hundredths of a unit (< 1 mm).
+    assert!(
+        closest > model.body_diameter - 0.05,
+        "closest pair {closest} < body {}",
+        model.body_diameter
+    );
+    // Point agents do come closer than a body (so the test above can fail).
+    let mut env = BatchEnv::new(spec(RobotModel::NONE, 12), 1, 5).unwrap();
+    env.reset();
+    let mut closest = f32::MAX;
+    for (x, y) in roll(&mut env, 300) {
+        for i in 0..x.len() {
+            for j in i + 1..x.len() {
+                closest = closest.min(torus.dist2(x[i], y[i], x[j], y[j]).sqrt());
+            }
+        }
+    }
+    assert!(closest < 1.886 - 0.05, "{closest}");
+}
+
+#[test]
+fn a_pure_turn_pivots_on_a_leg() {
+    let model = RobotModel {
+        pivot_offset: 0.857,
+        ..RobotModel::NONE
+    };
+    let mut env = BatchEnv::new(spec(model, 1), 1, 1).unwrap();
+    env.set_state(0, &[0.0], &[0.0], &[0.0], None);
+    // A half turn counter-clockwise about the right leg at (0, -o): the centre ends at
+    // (0, -2o), heading -x.
+    env.step(&[0.0, core::f32::consts::PI]);
+    let v = env.agent_view(0);
+    assert!(v.x[0].abs() < 1e-4, "{}", v.x[0]);
+    assert!((v.y[0] + 2.0 * 0.857).abs() < 1e-4, "{}", v.y[0]);
+    // Without the model the agent turns in place.
+    let mut env = BatchEnv::new(spec(RobotModel::NONE, 1), 1, 1).unwrap();
+    env.set_state(0, &[0.0], &[0.0], &[0.0], None);
+    env.step(&[0.0, core::f32::consts::PI]);
+    let v = env.agent_view(0);
+    assert_eq!((v.x[0], v.y[0]), (0.0, 0.0));
+}
+
+#[test]
+fn the_model_is_reproducible_and_changes_what_agents_observe() {
+    let model = RobotModel::kilobot(17.5);
+    // The same start for every model (the model's own draws shift later resets).
+    let run = |robot: RobotModel| {
+        let mut env = BatchEnv::new(spec(robot, 6), 2, 9).unwrap();
+        let xs = [0.0, 1.0, 2.2, -1.5, 3.0, -3.0];
+        let ys = [0.0, 1.5, -0.5, 2.0, 2.5, -2.0];
+        let phis = [0.0, 1.0, 2.0, 3.0, -1.0, -2.0];
+        env.set_state(0, &xs, &ys, &phis, None);
+        let poses = roll(&mut env, 40);
+        let mut hist = vec![0i8; env.rows() * env.input_len()];
+        env.write_histories_i8(&mut hist);
+        (poses, hist, env.rewards().to_vec())
+    };
+    assert_eq!(run(model), run(model));
+    let (paper_poses, paper_hist, _) = run(RobotModel::NONE);
+    let (robot_poses, robot_hist, _) = run(model);
+    assert_ne!(paper_poses, robot_poses);
+    assert_ne!(paper_hist, robot_hist);
+    // Lag alone (no other effect) changes observations but not the motion.
+    let lag = RobotModel {
+        sensing_lag: true,
+        ..RobotModel::NONE
+    };
+    let (lag_poses, lag_hist, _) = run(lag);
+    assert_eq!(lag_poses, paper_poses);
+    assert_ne!(lag_hist, paper_hist);
+}
+
+#[test]
+fn a_bad_model_is_refused() {
+    let bad = RobotModel {
+        pivot_offset: -1.0,
+        ..RobotModel::NONE
+    };
+    assert!(BatchEnv::new(spec(bad, 4), 1, 0).is_err());
+}
