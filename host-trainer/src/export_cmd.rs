@@ -27,9 +27,14 @@ pub struct ExportArgs {
     /// `<stem>.hex`); refused when the firmware reaches into the policy region.
     #[arg(long)]
     pub firmware_hex: Option<PathBuf>,
-    /// Paper-world episodes whose histories calibrate the activation ranges.
-    #[arg(long, default_value_t = export::DEFAULT_CALIBRATION_EPISODES)]
-    pub calibration_episodes: usize,
+    /// Paper-world episodes whose histories calibrate the activation ranges (default: try
+    /// 16, 64 and 256 and keep the image with the best int8 return on `--validation-episodes`
+    /// separate episodes).
+    #[arg(long)]
+    pub calibration_episodes: Option<usize>,
+    /// Validation episodes per calibration candidate.
+    #[arg(long, default_value_t = export::DEFAULT_VALIDATION_EPISODES)]
+    pub validation_episodes: usize,
     /// Held-out paper-world episodes for the float and int8 returns and the action errors.
     #[arg(long, default_value_t = export::DEFAULT_EVAL_EPISODES)]
     pub eval_episodes: usize,
@@ -54,7 +59,14 @@ impl ExportArgs {
             hex: self.hex,
             c_header: self.c_header,
             firmware_hex: self.firmware_hex.clone(),
-            calibration_episodes: self.calibration_episodes,
+            calibration_episodes: self
+                .calibration_episodes
+                .unwrap_or(export::DEFAULT_CALIBRATION_EPISODES),
+            calibration_search: match self.calibration_episodes {
+                Some(_) => Vec::new(),
+                None => export::DEFAULT_CALIBRATION_SEARCH.to_vec(),
+            },
+            validation_episodes: self.validation_episodes,
             eval_episodes: self.eval_episodes,
             kilobot_episodes: self.kilobot_episodes,
             seed: self.seed,

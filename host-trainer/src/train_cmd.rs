@@ -1,7 +1,9 @@
-//! `train`: resolves the config (preset, then `--config FILE`, then flags), trains, exports the
-//! best checkpoint into the run directory (`policy.kpol`, `policy.hex`, `policy.h`,
-//! `policy.manifest.json`, `policy.report.json`: train → export → firmware in the loop; skip it
-//! with `--no-export`), and prints where the run went.
+//! `train`: resolves the config (preset, then `--config FILE`, then flags), trains, runs the
+//! robot stage (the best checkpoint fine-tuned in the Kilobot model, `RUN/robot/`, when
+//! `robot_finetune_episodes > 0`), exports the final policy into the run directory
+//! (`policy.kpol`, `policy.hex`, `policy.h`, `policy.manifest.json`, `policy.report.json`:
+//! train → export → firmware in the loop; skip it with `--no-export`), and prints where the run
+//! went.
 
 use crate::eval_cmd::load_checkpoint_actor;
 use crate::export::{self, ExportOptions, ExportReport};
@@ -56,6 +58,10 @@ pub struct TrainArgs {
     /// replay and episode count).
     #[arg(long)]
     pub init_from: Option<PathBuf>,
+    /// Episodes of the robot stage after a paper-world run (default: the preset's, 1,000 for
+    /// firmware; 0 skips it).
+    #[arg(long)]
+    pub robot_episodes: Option<usize>,
     /// Do not export the best checkpoint as a policy image at the end.
     #[arg(long)]
     pub no_export: bool,
@@ -89,12 +95,66 @@ pub struct TrainReport {
     pub best_episode: u64,
     /// The best evaluation.
     pub best_eval: crate::train::metrics::EvalSummary,
-    /// The export of the best checkpoint (absent with `--no-export`).
+    /// The robot stage (absent when the run has none).
+    pub robot_stage: Option<RobotStageReport>,
+    /// The export of the final policy: the robot stage's best checkpoint, or the run's
+    /// (absent with `--no-export`).
     pub export: Option<ExportReport>,
     /// `RUN/report/REPORT.md`: the run's learning curve, cross-evaluation on other swarm
     /// sizes and Kilobot-world robustness of its image (absent with `--no-export`, or when the
     /// report failed: its error is printed and the run and image are kept).
     pub report: Option<PathBuf>,
+}
+
+/// What the robot stage did.
+#[derive(Debug, Clone, Serialize)]
+pub struct RobotStageReport {
+    /// Its run directory (`RUN/robot`).
+    pub run_dir: PathBuf,
+    /// Episodes trained.
+    pub episodes: u64,
+    /// Wall-clock seconds.
+    pub wall_s: f64,
+    /// Its starting point: the paper-world policy's evaluation in the Kilobot model.
+    pub start_eval: crate::train::metrics::EvalSummary,
+    /// Episode of its best evaluation (in the Kilobot model).
+    pub best_episode: u64,
+    /// The best evaluation.
+    pub best_eval: crate::train::metrics::EvalSummary,
+}
+
+/// The robot stage's folder inside a run.
+pub const ROBOT_STAGE_DIR: &str = "robot";
+
+/// Runs the robot stage of `outcome`'s run if its config has one (resuming it when its
+/// folder already holds a checkpoint, as after a kill).
+pub fn robot_stage(outcome: &TrainOutcome, progress: bool) -> anyhow::Result<Option<TrainOutcome>> {
+    let (cfg, _) = load_checkpoint_actor(&outcome.checkpoint)?;
+    let best = if outcome.best_checkpoint.exists() {
+        outcome.best_checkpoint.clone()
+    } else {
+        outcome.checkpoint.clone()
+    };
+    let Some(config) = cfg.robot_stage(&best) else {
+        return Ok(None);
+    };
+    let out = outcome.run_dir.join(ROBOT_STAGE_DIR);
+    let resume = out.join(crate::train::checkpoint::CHECKPOINT).exists();
+    if progress {
+        eprintln!(
+            "robot stage: fine-tuning {} in the Kilobot model for {} episodes ({})",
+            best.display(),
+            config.episodes,
+            out.display()
+        );
+    }
+    train(&TrainOptions {
+        config,
+        out,
+        resume,
+        progress,
+    })
+    .map(Some)
 }
 
 /// Exports the run's best checkpoint (`best.safetensors`, or the final checkpoint when there is
@@ -124,7 +184,8 @@ pub fn options(args: &TrainArgs) -> anyhow::Result<TrainOptions> {
             || args.critic_input.is_some()
             || args.observation.is_some()
             || args.world.is_some()
-            || args.init_from.is_some();
+            || args.init_from.is_some()
+            || args.robot_episodes.is_some();
         if conflicting && args.out.is_some() {
             return Err(BadInput(
                 "with --resume and --out only --episodes and --minutes may be given".into(),
@@ -190,6 +251,9 @@ fn resolve(args: &TrainArgs) -> anyhow::Result<TrainConfig> {
     if let Some(p) = &args.init_from {
         cfg.init_from = Some(p.clone());
     }
+    if let Some(n) = args.robot_episodes {
+        cfg.robot_finetune_episodes = n;
+    }
     cfg.validate()?;
     Ok(cfg)
 }
@@ -198,10 +262,19 @@ fn resolve(args: &TrainArgs) -> anyhow::Result<TrainConfig> {
 pub fn run(args: &TrainArgs) -> anyhow::Result<TrainOutcome> {
     let opts = options(args)?;
     let outcome = train(&opts)?;
+    let robot = robot_stage(&outcome, opts.progress)?;
     let exported = if args.no_export {
         None
     } else {
-        Some(export_run(&outcome, opts.progress)?)
+        // The stage exports into the run's own folder: the image a robot should get.
+        let last = robot.as_ref().map(|r| TrainOutcome {
+            run_dir: outcome.run_dir.clone(),
+            ..r.clone()
+        });
+        Some(export_run(
+            last.as_ref().unwrap_or(&outcome),
+            opts.progress,
+        )?)
     };
     let report_md = match exported {
         Some(_) => report_run(&outcome.run_dir, opts.progress),
@@ -220,6 +293,7 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<TrainOutcome> {
         best_checkpoint: outcome.best_checkpoint.clone(),
         best_episode: outcome.best_eval.episode,
         best_eval: outcome.best_eval.eval.clone(),
+        robot_stage: robot.as_ref().map(robot_report),
         export: exported,
         report: report_md,
     };
@@ -237,6 +311,17 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<TrainOutcome> {
             report.best_episode,
             report.random_baseline
         );
+        if let Some(r) = &report.robot_stage {
+            println!(
+                "robot stage: {} episodes ({:.0} s) into {}: in the Kilobot model {:.3} at the start, best {:.3} at episode {}",
+                r.episodes,
+                r.wall_s,
+                r.run_dir.display(),
+                r.start_eval.headline(),
+                r.best_eval.headline(),
+                r.best_episode
+            );
+        }
         if let Some(e) = &report.export {
             print!("{}", e.table());
         }
@@ -245,6 +330,22 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<TrainOutcome> {
         }
     }
     Ok(outcome)
+}
+
+fn robot_report(o: &TrainOutcome) -> RobotStageReport {
+    let first = crate::report::discover::read_run(&o.run_dir)
+        .ok()
+        .flatten()
+        .and_then(|run| run.records.first().map(|r| r.eval.clone()))
+        .unwrap_or_else(|| o.best_eval.eval.clone());
+    RobotStageReport {
+        run_dir: o.run_dir.clone(),
+        episodes: o.last_eval.episode,
+        wall_s: o.last_eval.wall_s,
+        start_eval: first,
+        best_episode: o.best_eval.episode,
+        best_eval: o.best_eval.eval.clone(),
+    }
 }
 
 /// Episodes per cross-evaluation cell of the report `train` writes.

@@ -34,7 +34,7 @@ fn assert_bad_input(out: &Output, needle: &str) {
 
 const TINY: &str = "episodes = 4\nenvs = 2\nhorizon = 10\nactor_hidden = [8]\n\
     critic_hidden = [16]\nbatch = 8\nreplay_capacity = 200\nwarmup_transitions = 10\n\
-    eval_every = 2\neval_episodes = 3\n";
+    eval_every = 2\neval_episodes = 3\nrobot_finetune_episodes = 2\n";
 
 fn tiny_run(dir: &Path) -> serde_json::Value {
     let cfg = dir.join("tiny.toml");
@@ -78,6 +78,23 @@ fn train_then_eval_float_int8_and_baselines() {
     ] {
         assert!(run_dir.join(f).exists(), "{f}");
     }
+    // The robot stage fine-tuned the best checkpoint in the Kilobot model, in its own folder,
+    // and the exported image is its policy.
+    let stage = &report["robot_stage"];
+    assert_eq!(stage["episodes"], 2, "{stage}");
+    let robot_dir = run_dir.join("robot");
+    assert_eq!(stage["run_dir"], robot_dir.to_str().unwrap());
+    let robot_cfg = std::fs::read_to_string(robot_dir.join("config.toml")).unwrap();
+    assert!(
+        robot_cfg.contains("world = \"kilobot\"") && robot_cfg.contains("init_from"),
+        "{robot_cfg}"
+    );
+    let manifest = std::fs::read_to_string(run_dir.join("policy.manifest.json")).unwrap();
+    assert!(
+        manifest.contains("robot/best.safetensors")
+            || manifest.contains("robot/checkpoint.safetensors"),
+        "{manifest}"
+    );
     let kpol_bytes = std::fs::read(run_dir.join("policy.kpol")).unwrap();
     assert_eq!(report["export"]["image"]["bytes"], kpol_bytes.len());
     // ...and wrote its report: the run's curve, cross-evaluation and the image's robustness.

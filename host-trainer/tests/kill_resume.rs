@@ -26,6 +26,7 @@ eval_every = 2
 checkpoint_every = 2
 eval_episodes = 2
 threads = 1
+robot_finetune_episodes = 0
 "#;
 
 fn train(dir: &Path, config: &Path, episodes: u64, resume: bool) -> Command {

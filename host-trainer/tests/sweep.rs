@@ -30,6 +30,7 @@ noise_decay_episodes = 6
 eval_every = 2
 checkpoint_every = 2
 eval_episodes = 2
+robot_finetune_episodes = 0
 "#
     )
 }

@@ -88,6 +88,7 @@ fn train_export_inspect_and_the_firmware_acts_as_the_host_int8_path() {
         hex: true,
         c_header: true,
         calibration_episodes: 2,
+        calibration_search: Vec::new(),
         eval_episodes: 2,
         kilobot_episodes: 1,
         source: Some(outcome.checkpoint.clone()),

@@ -45,7 +45,7 @@ fn manifest(name: &str) -> serde_json::Value {
 /// Every shipped image decodes, and its manifest describes exactly these bytes.
 #[test]
 fn shipped_images_decode_and_match_their_manifests() {
-    for stem in ["graph-3", "graph-6", "localization"] {
+    for stem in ["graph-3", "graph-6", "graph-4-robot", "localization"] {
         let bytes = std::fs::read(shipped(&format!("{stem}.kpol"))).expect("image");
         let view = PolicyView::parse(bytes.as_slice()).expect("valid image");
         let m = manifest(&format!("{stem}.manifest.json"));
@@ -77,28 +77,65 @@ fn graph_6_int8_stays_within_5_percent_of_float_and_keeps_its_level() {
         int8.mean_return,
         float.mean_return
     );
-    // Measured when shipped: 6.18 edges per step over the last 100 steps (float, 30 episodes).
+    // Measured when shipped: 6.52 edges per step over the last 100 steps (float, 30 episodes).
     let edges = float.mean_edges_last_100.unwrap();
-    assert!(edges >= 5.2, "graph-6 on 6 agents: {edges} edges");
-    // On 8 agents (measured 5.23 at t = 150, 9.0 at t = 350).
+    assert!(edges >= 5.5, "graph-6 on 6 agents: {edges} edges");
+    // On 8 agents (measured 9.0 at t = 150, 9.5 at t = 350; the trainer issue asks for 20 at
+    // t = 150, the paper shows about 20 at t = 350).
     let eight = eval(Some("graph-6.safetensors"), None, 8, 30);
     let at = eight.edges_per_step_at.unwrap();
-    assert!(at["350"] >= 7.5, "graph-6 on 8 agents: {at:?}");
+    assert!(
+        at["150"] >= 7.5 && at["350"] >= 8.0,
+        "graph-6 on 8 agents: {at:?}"
+    );
 }
 
 /// The graph-6 image as firmware on every robot of the default Kilobot world (IR loss,
 /// distance and motor noise, bodies, walls). The issue asks for 95 % of the float policy's
-/// paper-world return; the shipped policy reaches about a fifth of it (the README's export
-/// section explains the gap), so this holds the level it was shipped at.
+/// paper-world return; the shipped policy reaches about 58 % of it (100 episodes; the
+/// README's "Training for the robot" explains the gap), so this holds the level it was
+/// shipped at.
 #[test]
 fn graph_6_firmware_in_the_kilobot_world_keeps_its_level() {
     let bytes = std::fs::read(shipped("graph-6.kpol")).unwrap();
     let config = sim_harness::kilobot::KilobotConfig::default();
     let report =
         sim_harness::kilobot::evaluate(&bytes, &config, TaskKind::Graph, 6, 3, 11).expect("runs");
-    // Measured when shipped: 468 (3 episodes, seed 11); a random image scores about 0.
-    assert!(report.mean_return >= 350.0, "return {}", report.mean_return);
+    // Measured when shipped: 1544.5 (3 episodes, seed 11; the previous graph-6 image scored
+    // 468); a random image scores about 0.
+    assert!(
+        report.mean_return >= 1200.0,
+        "return {}",
+        report.mean_return
+    );
     assert_eq!(report.truncated_episodes, 0);
+}
+
+/// The default run's robot-stage policy (`train`'s fine-tuning in the Kilobot model): as
+/// firmware in the default Kilobot world it keeps most of its float paper-world return.
+#[test]
+fn graph_4_robot_firmware_keeps_its_paper_world_return_in_the_kilobot_world() {
+    let float = eval(Some("graph-4-robot.safetensors"), None, 4, 30);
+    let int8 = eval(None, Some("graph-4-robot.kpol"), 4, 30);
+    assert!(
+        int8.mean_return >= 0.95 * float.mean_return,
+        "int8 {} vs float {}",
+        int8.mean_return,
+        float.mean_return
+    );
+    let bytes = std::fs::read(shipped("graph-4-robot.kpol")).unwrap();
+    let config = sim_harness::kilobot::KilobotConfig::default();
+    let report =
+        sim_harness::kilobot::evaluate(&bytes, &config, TaskKind::Graph, 4, 3, 11).expect("runs");
+    // Measured when shipped: float 1392.6 (30 episodes, seed 11), firmware 1353.9 (3 Kilobot
+    // episodes, seed 11): 97 %; on 100 Kilobot episodes 93.1 % (the issue asks for 95 %). The
+    // paper-world policy it was tuned from scores about 30 % there.
+    assert!(
+        report.mean_return >= 0.85 * float.mean_return && report.mean_return >= 1100.0,
+        "Kilobot world {} vs float paper world {}",
+        report.mean_return,
+        float.mean_return
+    );
 }
 
 #[test]

@@ -57,6 +57,18 @@ pub const CALIBRATION_SALT: u64 = 0xCA1B_0000_0000_0000;
 /// ratio on 500 held-out episodes was 96.9 %; with 4, 99.6 %; with 64, 100.2 %: the ranges'
 /// extremes come from rare histories, and more episodes see them.
 pub const DEFAULT_CALIBRATION_EPISODES: usize = 64;
+/// The calibrations a default export tries (episode counts; the best int8 return on the
+/// validation episodes wins). One calibration is a lottery on these policies: the shipped
+/// graph-6 policy's int8/float return was 93.2 % calibrated on 64 episodes, 103.6 % on 16 and
+/// 104.4 % on 256 (500 held-out episodes, paired s.e. 1.2 %), and the same order held on 200
+/// other episodes (94.6 %, 104.5 %, 105.6 %): a property of each quantized network, not of
+/// the evaluation, so choosing on separate episodes carries over to the held-out ones.
+pub const DEFAULT_CALIBRATION_SEARCH: [usize; 3] = [16, 64, 256];
+/// Validation episodes per calibration candidate (int8, paper world).
+pub const DEFAULT_VALIDATION_EPISODES: usize = 100;
+/// Mixed into the seed for the validation episodes (distinct from the calibration and the
+/// held-out episodes).
+pub const VALIDATION_SALT: u64 = 0x7A11_0000_0000_0000;
 /// Default held-out paper-world episodes (the paper's cross-evaluation count). Returns vary
 /// by about ±35 % between episodes and float and int8 trajectories part ways within an
 /// episode, so with the paper's 50 evaluation episodes the int8/float ratio swings by ±5 %
@@ -81,8 +93,14 @@ pub struct ExportOptions {
     pub c_header: bool,
     /// A firmware HEX to merge with the policy into `<stem>.combined.hex` (implies `hex`).
     pub firmware_hex: Option<PathBuf>,
-    /// Paper-world episodes recorded for calibration (at least 1).
+    /// Paper-world episodes recorded for calibration (at least 1), when `calibration_search`
+    /// is empty.
     pub calibration_episodes: usize,
+    /// Calibration episode counts to try, keeping the image with the best int8 return on
+    /// `validation_episodes` separate episodes (empty: just `calibration_episodes`).
+    pub calibration_search: Vec<usize>,
+    /// Validation episodes per candidate of the search.
+    pub validation_episodes: usize,
     /// Held-out paper-world episodes for the float and int8 returns (at least 1).
     pub eval_episodes: usize,
     /// Kilobot-world episodes of the firmware (0 skips the Kilobot figures and goal).
@@ -109,6 +127,8 @@ impl ExportOptions {
             c_header: false,
             firmware_hex: None,
             calibration_episodes: DEFAULT_CALIBRATION_EPISODES,
+            calibration_search: DEFAULT_CALIBRATION_SEARCH.to_vec(),
+            validation_episodes: DEFAULT_VALIDATION_EPISODES,
             eval_episodes: DEFAULT_EVAL_EPISODES,
             kilobot_episodes: DEFAULT_KILOBOT_EPISODES,
             seed: 0,
@@ -130,6 +150,7 @@ impl ExportOptions {
         o.progress = true;
         if cfg.episodes < QUICK_RUN_EPISODES {
             (o.calibration_episodes, o.eval_episodes, o.kilobot_episodes) = (2, 4, 1);
+            o.calibration_search.clear();
         }
         o
     }
@@ -216,9 +237,14 @@ pub fn export(
     cfg: &TrainConfig,
     opts: &ExportOptions,
 ) -> anyhow::Result<ExportReport> {
-    if opts.calibration_episodes == 0 || opts.eval_episodes == 0 || opts.agents == Some(0) {
+    if opts.calibration_episodes == 0
+        || opts.eval_episodes == 0
+        || opts.agents == Some(0)
+        || opts.calibration_search.contains(&0)
+        || (opts.calibration_search.len() > 1 && opts.validation_episodes == 0)
+    {
         return Err(BadInput(
-            "calibration episodes, evaluation episodes and agents must be at least 1".into(),
+            "calibration, validation and evaluation episodes and agents must be at least 1".into(),
         )
         .into());
     }
@@ -239,14 +265,46 @@ pub fn export(
     let bars = figures::Bars::new(opts.progress);
 
     let calibration_seed = opts.seed ^ CALIBRATION_SALT;
-    let (_, calib) = figures::float_episodes(
-        spec,
-        &mut policy,
-        (opts.calibration_episodes, calibration_seed),
-        SAMPLE_HISTORIES,
-        &bars.paper("calibrate", spec, opts.calibration_episodes)?,
-    )?;
-    let bytes = quantize_actor(actor, &spec, &calib)?;
+    let candidates = match opts.calibration_search.as_slice() {
+        [] => vec![opts.calibration_episodes],
+        c => c.to_vec(),
+    };
+    // (episodes, image, histories, validation return) of the best candidate so far.
+    let mut chosen: Option<(usize, Vec<u8>, usize, f64)> = None;
+    let mut search = Vec::new();
+    for &n in &candidates {
+        let (_, calib) = figures::float_episodes(
+            spec,
+            &mut policy,
+            (n, calibration_seed),
+            SAMPLE_HISTORIES,
+            &bars.paper("calibrate", spec, n)?,
+        )?;
+        let bytes = quantize_actor(actor, &spec, &calib)?;
+        let histories = calib.len() / spec.input_len();
+        let score = if candidates.len() > 1 {
+            let view = PolicyView::parse(bytes.as_slice()).map_err(|e| anyhow::anyhow!("{e}"))?;
+            let validation = (opts.validation_episodes, opts.seed ^ VALIDATION_SALT);
+            let r = figures::int8_episodes(
+                spec,
+                &view,
+                validation,
+                &bars.paper("validate", spec, opts.validation_episodes)?,
+            )?;
+            search.push(report::CalibrationTrial {
+                calibration_episodes: n,
+                validation_int8_return: r.mean_return(),
+            });
+            r.mean_return()
+        } else {
+            0.0
+        };
+        if chosen.as_ref().is_none_or(|c| score > c.3) {
+            chosen = Some((n, bytes, histories, score));
+        }
+    }
+    let (chosen_episodes, bytes, calibration_histories, _) =
+        chosen.expect("at least one calibration candidate");
     let view = PolicyView::parse(bytes.as_slice()).map_err(|e| anyhow::anyhow!("{e}"))?;
 
     let (float_report, held_out) = figures::float_episodes(
@@ -275,15 +333,17 @@ pub fn export(
             &bars.kilobot(n, kilobot_cfg.episode_steps)?,
         )?),
     };
-    let figures = ExportFigures::new(
+    let mut figures = ExportFigures::new(
         cfg,
         agents,
         opts,
-        (calibration_seed, calib.len() / spec.input_len()),
+        (calibration_seed, calibration_histories),
         action_error,
         (&float_report, &int8_report),
         kilobot,
     );
+    figures.calibration_episodes = chosen_episodes;
+    figures.calibration_search = search;
     let files = ExportFiles::for_options(opts);
     let summary = inspect::summarize(&bytes).map_err(|e| anyhow::anyhow!("{e}"))?;
     let report = ExportReport {

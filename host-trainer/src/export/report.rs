@@ -174,6 +174,15 @@ fn ratio(value: f64, reference: f64) -> Option<f64> {
     (reference > 0.0).then(|| value / reference)
 }
 
+/// One candidate of the calibration search.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct CalibrationTrial {
+    /// Calibration episodes.
+    pub calibration_episodes: usize,
+    /// The image's mean int8 return on the validation episodes.
+    pub validation_int8_return: f64,
+}
+
 /// Every figure of an export.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ExportFigures {
@@ -183,8 +192,11 @@ pub struct ExportFigures {
     pub agents: usize,
     /// The export's seed.
     pub seed: u64,
-    /// Calibration episodes.
+    /// Calibration episodes (of the chosen candidate when there was a search).
     pub calibration_episodes: usize,
+    /// The calibration search: every candidate's int8 return on the validation episodes
+    /// (empty when one calibration was asked for).
+    pub calibration_search: Vec<CalibrationTrial>,
     /// Their seed (`seed ^ CALIBRATION_SALT`).
     pub calibration_seed: u64,
     /// Histories the activation ranges were recorded on.
@@ -234,6 +246,7 @@ impl ExportFigures {
             agents,
             seed: opts.seed,
             calibration_episodes: opts.calibration_episodes,
+            calibration_search: Vec::new(),
             calibration_seed,
             calibration_histories,
             action_error,

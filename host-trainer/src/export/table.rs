@@ -60,6 +60,22 @@ impl ExportReport {
                 f.calibration_histories, f.calibration_episodes, f.calibration_seed
             ),
         );
+        if !f.calibration_search.is_empty() {
+            let tried: Vec<String> = f
+                .calibration_search
+                .iter()
+                .map(|t| {
+                    format!(
+                        "{} → {:.1}",
+                        t.calibration_episodes, t.validation_int8_return
+                    )
+                })
+                .collect();
+            row(
+                "calibration search (episodes → int8 validation return)",
+                tried.join(", "),
+            );
+        }
         let e = &f.action_error;
         for (name, c) in [("a_r", &e.a_r), ("a_phi", &e.a_phi)] {
             row(

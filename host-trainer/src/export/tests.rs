@@ -32,6 +32,7 @@ fn options(dir: &Path) -> ExportOptions {
         hex: true,
         c_header: true,
         calibration_episodes: 2,
+        calibration_search: Vec::new(),
         eval_episodes: 3,
         kilobot_episodes: 1,
         seed: 4,
@@ -42,6 +43,57 @@ fn options(dir: &Path) -> ExportOptions {
 fn json(path: &Path) -> serde_json::Value {
     let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     serde_json::from_str(&text).expect("valid JSON")
+}
+
+#[test]
+fn the_calibration_search_keeps_the_best_validated_candidate() {
+    let dir = tempfile::tempdir().unwrap();
+    let (cfg, actor) = tiny();
+    let opts = ExportOptions {
+        calibration_search: vec![1, 2, 4],
+        validation_episodes: 3,
+        kilobot_episodes: 0,
+        ..options(dir.path())
+    };
+    let report = export(&actor, &cfg, &opts).unwrap();
+    let f = &report.figures;
+    let tried: Vec<usize> = f
+        .calibration_search
+        .iter()
+        .map(|t| t.calibration_episodes)
+        .collect();
+    assert_eq!(tried, [1, 2, 4]);
+    // The first of the best (ties keep the earlier candidate).
+    let best = f
+        .calibration_search
+        .iter()
+        .fold(None::<&super::report::CalibrationTrial>, |b, t| match b {
+            Some(b) if b.validation_int8_return >= t.validation_int8_return => Some(b),
+            _ => Some(t),
+        })
+        .unwrap();
+    assert_eq!(f.calibration_episodes, best.calibration_episodes);
+    // The image on disk is that candidate's: exporting it alone gives the same bytes.
+    let alone = ExportOptions {
+        calibration_episodes: best.calibration_episodes,
+        out: dir.path().join("alone").join("policy.kpol"),
+        kilobot_episodes: 0,
+        ..options(dir.path())
+    };
+    export(&actor, &cfg, &alone).unwrap();
+    assert_eq!(
+        std::fs::read(dir.path().join("out/policy.kpol")).unwrap(),
+        std::fs::read(dir.path().join("alone/policy.kpol")).unwrap()
+    );
+    // A zero candidate is refused.
+    let bad = ExportOptions {
+        calibration_search: vec![0, 2],
+        ..options(dir.path())
+    };
+    assert!(export(&actor, &cfg, &bad)
+        .unwrap_err()
+        .downcast_ref::<BadInput>()
+        .is_some());
 }
 
 #[test]

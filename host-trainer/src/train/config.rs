@@ -178,6 +178,11 @@ pub struct TrainConfig {
     /// otherwise pull a good actor apart in the first few thousand updates).
     #[serde(default)]
     pub critic_warmup_updates: usize,
+    /// After a paper-world run, fine-tune its best checkpoint for this many episodes in
+    /// `world = "kilobot"` (the robot stage, `RUN/robot/`; [`TrainConfig::robot_stage`]) and
+    /// export that policy; 0 skips the stage.
+    #[serde(default)]
+    pub robot_finetune_episodes: usize,
 }
 
 impl TrainConfig {
@@ -188,7 +193,7 @@ impl TrainConfig {
             agents,
             preset,
             seed: 0,
-            episodes: 3000,
+            episodes: 1600,
             minutes: 9.5,
             envs: 8,
             horizon: 500,
@@ -220,6 +225,9 @@ impl TrainConfig {
             world: TrainWorld::Paper,
             init_from: None,
             critic_warmup_updates: 0,
+            // Graph-4, seed 0: the stage doubled the firmware's Kilobot-world return (README,
+            // "Training for the robot"); its best evaluation came at episode 864.
+            robot_finetune_episodes: 1000,
         };
         match preset {
             Preset::Firmware => firmware,
@@ -233,6 +241,7 @@ impl TrainConfig {
                 reward_scale: 1.0,
                 minutes: 0.0,
                 critic_input: CriticInput::State,
+                robot_finetune_episodes: 0,
                 ..firmware
             },
         }
@@ -367,6 +376,7 @@ impl TrainConfig {
             eval_every: 2,
             checkpoint_every: 4,
             eval_episodes: 3,
+            robot_finetune_episodes: 0,
             ..TrainConfig::preset(Preset::Firmware, task, agents)
         }
     }
@@ -409,6 +419,27 @@ impl TrainConfig {
             },
             ..paper
         }
+    }
+
+    /// The robot stage of this run (`None` when it has none: `robot_finetune_episodes` is 0 or
+    /// the run already trains in the Kilobot model): the same run fine-tuned from `best` in
+    /// `world = "kilobot"` for `robot_finetune_episodes` episodes, with gentler exploration
+    /// (0.08 decaying to 0.05 over 600 episodes) and no time limit.
+    pub fn robot_stage(&self, best: &Path) -> Option<TrainConfig> {
+        if self.robot_finetune_episodes == 0 || self.world != TrainWorld::Paper {
+            return None;
+        }
+        Some(TrainConfig {
+            episodes: self.robot_finetune_episodes,
+            minutes: 0.0,
+            noise_std: 0.08,
+            noise_std_final: 0.05,
+            noise_decay_episodes: 600,
+            world: TrainWorld::Kilobot,
+            init_from: Some(best.to_path_buf()),
+            robot_finetune_episodes: 0,
+            ..self.clone()
+        })
     }
 
     /// Exploration noise (fraction of each action range) during episode `episode`.
