@@ -2,7 +2,8 @@
 //! for Swarm Systems"): hand-written f32 networks ([`nn`]), the guided DDPG update with a
 //! central critic on the global state and one actor shared by all agents ([`ddpg`]), the frame
 //! replay memory ([`replay`]), the training run with checkpoints, metrics and learning curves
-//! ([`train`]), evaluation of checkpoints, policy images and baselines ([`eval_cmd`]), export of
+//! ([`train`]; `train_cmd` adds the robot stage: fine-tuning in the paper world's Kilobot
+//! model), evaluation of checkpoints, policy images and baselines ([`eval_cmd`]), export of
 //! a trained actor as a calibrated int8 image with its HEX, C header, manifest and figures
 //! ([`export`]), and the command line ([`cli`]: `train`, `eval`, `export`, `inspect`,
 //! `bench-update`, `bench-env`).
