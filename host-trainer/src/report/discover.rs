@@ -8,7 +8,7 @@
 //! baseline comes from `checkpoint.json`.
 
 use crate::train::checkpoint::{BEST, CHECKPOINT};
-use crate::train::config::{CriticInput, Observation, Preset, Task, TrainConfig};
+use crate::train::config::{CriticInput, Observation, Preset, Task, TrainConfig, TrainWorld};
 use crate::train::metrics::EvalRecord;
 use crate::BadInput;
 use serde::Serialize;
@@ -76,6 +76,9 @@ pub struct GroupKey {
     pub critic_input: CriticInput,
     /// Full or no-communication observations.
     pub observation: Observation,
+    /// The training world (a run in the Kilobot model is another experiment, and its
+    /// evaluations are in that world).
+    pub world: TrainWorld,
 }
 
 impl GroupKey {
@@ -87,6 +90,7 @@ impl GroupKey {
             preset: c.preset,
             critic_input: c.critic_input,
             observation: c.observation,
+            world: c.world,
         }
     }
 
@@ -96,6 +100,7 @@ impl GroupKey {
         let c = TrainConfig {
             critic_input: self.critic_input,
             observation: self.observation,
+            world: self.world,
             seed: 0,
             ..TrainConfig::preset(self.preset, self.task, self.agents)
         };
@@ -112,14 +117,17 @@ impl GroupKey {
     /// The paper's method: a guided critic (on the state, with or without distances) and
     /// full observations.
     pub fn is_guided_full(&self) -> bool {
-        self.critic_input != CriticInput::Histories && self.observation == Observation::Full
+        self.critic_input != CriticInput::Histories
+            && self.observation == Observation::Full
+            && self.world == TrainWorld::Paper
     }
 
     /// Ordering: task, preset, variant, agents.
-    pub fn sort_key(&self) -> (u8, u8, u8, u8, usize) {
+    pub fn sort_key(&self) -> (u8, u8, u8, u8, u8, usize) {
         (
             self.task as u8,
             self.preset as u8,
+            self.world as u8,
             self.observation as u8,
             self.critic_input as u8,
             self.agents,

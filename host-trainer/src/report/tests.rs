@@ -153,6 +153,25 @@ fn runs_are_found_recursively_and_grouped_by_their_config() {
 }
 
 #[test]
+fn a_run_in_the_kilobot_model_is_its_own_experiment() {
+    let tmp = tempfile::tempdir().unwrap();
+    let paper = cfg(Task::Graph, 4, 0);
+    let robot = TrainConfig {
+        world: crate::train::config::TrainWorld::Kilobot,
+        ..paper.clone()
+    };
+    fake_run(&tmp.path().join("p"), &paper, &[record(0, 1.0, 1.0)]);
+    fake_run(&tmp.path().join("k"), &robot, &[record(0, 2.0, 1.0)]);
+    let mut notes = Vec::new();
+    let groups = group(discover(tmp.path(), &mut notes).unwrap(), &mut notes);
+    assert!(notes.is_empty(), "{notes:?}");
+    let names: Vec<String> = groups.iter().map(|g| g.name()).collect();
+    assert_eq!(names, [stem(&paper), stem(&robot)]);
+    assert!(names[1].ends_with("-kilobot"), "{names:?}");
+    assert!(groups[0].key.is_guided_full() && !groups[1].key.is_guided_full());
+}
+
+#[test]
 fn curves_are_mean_and_two_sigma_over_the_trials_at_each_episode() {
     let a = vec![(0, 1.0), (20, 3.0)];
     let b = vec![(0, 3.0), (20, 5.0), (40, 7.0)];
