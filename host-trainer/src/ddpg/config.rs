@@ -104,6 +104,9 @@ pub struct Batch {
     /// 1 where the transition ended in a true terminal state, else 0 (a time-limit end is 0;
     /// see the module notes).
     pub done: Vec<f32>,
+    /// Added to the target actions `μ'(h2)` before the critic target, then clamped to the
+    /// bounds (TD3's target policy smoothing), `[B][M][2]`; zeros: plain DDPG.
+    pub target_noise: Vec<f32>,
 }
 
 impl Batch {
@@ -118,6 +121,7 @@ impl Batch {
             s2: vec![0.0; b * config.state_dim],
             h2: vec![0.0; b * m * config.history_dim],
             done: vec![0.0; b],
+            target_noise: vec![0.0; b * m * ACTION_DIM],
         }
     }
 
@@ -153,6 +157,7 @@ impl Batch {
             ("s2", self.s2.len(), b * config.state_dim),
             ("h2", self.h2.len(), b * m * config.history_dim),
             ("done", self.done.len(), b),
+            ("target_noise", self.target_noise.len(), b * m * ACTION_DIM),
         ];
         for (name, got, want) in expect {
             if got != want {

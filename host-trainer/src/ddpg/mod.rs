@@ -268,6 +268,18 @@ impl GuidedDdpg {
             self.actor_target
                 .forward(&compute, &batch.h2, b * m, &mut sc.actor_target);
         join_rows(&mut sc.critic_input, &batch.s2, next_actions, s_dim, a_dim);
+        if batch.target_noise.iter().any(|&v| v != 0.0) {
+            for (row, noise) in sc
+                .critic_input
+                .chunks_exact_mut(s_dim + a_dim)
+                .zip(batch.target_noise.chunks_exact(a_dim))
+            {
+                for (k, (a, n)) in row[s_dim..].iter_mut().zip(noise).enumerate() {
+                    let j = k % ACTION_DIM;
+                    *a = (*a + n).clamp(c.bounds.low[j], c.bounds.high[j]);
+                }
+            }
+        }
         let next_q =
             self.critic_target
                 .forward(&compute, &sc.critic_input, b, &mut sc.critic_target);

@@ -305,3 +305,26 @@ fn threaded_products_stay_deterministic() {
     };
     assert_eq!(run(), run());
 }
+
+#[test]
+fn target_smoothing_noise_is_applied_to_the_target_actions_and_clamped() {
+    let config = toy_config(2);
+    let batch = Batch::random(&config, &mut rng(3));
+    let target = |noise: f32| {
+        let mut learner = GuidedDdpg::new(config.clone(), 7);
+        let mut b = batch.clone();
+        b.target_noise.fill(noise);
+        learner.update(&b).unwrap().mean_target
+    };
+    // Pushed far past the upper bounds, both land on them: the same target.
+    assert_eq!(target(1e6), target(2e6));
+    // And that differs from no noise (the noise reaches the critic target).
+    assert_ne!(target(0.0), target(1e6));
+    // A critic-only update leaves the actor alone.
+    let mut learner = GuidedDdpg::new(config.clone(), 7);
+    let before = learner.actor().params().to_vec();
+    learner.update_critic(&batch).unwrap();
+    assert_eq!(learner.actor().params(), &before[..]);
+    learner.update(&batch).unwrap();
+    assert_ne!(learner.actor().params(), &before[..]);
+}

@@ -183,6 +183,18 @@ pub struct TrainConfig {
     /// export that policy; 0 skips the stage.
     #[serde(default)]
     pub robot_finetune_episodes: usize,
+    /// TD3's target policy smoothing: Gaussian noise with this sd (a fraction of each
+    /// action's range, clipped at two sd) on the target actions; 0: the paper's DDPG.
+    #[serde(default)]
+    pub target_noise: f32,
+    /// Update the actor (and its target) on every N-th update only, the critic on all
+    /// (TD3's delayed policy updates); 1: the paper's DDPG.
+    #[serde(default = "one")]
+    pub actor_every: usize,
+}
+
+fn one() -> usize {
+    1
 }
 
 impl TrainConfig {
@@ -228,6 +240,8 @@ impl TrainConfig {
             // Graph-4, seed 0: the stage doubled the firmware's Kilobot-world return (README,
             // "Training for the robot"); its best evaluation came at episode 864.
             robot_finetune_episodes: 1000,
+            target_noise: 0.0,
+            actor_every: 1,
         };
         match preset {
             Preset::Firmware => firmware,
@@ -350,6 +364,12 @@ impl TrainConfig {
         ];
         if floats.iter().any(|v| !v.is_finite()) {
             return bad("learning rates, tau, gamma, noise and reward_scale must be finite");
+        }
+        if self.actor_every == 0 {
+            return bad("actor_every must be at least 1");
+        }
+        if !(self.target_noise.is_finite() && self.target_noise >= 0.0) {
+            return bad("target_noise must be a finite number >= 0");
         }
         if self.minutes < 0.0 || !self.minutes.is_finite() {
             return bad("minutes must be a finite number >= 0");

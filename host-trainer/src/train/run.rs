@@ -435,12 +435,17 @@ impl Run {
         let critic_histories = cfg.critic_input == CriticInput::Histories;
         let (batch_size, mask) = (cfg.batch, mask.as_deref());
         let critic_warmup = cfg.critic_warmup_updates as u64;
+        let (actor_every, target_noise) = (cfg.actor_every.max(1) as u64, cfg.target_noise);
         let mut learn_job = move || -> anyhow::Result<(f64, f64)> {
             let (mut loss, mut q) = (0.0, 0.0);
             for _ in 0..updates {
                 replay.sample(batch_size, sample_rng, batch);
                 prepare_batch(batch, mask, critic_histories);
-                let stats = if learner.updates() < critic_warmup {
+                if target_noise > 0.0 {
+                    draw_target_noise(batch, target_noise, &bounds, sample_rng);
+                }
+                let n = learner.updates();
+                let stats = if n < critic_warmup || n % actor_every != 0 {
                     learner.update_critic(batch)
                 } else {
                     learner.update(batch)
@@ -494,6 +499,21 @@ impl Run {
 
 /// Adapts a freshly sampled batch to the run: masks the histories for the no-communication
 /// baseline and, for the non-guided critic, replaces the states by the concatenated histories.
+/// TD3's target smoothing noise: `clip(N(0, sd·range), ±2·sd·range)` per target action.
+fn draw_target_noise(
+    batch: &mut Batch,
+    sd: f32,
+    bounds: &ActionBounds,
+    rng: &mut Xoshiro256PlusPlus,
+) {
+    for a in batch.target_noise.chunks_exact_mut(ACTION_DIM) {
+        for (j, v) in a.iter_mut().enumerate() {
+            let s = sd * (bounds.high[j] - bounds.low[j]);
+            *v = (s * normal_f32(rng)).clamp(-2.0 * s, 2.0 * s);
+        }
+    }
+}
+
 fn prepare_batch(batch: &mut Batch, mask: Option<&[f32]>, histories: bool) {
     if let Some(mask) = mask {
         apply_mask(&mut batch.h, mask);
