@@ -232,12 +232,9 @@ pub fn load_actor(bytes: &[u8], actor: &mut Mlp) -> anyhow::Result<()> {
 /// Restores every network and optimiser of `learner` (built from the same config) from
 /// checkpoint bytes.
 pub fn restore(bytes: &[u8], state: &TrainState, learner: &mut GuidedDdpg) -> anyhow::Result<()> {
+    warm_start(bytes, learner)?;
     let st = SafeTensors::deserialize(bytes).map_err(|e| BadInput(format!("checkpoint: {e}")))?;
     let parts = learner.parts_mut();
-    load_net(&st, "actor", parts.actor)?;
-    load_net(&st, "critic", parts.critic)?;
-    load_net(&st, "actor_target", parts.actor_target)?;
-    load_net(&st, "critic_target", parts.critic_target)?;
     for (name, opt, steps) in [
         ("actor", parts.actor_opt, state.adam_steps[0]),
         ("critic", parts.critic_opt, state.adam_steps[1]),
