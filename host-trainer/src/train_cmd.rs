@@ -126,10 +126,13 @@ pub struct RobotStageReport {
 /// The robot stage's folder inside a run.
 pub const ROBOT_STAGE_DIR: &str = "robot";
 
-/// Runs the robot stage of `outcome`'s run if its config has one (resuming it when its
-/// folder already holds a checkpoint, as after a kill).
-pub fn robot_stage(outcome: &TrainOutcome, progress: bool) -> anyhow::Result<Option<TrainOutcome>> {
-    let (cfg, _) = load_checkpoint_actor(&outcome.checkpoint)?;
+/// Runs the robot stage of `outcome`'s run (trained with `cfg`) if it has one, resuming it
+/// when its folder already holds a checkpoint, as after a kill.
+pub fn robot_stage(
+    outcome: &TrainOutcome,
+    cfg: &TrainConfig,
+    progress: bool,
+) -> anyhow::Result<Option<TrainOutcome>> {
     let best = if outcome.best_checkpoint.exists() {
         outcome.best_checkpoint.clone()
     } else {
@@ -262,7 +265,7 @@ fn resolve(args: &TrainArgs) -> anyhow::Result<TrainConfig> {
 pub fn run(args: &TrainArgs) -> anyhow::Result<TrainOutcome> {
     let opts = options(args)?;
     let outcome = train(&opts)?;
-    let robot = robot_stage(&outcome, opts.progress)?;
+    let robot = robot_stage(&outcome, &opts.config, opts.progress)?;
     let exported = if args.no_export {
         None
     } else {
