@@ -260,14 +260,8 @@ impl RobotEffect {
 /// The evaluation world: the paper's for `task` and `agents`, with `world`'s robot model
 /// less the effects in `without`.
 fn world_spec(task: Task, agents: usize, world: TrainWorld, without: &[RobotEffect]) -> WorldSpec {
-    let cfg = TrainConfig {
-        world,
-        ..TrainConfig::preset(crate::train::Preset::Firmware, task, agents)
-    };
-    let mut spec = WorldSpec {
-        critic_state: Default::default(),
-        ..cfg.world_spec(agents)
-    };
+    let mut spec = WorldSpec::paper(task.kind(), agents);
+    spec.robot = world.robot_model(&spec.obs);
     for effect in without {
         effect.switch_off(&mut spec.robot);
     }

@@ -96,6 +96,16 @@ pub enum TrainWorld {
     Kilobot,
 }
 
+impl TrainWorld {
+    /// The paper world's robot model for this world, at the unit bridge of `obs`.
+    pub fn robot_model(self, obs: &policy_format::ObservationSpec) -> RobotModel {
+        match self {
+            TrainWorld::Paper => RobotModel::NONE,
+            TrainWorld::Kilobot => RobotModel::kilobot(Units::from_obs(obs).mm_per_unit as f32),
+        }
+    }
+}
+
 /// One training run, fully specified. Episodes count single-environment episodes; the `E`
 /// parallel environments finish `E` of them at once.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -431,12 +441,7 @@ impl TrainConfig {
                 CriticInput::StateAndDistances => CriticState::PosesAndDistances,
                 CriticInput::State | CriticInput::Histories => CriticState::Poses,
             },
-            robot: match self.world {
-                TrainWorld::Paper => RobotModel::NONE,
-                TrainWorld::Kilobot => {
-                    RobotModel::kilobot(Units::from_obs(&paper.obs).mm_per_unit as f32)
-                }
-            },
+            robot: self.world.robot_model(&paper.obs),
             ..paper
         }
     }
