@@ -333,17 +333,21 @@ pub fn export(
             &bars.kilobot(n, kilobot_cfg.episode_steps)?,
         )?),
     };
-    let mut figures = ExportFigures::new(
+    let calibration = report::CalibrationChoice {
+        episodes: chosen_episodes,
+        seed: calibration_seed,
+        histories: calibration_histories,
+        search,
+    };
+    let figures = ExportFigures::new(
         cfg,
         agents,
         opts,
-        (calibration_seed, calibration_histories),
+        calibration,
         action_error,
         (&float_report, &int8_report),
         kilobot,
     );
-    figures.calibration_episodes = chosen_episodes;
-    figures.calibration_search = search;
     let files = ExportFiles::for_options(opts);
     let summary = inspect::summarize(&bytes).map_err(|e| anyhow::anyhow!("{e}"))?;
     let report = ExportReport {

@@ -174,6 +174,19 @@ fn ratio(value: f64, reference: f64) -> Option<f64> {
     (reference > 0.0).then(|| value / reference)
 }
 
+/// The calibration an export used: what [`ExportFigures::new`] records.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CalibrationChoice {
+    /// Episodes of the chosen calibration.
+    pub episodes: usize,
+    /// Their seed.
+    pub seed: u64,
+    /// Histories its ranges were recorded on.
+    pub histories: usize,
+    /// Every candidate tried (empty without a search).
+    pub search: Vec<CalibrationTrial>,
+}
+
 /// One candidate of the calibration search.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct CalibrationTrial {
@@ -217,7 +230,7 @@ impl ExportFigures {
         cfg: &TrainConfig,
         agents: usize,
         opts: &ExportOptions,
-        (calibration_seed, calibration_histories): (u64, usize),
+        calibration: CalibrationChoice,
         action_error: ActionError,
         (float, int8): (&EvalReport, &EvalReport),
         mut kilobot: Option<KilobotFigures>,
@@ -245,10 +258,10 @@ impl ExportFigures {
             task: cfg.task,
             agents,
             seed: opts.seed,
-            calibration_episodes: opts.calibration_episodes,
-            calibration_search: Vec::new(),
-            calibration_seed,
-            calibration_histories,
+            calibration_episodes: calibration.episodes,
+            calibration_search: calibration.search,
+            calibration_seed: calibration.seed,
+            calibration_histories: calibration.histories,
             action_error,
             paper_world: PaperWorldFigures {
                 episodes: opts.eval_episodes,
