@@ -37,6 +37,23 @@ fn eval(
     evaluate(&args).expect("evaluation").summary
 }
 
+/// The shipped float policy `stem` on `agents` agents (30 episodes, seed 11), after checking
+/// that its int8 image's return is at least 95 % of it on the same episodes.
+fn float_with_int8_within_5_percent(
+    stem: &str,
+    agents: usize,
+) -> host_trainer::train::metrics::EvalSummary {
+    let float = eval(Some(&format!("{stem}.safetensors")), None, agents, 30);
+    let int8 = eval(None, Some(&format!("{stem}.kpol")), agents, 30);
+    assert!(
+        int8.mean_return >= 0.95 * float.mean_return,
+        "{stem}: int8 {} vs float {}",
+        int8.mean_return,
+        float.mean_return
+    );
+    float
+}
+
 fn manifest(name: &str) -> serde_json::Value {
     let text = std::fs::read_to_string(shipped(name)).expect("manifest");
     serde_json::from_str(&text).expect("manifest is JSON")
@@ -69,14 +86,7 @@ fn shipped_images_decode_and_match_their_manifests() {
 
 #[test]
 fn graph_6_int8_stays_within_5_percent_of_float_and_keeps_its_level() {
-    let float = eval(Some("graph-6.safetensors"), None, 6, 30);
-    let int8 = eval(None, Some("graph-6.kpol"), 6, 30);
-    assert!(
-        int8.mean_return >= 0.95 * float.mean_return,
-        "int8 {} vs float {}",
-        int8.mean_return,
-        float.mean_return
-    );
+    let float = float_with_int8_within_5_percent("graph-6", 6);
     // Measured when shipped: 6.52 edges per step over the last 100 steps (float, 30 episodes).
     let edges = float.mean_edges_last_100.unwrap();
     assert!(edges >= 5.5, "graph-6 on 6 agents: {edges} edges");
@@ -115,14 +125,7 @@ fn graph_6_firmware_in_the_kilobot_world_keeps_its_level() {
 /// firmware in the default Kilobot world it keeps most of its float paper-world return.
 #[test]
 fn graph_4_robot_firmware_keeps_its_paper_world_return_in_the_kilobot_world() {
-    let float = eval(Some("graph-4-robot.safetensors"), None, 4, 30);
-    let int8 = eval(None, Some("graph-4-robot.kpol"), 4, 30);
-    assert!(
-        int8.mean_return >= 0.95 * float.mean_return,
-        "int8 {} vs float {}",
-        int8.mean_return,
-        float.mean_return
-    );
+    let float = float_with_int8_within_5_percent("graph-4-robot", 4);
     let bytes = std::fs::read(shipped("graph-4-robot.kpol")).unwrap();
     let config = sim_harness::kilobot::KilobotConfig::default();
     let report =
@@ -140,14 +143,7 @@ fn graph_4_robot_firmware_keeps_its_paper_world_return_in_the_kilobot_world() {
 
 #[test]
 fn graph_3_int8_stays_within_5_percent_of_float_and_keeps_its_level() {
-    let float = eval(Some("graph-3.safetensors"), None, 3, 30);
-    let int8 = eval(None, Some("graph-3.kpol"), 3, 30);
-    assert!(
-        int8.mean_return >= 0.95 * float.mean_return,
-        "int8 {} vs float {}",
-        int8.mean_return,
-        float.mean_return
-    );
+    let float = float_with_int8_within_5_percent("graph-3", 3);
     // Measured when shipped: 3.0 of the 3 possible edges (float, 30 episodes).
     let edges = float.mean_edges_last_100.unwrap();
     assert!(edges >= 2.7, "graph-3 on 3 agents: {edges} edges");
@@ -169,14 +165,7 @@ fn graph_3_firmware_in_the_kilobot_world_keeps_its_level() {
 
 #[test]
 fn localization_int8_stays_within_5_percent_of_float_and_keeps_its_level() {
-    let float = eval(Some("localization.safetensors"), None, 8, 30);
-    let int8 = eval(None, Some("localization.kpol"), 8, 30);
-    assert!(
-        int8.mean_return >= 0.95 * float.mean_return,
-        "int8 {} vs float {}",
-        int8.mean_return,
-        float.mean_return
-    );
+    let float = float_with_int8_within_5_percent("localization", 8);
     // Measured when shipped: 99.2 % localized at the end (float), 97.1 % (int8).
     let end = float.localized_fraction_at_end.unwrap();
     assert!(end >= 0.9, "localization: {end} localized at the end");
