@@ -35,6 +35,10 @@ pub struct ExportArgs {
     /// Validation episodes per calibration candidate.
     #[arg(long, default_value_t = export::DEFAULT_VALIDATION_EPISODES)]
     pub validation_episodes: usize,
+    /// Quantize without bias correction (by default the int8 biases absorb the mean int8
+    /// error each layer shows on the calibration histories).
+    #[arg(long)]
+    pub no_bias_correction: bool,
     /// Held-out paper-world episodes for the float and int8 returns and the action errors.
     #[arg(long, default_value_t = export::DEFAULT_EVAL_EPISODES)]
     pub eval_episodes: usize,
@@ -67,6 +71,7 @@ impl ExportArgs {
                 None => export::DEFAULT_CALIBRATION_SEARCH.to_vec(),
             },
             validation_episodes: self.validation_episodes,
+            bias_correction: !self.no_bias_correction,
             eval_episodes: self.eval_episodes,
             kilobot_episodes: self.kilobot_episodes,
             seed: self.seed,

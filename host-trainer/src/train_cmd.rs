@@ -1,12 +1,16 @@
 //! `train`: resolves the config (preset, then `--config FILE`, then flags), trains, runs the
 //! robot stage (the best checkpoint fine-tuned in the Kilobot model, `RUN/robot/`, when
-//! `robot_finetune_episodes > 0`), exports the final policy into the run directory
+//! `robot_finetune_episodes > 0`), exports the final policy into the run directory (after a
+//! robot stage: the stage's candidate checkpoint whose firmware scores best in the Kilobot
+//! world, `export::select`)
 //! (`policy.kpol`, `policy.hex`, `policy.h`, `policy.manifest.json`, `policy.report.json`:
 //! train → export → firmware in the loop; skip it with `--no-export`), and prints where the run
 //! went.
 
 use crate::eval_cmd::load_checkpoint_actor;
+use crate::export::select::{select_for_robot, Selection, DEFAULT_SELECTION_EPISODES};
 use crate::export::{self, ExportOptions, ExportReport};
+use crate::train::checkpoint;
 use crate::train::config::{Observation, Preset, Task, TrainConfig, TrainWorld};
 use crate::train::{train, CriticInput, TrainOptions, TrainOutcome};
 use crate::BadInput;
@@ -121,6 +125,9 @@ pub struct RobotStageReport {
     pub best_episode: u64,
     /// The best evaluation.
     pub best_eval: crate::train::metrics::EvalSummary,
+    /// The choice among its candidate checkpoints by firmware return in the Kilobot world
+    /// (absent when it kept none: a stage from before candidates existed, resumed).
+    pub selection: Option<Selection>,
 }
 
 /// The robot stage's folder inside a run.
@@ -160,14 +167,21 @@ pub fn robot_stage(
     .map(Some)
 }
 
-/// Exports the run's best checkpoint (`best.safetensors`, or the final checkpoint when there is
-/// none) into the run directory with every file ([`ExportOptions::after_training`]).
-pub fn export_run(outcome: &TrainOutcome, progress: bool) -> anyhow::Result<ExportReport> {
-    let source = if outcome.best_checkpoint.exists() {
-        outcome.best_checkpoint.clone()
-    } else {
-        outcome.checkpoint.clone()
-    };
+/// Exports `source`, or else the run's best checkpoint (`best.safetensors`, or the final
+/// checkpoint when there is none), into the run directory with every file
+/// ([`ExportOptions::after_training`]).
+pub fn export_run(
+    outcome: &TrainOutcome,
+    source: Option<PathBuf>,
+    progress: bool,
+) -> anyhow::Result<ExportReport> {
+    let source = source.unwrap_or_else(|| {
+        if outcome.best_checkpoint.exists() {
+            outcome.best_checkpoint.clone()
+        } else {
+            outcome.checkpoint.clone()
+        }
+    });
     let (cfg, actor) = load_checkpoint_actor(&source)?;
     let opts = ExportOptions {
         progress,
@@ -266,6 +280,26 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<TrainOutcome> {
     let opts = options(args)?;
     let outcome = train(&opts)?;
     let robot = robot_stage(&outcome, &opts.config, opts.progress)?;
+    let selection = match &robot {
+        Some(r) if !args.no_export => {
+            // A smoke run's stage (`train --episodes 2`) gets small counts, as its export does.
+            let counts = if opts.config.robot_finetune_episodes < export::QUICK_RUN_EPISODES {
+                (2, 2)
+            } else {
+                (
+                    export::DEFAULT_CALIBRATION_EPISODES,
+                    DEFAULT_SELECTION_EPISODES,
+                )
+            };
+            select_for_robot(
+                &checkpoint::candidates(&r.run_dir)?,
+                opts.config.seed,
+                counts,
+                opts.progress,
+            )?
+        }
+        _ => None,
+    };
     let exported = if args.no_export {
         None
     } else {
@@ -274,8 +308,10 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<TrainOutcome> {
             run_dir: outcome.run_dir.clone(),
             ..r.clone()
         });
+        let source = selection.as_ref().map(|s| s.choice().checkpoint.clone());
         Some(export_run(
             last.as_ref().unwrap_or(&outcome),
+            source,
             opts.progress,
         )?)
     };
@@ -296,7 +332,7 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<TrainOutcome> {
         best_checkpoint: outcome.best_checkpoint.clone(),
         best_episode: outcome.best_eval.episode,
         best_eval: outcome.best_eval.eval.clone(),
-        robot_stage: robot.as_ref().map(robot_report),
+        robot_stage: robot.as_ref().map(|r| robot_report(r, selection.clone())),
         export: exported,
         report: report_md,
     };
@@ -324,6 +360,21 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<TrainOutcome> {
                 r.best_eval.headline(),
                 r.best_episode
             );
+            if let Some(s) = &r.selection {
+                let c = s.choice();
+                println!(
+                    "robot stage: exported the candidate of episode {} (firmware in the Kilobot world, {} validation episodes: {:.1}; the {} candidates: {})",
+                    c.episode,
+                    s.episodes,
+                    c.kilobot_return,
+                    s.trials.len(),
+                    s.trials
+                        .iter()
+                        .map(|t| format!("{} → {:.1}", t.episode, t.kilobot_return))
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                );
+            }
         }
         if let Some(e) = &report.export {
             print!("{}", e.table());
@@ -335,7 +386,7 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<TrainOutcome> {
     Ok(outcome)
 }
 
-fn robot_report(o: &TrainOutcome) -> RobotStageReport {
+fn robot_report(o: &TrainOutcome, selection: Option<Selection>) -> RobotStageReport {
     let first = crate::report::discover::read_run(&o.run_dir)
         .ok()
         .flatten()
@@ -348,6 +399,7 @@ fn robot_report(o: &TrainOutcome) -> RobotStageReport {
         start_eval: first,
         best_episode: o.best_eval.episode,
         best_eval: o.best_eval.eval.clone(),
+        selection,
     }
 }
 

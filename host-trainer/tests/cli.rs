@@ -89,12 +89,25 @@ fn train_then_eval_float_int8_and_baselines() {
         robot_cfg.contains("world = \"kilobot\"") && robot_cfg.contains("init_from"),
         "{robot_cfg}"
     );
-    let manifest = std::fs::read_to_string(run_dir.join("policy.manifest.json")).unwrap();
+    // It kept candidate checkpoints and exported the one that did best as firmware in the
+    // Kilobot world.
+    let selection = &stage["selection"];
+    let trials = selection["trials"]
+        .as_array()
+        .expect("the stage's selection");
+    let chosen = &trials[selection["chosen"].as_u64().unwrap() as usize];
+    let best = trials
+        .iter()
+        .map(|t| t["kilobot_return"].as_f64().unwrap())
+        .fold(f64::NEG_INFINITY, f64::max);
+    assert_eq!(chosen["kilobot_return"].as_f64(), Some(best));
+    let chosen_file = chosen["checkpoint"].as_str().unwrap();
     assert!(
-        manifest.contains("robot/best.safetensors")
-            || manifest.contains("robot/checkpoint.safetensors"),
-        "{manifest}"
+        chosen_file.contains("robot/candidates/episode-"),
+        "{chosen_file}"
     );
+    let manifest = std::fs::read_to_string(run_dir.join("policy.manifest.json")).unwrap();
+    assert!(manifest.contains(chosen_file), "{manifest}");
     let kpol_bytes = std::fs::read(run_dir.join("policy.kpol")).unwrap();
     assert_eq!(report["export"]["image"]["bytes"], kpol_bytes.len());
     // ...and wrote its report: the run's curve, cross-evaluation and the image's robustness.

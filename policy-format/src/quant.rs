@@ -12,6 +12,9 @@ use crate::meta::{
 };
 use crate::{FormatError, LayerData, PolicyImage, LUT_LEN};
 
+mod correct;
+pub use correct::quantize_bias_corrected;
+
 /// A dense float layer, weights row-major `[outputs][inputs]`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FloatLayer {
@@ -163,8 +166,139 @@ impl Calibration {
     }
 }
 
+/// The pre-activation range the accumulator's int8 grid covers.
+///
+/// For ELU it stops where the output has saturated: below `x_floor = ln(s_out / 2)`,
+/// `elu(x) = e^x - 1` is within half an output step of -1, so every such pre-activation lands
+/// on the same int8 output as `x_floor` does and the grid steps spent there are wasted. Trained
+/// actors' first layers reach far below it (the default graph policy's to -11.6 against a
+/// floor near -4.5), so clipping there makes the pre-activation grid up to about 1.7x finer
+/// at no cost.
+fn accumulator_range(activation: Activation, pre: Range, post: Range) -> Range {
+    match activation {
+        Activation::Linear => pre,
+        Activation::Elu => {
+            let (post_scale, _) = post.int8_params();
+            let floor = (post_scale * 0.5).ln().min(0.0);
+            Range {
+                min: pre.min.max(floor),
+                max: pre.max,
+            }
+        }
+    }
+}
+
 fn round_i32(v: f64) -> i32 {
     v.round().clamp(i32::MIN as f64, i32::MAX as f64) as i32
+}
+
+/// One quantized layer and the real value of one step of each channel's accumulator
+/// (`w_scale[o]`: the layer's int32 accumulator of channel `o` times it is the real
+/// pre-activation).
+pub(crate) struct QuantizedLayer {
+    pub(crate) data: LayerData,
+    pub(crate) acc_step: Vec<f64>,
+}
+
+/// Quantizes layer `i` of `mlp` given its input's int8 grid (`in_scale`, `in_zp`; layer 0
+/// reads the frame encoding of `obs`).
+fn quantize_layer(
+    mlp: &FloatMlp,
+    i: usize,
+    (obs, action): (&ObservationSpec, &ActionSpec),
+    (pre_range, post_range): (Range, Range),
+    (in_scale, in_zp): (f32, i8),
+) -> Result<QuantizedLayer, FormatError> {
+    let fl = &mlp.layers[i];
+    let last = i + 1 == mlp.layers.len();
+    if fl.weights.len() != fl.inputs * fl.outputs || fl.bias.len() != fl.outputs {
+        return Err(FormatError::ShapeMismatch {
+            layer: i as u8,
+            expected: (fl.inputs * fl.outputs) as u32,
+            found: fl.weights.len() as u32,
+        });
+    }
+    if last && fl.activation != Activation::Linear {
+        return Err(FormatError::MalformedMeta);
+    }
+    // Real value of one input step, per input element.
+    let input_step = |j: usize| -> f64 {
+        if i == 0 {
+            obs.feature_scale(j, action) as f64
+        } else {
+            in_scale as f64
+        }
+    };
+    let (acc_scale, acc_zp) = if last {
+        (1.0, 0)
+    } else {
+        accumulator_range(fl.activation, pre_range, post_range).int8_params()
+    };
+    let mut weights = Vec::with_capacity(fl.weights.len());
+    let (mut bias, mut multiplier, mut shift) = (vec![], vec![], vec![]);
+    let mut acc_step = Vec::with_capacity(fl.outputs);
+    for o in 0..fl.outputs {
+        let row: Vec<f64> = (0..fl.inputs)
+            .map(|j| fl.weights[o * fl.inputs + j] as f64 * input_step(j))
+            .collect();
+        let max_abs = row.iter().fold(0.0f64, |m, w| m.max(w.abs()));
+        let w_scale = if max_abs > 0.0 { max_abs / 127.0 } else { 1.0 };
+        let q_row: Vec<i8> = row
+            .iter()
+            .map(|w| (w / w_scale).round().clamp(-127.0, 127.0) as i8)
+            .collect();
+        let row_sum: i64 = q_row.iter().map(|&w| w as i64).sum();
+        let b = round_i32(fl.bias[o] as f64 / w_scale) as i64 - in_zp as i64 * row_sum;
+        bias.push(b.clamp(i32::MIN as i64, i32::MAX as i64) as i32);
+        let out_step = if !last {
+            acc_scale as f64
+        } else if o == 0 {
+            action.r_max() as f64 / 127.0
+        } else {
+            action.phi_max() as f64 / 127.0
+        };
+        let (m, s) = quantize_multiplier(w_scale / out_step);
+        multiplier.push(m);
+        shift.push(s);
+        weights.extend(q_row);
+        acc_step.push(w_scale);
+    }
+    let (out_scale, out_zp, lut) = match fl.activation {
+        Activation::Linear => (acc_scale, acc_zp, None),
+        Activation::Elu => {
+            let (post_scale, post_zp) = post_range.int8_params();
+            let mut lut = [0i8; LUT_LEN];
+            for (k, entry) in lut.iter_mut().enumerate() {
+                let q = (k as u8 ^ 0x80) as i8;
+                let x = (q as f32 - acc_zp as f32) * acc_scale;
+                let y = (elu(x) / post_scale).round() + post_zp as f32;
+                *entry = y.clamp(-128.0, 127.0) as i8;
+            }
+            (post_scale, post_zp, Some(lut))
+        }
+    };
+    let desc = LayerDesc {
+        inputs: fl.inputs as u16,
+        outputs: fl.outputs as u16,
+        activation: fl.activation,
+        in_zp,
+        acc_zp,
+        out_zp,
+    };
+    let data = LayerData {
+        desc,
+        scales: LayerScales {
+            in_scale,
+            acc_scale,
+            out_scale,
+        },
+        weights,
+        bias,
+        multiplier,
+        shift,
+        lut,
+    };
+    Ok(QuantizedLayer { data, acc_step })
 }
 
 /// Quantizes a float actor whose input is the frame-encoded history of `obs`.
@@ -179,6 +313,18 @@ pub fn quantize(
     action: ActionSpec,
     calibration: &Calibration,
 ) -> Result<PolicyImage, FormatError> {
+    quantize_layers(mlp, task, (obs, action), calibration, |_, _| Ok(()))
+}
+
+/// The layer loop of [`quantize`]; `adjust(i, layer)` may change layer `i`'s biases before
+/// the next layer is quantized (bias correction does).
+pub(crate) fn quantize_layers(
+    mlp: &FloatMlp,
+    task: TaskKind,
+    (obs, action): (ObservationSpec, ActionSpec),
+    calibration: &Calibration,
+    mut adjust: impl FnMut(usize, &mut QuantizedLayer) -> Result<(), FormatError>,
+) -> Result<PolicyImage, FormatError> {
     let n = mlp.layers.len();
     if n == 0 || calibration.layers.len() != n {
         return Err(FormatError::ShapeMismatch {
@@ -188,99 +334,12 @@ pub fn quantize(
         });
     }
     let mut layers = Vec::with_capacity(n);
-    let (mut in_scale, mut in_zp) = (1.0f32, 0i8);
-    for (i, (fl, (pre_range, post_range))) in mlp.layers.iter().zip(&calibration.layers).enumerate()
-    {
-        let last = i + 1 == n;
-        if fl.weights.len() != fl.inputs * fl.outputs || fl.bias.len() != fl.outputs {
-            return Err(FormatError::ShapeMismatch {
-                layer: i as u8,
-                expected: (fl.inputs * fl.outputs) as u32,
-                found: fl.weights.len() as u32,
-            });
-        }
-        // Real value of one input step, per input element.
-        let input_step = |j: usize| -> f64 {
-            if i == 0 {
-                obs.feature_scale(j, &action) as f64
-            } else {
-                in_scale as f64
-            }
-        };
-        let (acc_scale, acc_zp) = if last {
-            (1.0, 0)
-        } else {
-            pre_range.int8_params()
-        };
-        let mut weights = Vec::with_capacity(fl.weights.len());
-        let (mut bias, mut multiplier, mut shift) = (vec![], vec![], vec![]);
-        for o in 0..fl.outputs {
-            let row: Vec<f64> = (0..fl.inputs)
-                .map(|j| fl.weights[o * fl.inputs + j] as f64 * input_step(j))
-                .collect();
-            let max_abs = row.iter().fold(0.0f64, |m, w| m.max(w.abs()));
-            let w_scale = if max_abs > 0.0 { max_abs / 127.0 } else { 1.0 };
-            let q_row: Vec<i8> = row
-                .iter()
-                .map(|w| (w / w_scale).round().clamp(-127.0, 127.0) as i8)
-                .collect();
-            let row_sum: i64 = q_row.iter().map(|&w| w as i64).sum();
-            let b = round_i32(fl.bias[o] as f64 / w_scale) as i64 - in_zp as i64 * row_sum;
-            bias.push(b.clamp(i32::MIN as i64, i32::MAX as i64) as i32);
-            let out_step = if last {
-                if o == 0 {
-                    action.r_max() as f64 / 127.0
-                } else {
-                    action.phi_max() as f64 / 127.0
-                }
-            } else {
-                acc_scale as f64
-            };
-            let (m, s) = quantize_multiplier(w_scale / out_step);
-            multiplier.push(m);
-            shift.push(s);
-            weights.extend(q_row);
-        }
-        let (out_scale, out_zp, lut) = match fl.activation {
-            Activation::Linear => (acc_scale, acc_zp, None),
-            Activation::Elu => {
-                let (post_scale, post_zp) = post_range.int8_params();
-                let mut lut = [0i8; LUT_LEN];
-                for (k, entry) in lut.iter_mut().enumerate() {
-                    let q = (k as u8 ^ 0x80) as i8;
-                    let x = (q as f32 - acc_zp as f32) * acc_scale;
-                    let y = (elu(x) / post_scale).round() + post_zp as f32;
-                    *entry = y.clamp(-128.0, 127.0) as i8;
-                }
-                (post_scale, post_zp, Some(lut))
-            }
-        };
-        if last && fl.activation != Activation::Linear {
-            return Err(FormatError::MalformedMeta);
-        }
-        let desc = LayerDesc {
-            inputs: fl.inputs as u16,
-            outputs: fl.outputs as u16,
-            activation: fl.activation,
-            in_zp,
-            acc_zp,
-            out_zp,
-        };
-        layers.push(LayerData {
-            desc,
-            scales: LayerScales {
-                in_scale,
-                acc_scale,
-                out_scale,
-            },
-            weights,
-            bias,
-            multiplier,
-            shift,
-            lut,
-        });
-        in_scale = out_scale;
-        in_zp = out_zp;
+    let mut input = (1.0f32, 0i8);
+    for (i, &ranges) in calibration.layers.iter().enumerate() {
+        let mut layer = quantize_layer(mlp, i, (&obs, &action), ranges, input)?;
+        adjust(i, &mut layer)?;
+        input = (layer.data.scales.out_scale, layer.data.desc.out_zp);
+        layers.push(layer.data);
     }
     let mut meta = ImageMeta {
         task,

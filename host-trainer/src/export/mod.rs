@@ -31,6 +31,7 @@ pub mod hex;
 pub mod inspect;
 pub mod manifest;
 pub mod report;
+pub mod select;
 mod table;
 
 #[cfg(test)]
@@ -40,7 +41,7 @@ use crate::nn::Mlp;
 use crate::train::config::TrainConfig;
 use crate::train::policy::{input_mask, ActorPolicy};
 use crate::BadInput;
-use policy_format::quant::{quantize, Calibration};
+use policy_format::quant::{quantize, quantize_bias_corrected, Calibration};
 use policy_format::{ActionSpec, PolicyView};
 use serde::Serialize;
 use sim_harness::kilobot::KilobotConfig;
@@ -101,6 +102,9 @@ pub struct ExportOptions {
     pub calibration_search: Vec<usize>,
     /// Validation episodes per candidate of the search.
     pub validation_episodes: usize,
+    /// Correct the int8 biases on the calibration histories (default; off: plain
+    /// quantization, for comparison).
+    pub bias_correction: bool,
     /// Held-out paper-world episodes for the float and int8 returns (at least 1).
     pub eval_episodes: usize,
     /// Kilobot-world episodes of the firmware (0 skips the Kilobot figures and goal).
@@ -129,6 +133,7 @@ impl ExportOptions {
             calibration_episodes: DEFAULT_CALIBRATION_EPISODES,
             calibration_search: DEFAULT_CALIBRATION_SEARCH.to_vec(),
             validation_episodes: DEFAULT_VALIDATION_EPISODES,
+            bias_correction: true,
             eval_episodes: DEFAULT_EVAL_EPISODES,
             kilobot_episodes: DEFAULT_KILOBOT_EPISODES,
             seed: 0,
@@ -213,8 +218,15 @@ pub fn world_spec(cfg: &TrainConfig, agents: usize) -> WorldSpec {
 }
 
 /// Calibrates `actor` on `histories` (`[n][input_len]`, the float inputs) and quantizes it into
-/// image bytes for `spec`'s observation and the paper's action bounds.
-pub fn quantize_actor(actor: &Mlp, spec: &WorldSpec, histories: &[f32]) -> anyhow::Result<Vec<u8>> {
+/// image bytes for `spec`'s observation and the paper's action bounds, with the biases
+/// corrected on the same histories when `bias_correction`
+/// ([`policy_format::quant::quantize_bias_corrected`]).
+pub fn quantize_actor(
+    actor: &Mlp,
+    spec: &WorldSpec,
+    histories: &[f32],
+    bias_correction: bool,
+) -> anyhow::Result<Vec<u8>> {
     let float = actor.to_float_mlp();
     let len = spec.input_len();
     anyhow::ensure!(
@@ -223,8 +235,18 @@ pub fn quantize_actor(actor: &Mlp, spec: &WorldSpec, histories: &[f32]) -> anyho
         float.layers.first().map(|l| l.inputs)
     );
     let calibration = Calibration::record(&float, histories.chunks_exact(len));
-    let image = quantize(&float, spec.task, spec.obs, ActionSpec::PAPER, &calibration)
-        .map_err(|e| anyhow::anyhow!("quantizing the actor: {e}"))?;
+    let image = if bias_correction {
+        quantize_bias_corrected(
+            &float,
+            spec.task,
+            (spec.obs, ActionSpec::PAPER),
+            &calibration,
+            histories.chunks_exact(len),
+        )
+    } else {
+        quantize(&float, spec.task, spec.obs, ActionSpec::PAPER, &calibration)
+    }
+    .map_err(|e| anyhow::anyhow!("quantizing the actor: {e}"))?;
     image
         .to_bytes()
         .map_err(|e| anyhow::anyhow!("writing the image: {e}"))
@@ -280,7 +302,7 @@ pub fn export(
             SAMPLE_HISTORIES,
             &bars.paper("calibrate", spec, n)?,
         )?;
-        let bytes = quantize_actor(actor, &spec, &calib)?;
+        let bytes = quantize_actor(actor, &spec, &calib, opts.bias_correction)?;
         let histories = calib.len() / spec.input_len();
         let score = if candidates.len() > 1 {
             let view = PolicyView::parse(bytes.as_slice()).map_err(|e| anyhow::anyhow!("{e}"))?;
@@ -337,6 +359,7 @@ pub fn export(
         episodes: chosen_episodes,
         seed: calibration_seed,
         histories: calibration_histories,
+        bias_correction: opts.bias_correction,
         search,
     };
     let figures = ExportFigures::new(

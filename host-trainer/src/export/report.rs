@@ -183,6 +183,8 @@ pub struct CalibrationChoice {
     pub seed: u64,
     /// Histories its ranges were recorded on.
     pub histories: usize,
+    /// Whether the biases were corrected on them.
+    pub bias_correction: bool,
     /// Every candidate tried (empty without a search).
     pub search: Vec<CalibrationTrial>,
 }
@@ -214,6 +216,8 @@ pub struct ExportFigures {
     pub calibration_seed: u64,
     /// Histories the activation ranges were recorded on.
     pub calibration_histories: usize,
+    /// Whether the int8 biases were corrected on those histories.
+    pub bias_correction: bool,
     /// Float vs int8 actions on held-out histories.
     pub action_error: ActionError,
     /// Float vs int8 returns in the paper world.
@@ -262,6 +266,7 @@ impl ExportFigures {
             calibration_search: calibration.search,
             calibration_seed: calibration.seed,
             calibration_histories: calibration.histories,
+            bias_correction: calibration.bias_correction,
             action_error,
             paper_world: PaperWorldFigures {
                 episodes: opts.eval_episodes,

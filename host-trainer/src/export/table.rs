@@ -56,8 +56,15 @@ impl ExportReport {
         row(
             "calibration",
             format!(
-                "{} histories from {} episodes (seed {:#x})",
-                f.calibration_histories, f.calibration_episodes, f.calibration_seed
+                "{} histories from {} episodes (seed {:#x}){}",
+                f.calibration_histories,
+                f.calibration_episodes,
+                f.calibration_seed,
+                if f.bias_correction {
+                    ", biases corrected"
+                } else {
+                    ""
+                }
             ),
         );
         if !f.calibration_search.is_empty() {

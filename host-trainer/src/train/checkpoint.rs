@@ -47,7 +47,40 @@ pub const REPLAY: &str = "replay.safetensors";
 /// The replay file of the checkpoint before, kept until the next checkpoint is complete: a
 /// kill between writing the new replay and the new checkpoint leaves the old pair intact.
 pub const REPLAY_PREVIOUS: &str = "replay.prev.safetensors";
+/// Folder of the kept candidate checkpoints (`robot_selection_candidates`), one file per
+/// evaluation, named by [`candidate_file`].
+pub const CANDIDATES: &str = "candidates";
 const META_KEY: &str = "host_trainer";
+
+/// The candidate checkpoint of the evaluation after `episode` episodes.
+pub fn candidate_file(episode: u64) -> String {
+    format!("episode-{episode:07}.safetensors")
+}
+
+/// The candidate checkpoints in `run_dir`, by episode (none when the run kept none).
+pub fn candidates(run_dir: &Path) -> anyhow::Result<Vec<(u64, PathBuf)>> {
+    let dir = run_dir.join(CANDIDATES);
+    let entries = match std::fs::read_dir(&dir) {
+        Ok(e) => e,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
+        Err(e) => return Err(e).with_context(|| format!("listing {}", dir.display())),
+    };
+    let mut found = Vec::new();
+    for entry in entries {
+        let path = entry?.path();
+        let episode = path
+            .file_name()
+            .and_then(|n| n.to_str())
+            .and_then(|n| n.strip_prefix("episode-"))
+            .and_then(|n| n.strip_suffix(".safetensors"))
+            .and_then(|n| n.parse::<u64>().ok());
+        if let Some(episode) = episode {
+            found.push((episode, path));
+        }
+    }
+    found.sort();
+    Ok(found)
+}
 
 /// Everything about a run that is not a tensor.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

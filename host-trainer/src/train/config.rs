@@ -201,7 +201,17 @@ pub struct TrainConfig {
     /// (TD3's delayed policy updates); 1: the paper's DDPG.
     #[serde(default = "one")]
     pub actor_every: usize,
+    /// Keep the checkpoints of this many best evaluations (`RUN/candidates/`) and export the
+    /// one whose int8 image scores highest as firmware in the Kilobot world on validation
+    /// episodes (`export::select`); 0: export `best.safetensors`. The robot stage keeps
+    /// [`ROBOT_STAGE_CANDIDATES`]: its evaluations are in the robot model, a step away from the
+    /// Kilobot world the firmware runs in.
+    #[serde(default)]
+    pub robot_selection_candidates: usize,
 }
+
+/// Candidates the robot stage keeps for the Kilobot-world selection.
+pub const ROBOT_STAGE_CANDIDATES: usize = 8;
 
 fn one() -> usize {
     1
@@ -252,6 +262,7 @@ impl TrainConfig {
             robot_finetune_episodes: 1000,
             target_noise: 0.0,
             actor_every: 1,
+            robot_selection_candidates: 0,
         };
         match preset {
             Preset::Firmware => firmware,
@@ -463,6 +474,7 @@ impl TrainConfig {
             world: TrainWorld::Kilobot,
             init_from: Some(best.to_path_buf()),
             robot_finetune_episodes: 0,
+            robot_selection_candidates: ROBOT_STAGE_CANDIDATES,
             ..self.clone()
         })
     }

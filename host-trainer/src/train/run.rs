@@ -15,7 +15,7 @@ use rand_core::SeedableRng;
 use rand_xoshiro::Xoshiro256PlusPlus;
 use sim_harness::paper::{run_episodes_spec, BatchEnv, WorldSpec};
 use sim_harness::rng::{normal_f32, unit_f32};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 /// How to run [`train`].
@@ -177,9 +177,12 @@ impl Run {
             let (state, bytes) = checkpoint::read(&ckpt_path)?;
             let (mut a, mut b) = (state.config.clone(), opts.config.clone());
             (a.episodes, a.minutes, b.episodes, b.minutes) = (0, 0.0, 0, 0.0);
+            // Where the starting weights came from no longer matters once there is a
+            // checkpoint (and a moved run folder moves its robot stage's `init_from`).
+            (a.init_from, b.init_from) = (None, None);
             if a != b {
                 return Err(BadInput(format!(
-                    "{}: the config differs from the checkpoint's (only episodes and minutes may change on resume)",
+                    "{}: the config differs from the checkpoint's (only episodes, minutes and init_from may change on resume)",
                     dir.display()
                 ))
                 .into());
@@ -302,6 +305,33 @@ impl Run {
             })
     }
 
+    /// Writes the learner as it stands (with its counters) to `path`.
+    fn write_snapshot(&mut self, path: &Path) -> anyhow::Result<()> {
+        let (a, c) = self.learner.optimisers();
+        self.state.adam_steps = [a.steps(), c.steps()];
+        self.state.updates = self.learner.updates();
+        checkpoint::write_checkpoint(path, &self.learner, &self.state)
+    }
+
+    /// Saves this evaluation's checkpoint into `candidates/` if it ranks among the
+    /// `robot_selection_candidates` best, and deletes those that no longer do (or that belong
+    /// to evaluations lost to a kill).
+    fn keep_candidates(&mut self) -> anyhow::Result<()> {
+        let dir = self.dir.join(checkpoint::CANDIDATES);
+        let keep = top_evaluations(&self.state.evals, self.cfg.robot_selection_candidates);
+        if keep.contains(&self.state.episodes) {
+            std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+            self.write_snapshot(&dir.join(checkpoint::candidate_file(self.state.episodes)))?;
+        }
+        for (episode, path) in checkpoint::candidates(&self.dir)? {
+            if !keep.contains(&episode) {
+                std::fs::remove_file(&path)
+                    .with_context(|| format!("removing {}", path.display()))?;
+            }
+        }
+        Ok(())
+    }
+
     fn evaluate(&mut self, wall_s: f64) -> anyhow::Result<()> {
         let eval = evaluate(
             &self.cfg,
@@ -323,10 +353,10 @@ impl Run {
         });
         (self.loss_sum, self.q_sum, self.stat_n) = (0.0, 0.0, 0);
         if self.best().map(|b| b.episode) == Some(self.state.episodes) {
-            let (a, c) = self.learner.optimisers();
-            self.state.adam_steps = [a.steps(), c.steps()];
-            self.state.updates = self.learner.updates();
-            checkpoint::write_checkpoint(&self.dir.join(BEST), &self.learner, &self.state)?;
+            self.write_snapshot(&self.dir.join(BEST))?;
+        }
+        if self.cfg.robot_selection_candidates > 0 {
+            self.keep_candidates()?;
         }
         metrics::write_jsonl(&self.dir.join("metrics.jsonl"), &self.state.evals)?;
         let title = format!(
@@ -546,4 +576,16 @@ fn evaluate(
 fn random_baseline(cfg: &TrainConfig, spec: WorldSpec) -> anyhow::Result<f64> {
     let report = super::super::eval_cmd::random_report(spec, cfg.eval_episodes, cfg.eval_seed)?;
     Ok(EvalSummary::from_report(cfg.task, &report).headline())
+}
+
+/// The episodes of the `k` best evaluations by headline figure (the earlier of equals first).
+pub fn top_evaluations(evals: &[EvalRecord], k: usize) -> Vec<u64> {
+    let mut ranked: Vec<&EvalRecord> = evals.iter().collect();
+    ranked.sort_by(|a, b| {
+        b.eval
+            .headline()
+            .total_cmp(&a.eval.headline())
+            .then(a.episode.cmp(&b.episode))
+    });
+    ranked.iter().take(k).map(|r| r.episode).collect()
 }

@@ -298,3 +298,109 @@ fn a_kill_between_the_replay_and_the_checkpoint_write_loses_nothing() {
         "the replay of episode 4 was not used"
     );
 }
+
+#[test]
+fn a_run_keeps_its_best_candidates_and_the_selection_picks_the_best_robot() {
+    use crate::export::select::{best_trial, select_for_robot};
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = TrainConfig {
+        robot_selection_candidates: 2,
+        ..tiny(Task::Graph)
+    };
+    train(&opts(&cfg, dir.path(), false)).unwrap();
+    let evals = state(dir.path()).evals;
+    assert!(evals.len() > 2, "{} evaluations", evals.len());
+    let kept = checkpoint::candidates(dir.path()).unwrap();
+    assert_eq!(kept.len(), 2);
+    let headline = |episode: u64| {
+        evals
+            .iter()
+            .find(|r| r.episode == episode)
+            .map(|r| r.eval.headline())
+            .unwrap()
+    };
+    let worst_kept = kept
+        .iter()
+        .map(|(e, _)| headline(*e))
+        .fold(f64::INFINITY, f64::min);
+    for r in evals
+        .iter()
+        .filter(|r| kept.iter().all(|(e, _)| *e != r.episode))
+    {
+        assert!(
+            r.eval.headline() <= worst_kept,
+            "episode {} dropped",
+            r.episode
+        );
+    }
+    for (episode, path) in &kept {
+        let saved = checkpoint::read(path).unwrap().0;
+        assert_eq!(saved.evals.last().map(|r| r.episode), Some(*episode));
+    }
+
+    let selection = select_for_robot(&kept, cfg.seed, (2, 2), false)
+        .unwrap()
+        .unwrap();
+    assert_eq!(selection.trials.len(), 2);
+    assert!(selection
+        .trials
+        .iter()
+        .all(|t| t.kilobot_return.is_finite()));
+    assert_eq!(Some(selection.chosen), best_trial(&selection.trials));
+    assert_eq!(
+        select_for_robot(&kept, cfg.seed, (2, 2), false).unwrap(),
+        Some(selection),
+        "the selection is deterministic"
+    );
+    assert_eq!(
+        select_for_robot(&[], cfg.seed, (2, 2), false).unwrap(),
+        None
+    );
+}
+
+#[test]
+fn the_best_trial_is_the_highest_return_and_the_first_of_equals() {
+    use crate::export::select::{best_trial, CandidateTrial};
+    let trial = |episode, kilobot_return| CandidateTrial {
+        episode,
+        checkpoint: Default::default(),
+        run_eval: 0.0,
+        kilobot_return,
+    };
+    assert_eq!(best_trial(&[]), None);
+    let trials = [
+        trial(20, 5.0),
+        trial(40, 7.0),
+        trial(60, 7.0),
+        trial(80, 1.0),
+    ];
+    assert_eq!(best_trial(&trials), Some(1));
+}
+
+#[test]
+fn a_fine_tuning_run_resumes_after_its_folder_and_starting_point_moved() {
+    let root = tempfile::tempdir().unwrap();
+    let (source, stage, moved) = (
+        root.path().join("source"),
+        root.path().join("stage"),
+        root.path().join("moved"),
+    );
+    train(&opts(&tiny(Task::Graph), &source, false)).unwrap();
+    let mut cfg = TrainConfig {
+        init_from: Some(source.join(checkpoint::BEST)),
+        ..tiny(Task::Graph)
+    };
+    let total = cfg.episodes;
+    cfg.episodes = total / 2;
+    train(&opts(&cfg, &stage, false)).unwrap();
+    std::fs::rename(&stage, &moved).unwrap();
+    // As `train --resume` rebuilds the stage's config from the moved run's own folder.
+    cfg.init_from = Some(moved.join("elsewhere").join(checkpoint::BEST));
+    cfg.episodes = total;
+    let outcome = train(&opts(&cfg, &moved, true)).unwrap();
+    assert_eq!(outcome.last_eval.episode, total as u64);
+    // Anything else that differs is still refused.
+    cfg.seed += 1;
+    let err = train(&opts(&cfg, &moved, true)).unwrap_err();
+    assert!(err.to_string().contains("config differs"), "{err}");
+}

@@ -1,0 +1,139 @@
+//! Which of a run's candidate checkpoints the robot gets.
+//!
+//! A run with `robot_selection_candidates > 0` keeps the checkpoints of its best evaluations
+//! (`RUN/candidates/`). Its evaluations rank them in the world it trained in; the robot stage
+//! trains in the Kilobot model, which is close to the Kilobot world the firmware runs in but
+//! not the same (no asynchrony, no IR channel, no walls). So [`select_for_robot`] runs every
+//! candidate the way it will run on the robot: calibrated and quantized as `export` does (one
+//! calibration, [`super::DEFAULT_CALIBRATION_EPISODES`] episodes by default, biases corrected), its
+//! image as firmware on every robot of the Kilobot world, on validation episodes of their own
+//! salted seed (disjoint from the export's held-out and Kilobot episodes, so the export's
+//! figures stay unbiased). The highest mean return wins; the earlier candidate among equals.
+
+use super::figures::{self, Bars};
+use super::{quantize_actor, world_spec, CALIBRATION_SALT, SAMPLE_HISTORIES};
+use crate::eval_cmd::load_checkpoint_actor;
+use crate::train::checkpoint;
+use crate::train::policy::{input_mask, ActorPolicy};
+use indicatif::{ProgressBar, ProgressStyle};
+use serde::Serialize;
+use sim_harness::kilobot::KilobotConfig;
+use std::path::PathBuf;
+
+/// Mixed into the run's seed for the selection's Kilobot-world episodes.
+pub const SELECTION_SALT: u64 = 0x5E1E_C700_0000_0000;
+/// Kilobot-world episodes per candidate (a candidate's mean return then has a standard error
+/// of about 2 %; the graph-4 robot stage's candidates differ by up to 10 %).
+pub const DEFAULT_SELECTION_EPISODES: usize = 100;
+
+/// One candidate of the selection.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct CandidateTrial {
+    /// The evaluation it was saved at (episodes trained).
+    pub episode: u64,
+    /// Its checkpoint.
+    pub checkpoint: PathBuf,
+    /// That evaluation's headline figure, in the run's own world.
+    pub run_eval: f64,
+    /// Its firmware's mean return on the selection episodes of the Kilobot world.
+    pub kilobot_return: f64,
+}
+
+/// What [`select_for_robot`] found.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Selection {
+    /// Kilobot-world episodes per candidate.
+    pub episodes: usize,
+    /// Their seed (`run seed ^ SELECTION_SALT`).
+    pub seed: u64,
+    /// Every candidate, by episode.
+    pub trials: Vec<CandidateTrial>,
+    /// The index in `trials` of the chosen one.
+    pub chosen: usize,
+}
+
+impl Selection {
+    /// The chosen candidate.
+    pub fn choice(&self) -> &CandidateTrial {
+        &self.trials[self.chosen]
+    }
+}
+
+/// The index of the highest `kilobot_return` (the first among equals); `None` for none.
+pub fn best_trial(trials: &[CandidateTrial]) -> Option<usize> {
+    (0..trials.len()).fold(None, |best, i| match best {
+        Some(b) if trials[b].kilobot_return >= trials[i].kilobot_return => Some(b),
+        _ => Some(i),
+    })
+}
+
+/// Measures every candidate of `candidates` (`(episode, checkpoint)`, as
+/// [`checkpoint::candidates`] lists them), each calibrated on `calibration_episodes` paper-world
+/// episodes, on `episodes` Kilobot-world episodes of seed `seed ^ SELECTION_SALT` and picks the
+/// best; `None` when there are no candidates.
+pub fn select_for_robot(
+    candidates: &[(u64, PathBuf)],
+    seed: u64,
+    (calibration_episodes, episodes): (usize, usize),
+    progress: bool,
+) -> anyhow::Result<Option<Selection>> {
+    anyhow::ensure!(
+        episodes > 0 && calibration_episodes > 0,
+        "the selection needs at least one calibration and one Kilobot episode"
+    );
+    if candidates.is_empty() {
+        return Ok(None);
+    }
+    let bar = if progress {
+        ProgressBar::new(candidates.len() as u64)
+    } else {
+        ProgressBar::hidden()
+    };
+    bar.set_style(ProgressStyle::with_template(
+        "select on the Kilobot world {bar:30} {pos}/{len} candidates [{elapsed_precise}]",
+    )?);
+    let quiet = Bars::new(false);
+    let selection_seed = seed ^ SELECTION_SALT;
+    let mut trials = Vec::with_capacity(candidates.len());
+    for (episode, path) in candidates {
+        let (state, _) = checkpoint::read(path)?;
+        let (cfg, actor) = load_checkpoint_actor(path)?;
+        let spec = world_spec(&cfg, cfg.agents);
+        let mut policy = ActorPolicy::new(actor.clone(), input_mask(&spec.obs, cfg.observation));
+        let calibration = (calibration_episodes, cfg.seed ^ CALIBRATION_SALT);
+        let (_, histories) = figures::float_episodes(
+            spec,
+            &mut policy,
+            calibration,
+            SAMPLE_HISTORIES,
+            &quiet.paper("calibrate", spec, calibration.0)?,
+        )?;
+        let image = quantize_actor(&actor, &spec, &histories, true)?;
+        let kilobot = KilobotConfig {
+            episode_steps: u32::try_from(spec.horizon)?,
+            ..KilobotConfig::default()
+        };
+        let figures = figures::kilobot_episodes(
+            &image,
+            &kilobot,
+            spec,
+            (episodes, selection_seed),
+            &quiet.kilobot(episodes, kilobot.episode_steps)?,
+        )?;
+        trials.push(CandidateTrial {
+            episode: *episode,
+            checkpoint: path.clone(),
+            run_eval: state.evals.last().map_or(f64::NAN, |r| r.eval.headline()),
+            kilobot_return: figures.mean_return,
+        });
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    let chosen = best_trial(&trials).expect("at least one candidate");
+    Ok(Some(Selection {
+        episodes,
+        seed: selection_seed,
+        trials,
+        chosen,
+    }))
+}
