@@ -111,8 +111,8 @@ fn graph_6_firmware_in_the_kilobot_world_keeps_its_level() {
     let config = sim_harness::kilobot::KilobotConfig::default();
     let report =
         sim_harness::kilobot::evaluate(&bytes, &config, TaskKind::Graph, 6, 3, 11).expect("runs");
-    // Measured when shipped: 1544.5 (3 episodes, seed 11; the previous graph-6 image scored
-    // 468); a random image scores about 0.
+    // Measured when shipped: 1618.6 (3 episodes, seed 11; the image before bias correction
+    // 1544.5, the previous graph-6 policy 468); a random image scores about 0.
     assert!(
         report.mean_return >= 1200.0,
         "return {}",
@@ -121,20 +121,24 @@ fn graph_6_firmware_in_the_kilobot_world_keeps_its_level() {
     assert_eq!(report.truncated_episodes, 0);
 }
 
-/// The default run's robot-stage policy (`train`'s fine-tuning in the Kilobot model): as
-/// firmware in the default Kilobot world it keeps most of its float paper-world return.
+/// The default run's robot-stage policy (`train`'s fine-tuning in the Kilobot model, then the
+/// candidate that did best as firmware in the Kilobot world on validation episodes): as
+/// firmware in the default Kilobot world it scores at least its float paper-world return's
+/// 95 % (the export issue's goal).
 #[test]
 fn graph_4_robot_firmware_keeps_its_paper_world_return_in_the_kilobot_world() {
     let float = float_with_int8_within_5_percent("graph-4-robot", 4);
     let bytes = std::fs::read(shipped("graph-4-robot.kpol")).unwrap();
     let config = sim_harness::kilobot::KilobotConfig::default();
     let report =
-        sim_harness::kilobot::evaluate(&bytes, &config, TaskKind::Graph, 4, 3, 11).expect("runs");
-    // Measured when shipped: float 1392.6 (30 episodes, seed 11), firmware 1353.9 (3 Kilobot
-    // episodes, seed 11): 97 %; on 100 Kilobot episodes 93.1 % (the issue asks for 95 %). The
-    // paper-world policy it was tuned from scores about 30 % there.
+        sim_harness::kilobot::evaluate(&bytes, &config, TaskKind::Graph, 4, 10, 11).expect("runs");
+    // Measured when shipped: float 1227.1 (30 episodes, seed 11), firmware 1310.5 (10 Kilobot
+    // episodes, seed 11): 107 %; the export's 100 Kilobot episodes gave 117.9 % of its 500
+    // paper-world episodes. The previous image (the stage's best evaluation in the model,
+    // no selection) scored 1225.4 on these 10 episodes; the paper-world policy it was tuned
+    // from scores about 30 % there.
     assert!(
-        report.mean_return >= 0.85 * float.mean_return && report.mean_return >= 1100.0,
+        report.mean_return >= 0.95 * float.mean_return && report.mean_return >= 1150.0,
         "Kilobot world {} vs float paper world {}",
         report.mean_return,
         float.mean_return
@@ -159,14 +163,14 @@ fn graph_3_firmware_in_the_kilobot_world_keeps_its_level() {
     let config = sim_harness::kilobot::KilobotConfig::default();
     let report =
         sim_harness::kilobot::evaluate(&bytes, &config, TaskKind::Graph, 3, 3, 11).expect("runs");
-    // Measured when shipped: 383 (3 episodes, seed 11).
+    // Measured when shipped: 526.8 (3 episodes, seed 11; 383 before bias correction).
     assert!(report.mean_return >= 290.0, "return {}", report.mean_return);
 }
 
 #[test]
 fn localization_int8_stays_within_5_percent_of_float_and_keeps_its_level() {
     let float = float_with_int8_within_5_percent("localization", 8);
-    // Measured when shipped: 99.2 % localized at the end (float), 97.1 % (int8).
+    // Measured when shipped: 99.2 % localized at the end (float), 97.5 % (int8).
     let end = float.localized_fraction_at_end.unwrap();
     assert!(end >= 0.9, "localization: {end} localized at the end");
 }
@@ -177,7 +181,8 @@ fn localization_firmware_in_the_kilobot_world_keeps_its_level() {
     let config = sim_harness::kilobot::KilobotConfig::default();
     let report = sim_harness::kilobot::evaluate(&bytes, &config, TaskKind::Localization, 8, 3, 11)
         .expect("runs");
-    // Measured when shipped: 62.5 % localized at the end, return 1788 (3 episodes, seed 11).
+    // Measured when shipped: 54.2 % localized at the end, return 1596 (3 episodes, seed 11; 62.5 %
+    // and 1788 before bias correction).
     let end = report.localized_fraction_at_end.unwrap();
     assert!(end >= 0.45, "{end} localized at the end");
 }
