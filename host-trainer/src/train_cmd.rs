@@ -132,6 +132,8 @@ pub struct RobotStageReport {
 
 /// The robot stage's folder inside a run.
 pub const ROBOT_STAGE_DIR: &str = "robot";
+/// The record of the robot stage's selection (a [`Selection`], JSON) in its folder.
+pub const SELECTION_FILE: &str = "selection.json";
 
 /// Runs the robot stage of `outcome`'s run (trained with `cfg`) if it has one, resuming it
 /// when its folder already holds a checkpoint, as after a kill.
@@ -140,11 +142,7 @@ pub fn robot_stage(
     cfg: &TrainConfig,
     progress: bool,
 ) -> anyhow::Result<Option<TrainOutcome>> {
-    let best = if outcome.best_checkpoint.exists() {
-        outcome.best_checkpoint.clone()
-    } else {
-        outcome.checkpoint.clone()
-    };
+    let best = stage_start(outcome);
     let Some(config) = cfg.robot_stage(&best) else {
         return Ok(None);
     };
@@ -165,6 +163,16 @@ pub fn robot_stage(
         progress,
     })
     .map(Some)
+}
+
+/// Where the robot stage of `outcome`'s run starts: its best checkpoint, or its final one
+/// when it has none.
+fn stage_start(outcome: &TrainOutcome) -> PathBuf {
+    if outcome.best_checkpoint.exists() {
+        outcome.best_checkpoint.clone()
+    } else {
+        outcome.checkpoint.clone()
+    }
 }
 
 /// Exports `source`, or else the run's best checkpoint (`best.safetensors`, or the final
@@ -291,12 +299,11 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<TrainOutcome> {
                     DEFAULT_SELECTION_EPISODES,
                 )
             };
-            select_for_robot(
-                &checkpoint::candidates(&r.run_dir)?,
-                opts.config.seed,
-                counts,
-                opts.progress,
-            )?
+            // The stage's starting point competes too (as episode 0): when fine-tuning does not
+            // help on the robot, the paper-world policy stays.
+            let mut candidates = vec![(0, stage_start(&outcome))];
+            candidates.extend(checkpoint::candidates(&r.run_dir)?);
+            select_for_robot(&candidates, opts.config.seed, counts, opts.progress)?
         }
         _ => None,
     };
@@ -308,6 +315,12 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<TrainOutcome> {
             run_dir: outcome.run_dir.clone(),
             ..r.clone()
         });
+        if let (Some(s), Some(r)) = (&selection, &robot) {
+            crate::train::checkpoint::write_atomic(
+                &r.run_dir.join(SELECTION_FILE),
+                serde_json::to_string_pretty(s)?.as_bytes(),
+            )?;
+        }
         let source = selection.as_ref().map(|s| s.choice().checkpoint.clone());
         Some(export_run(
             last.as_ref().unwrap_or(&outcome),

@@ -90,7 +90,7 @@ fn train_then_eval_float_int8_and_baselines() {
         "{robot_cfg}"
     );
     // It kept candidate checkpoints and exported the one that did best as firmware in the
-    // Kilobot world.
+    // Kilobot world (here, with 2 episodes of training, any of them may).
     let selection = &stage["selection"];
     let trials = selection["trials"]
         .as_array()
@@ -101,13 +101,22 @@ fn train_then_eval_float_int8_and_baselines() {
         .map(|t| t["kilobot_return"].as_f64().unwrap())
         .fold(f64::NEG_INFINITY, f64::max);
     assert_eq!(chosen["kilobot_return"].as_f64(), Some(best));
+    // The stage's starting point competes as episode 0, then the stage's own candidates.
+    assert_eq!(trials[0]["episode"], 0);
+    let start = trials[0]["checkpoint"].as_str().unwrap();
+    assert!(start.ends_with("run/best.safetensors"), "{start}");
+    assert!(trials.len() >= 2, "{trials:?}");
+    for t in &trials[1..] {
+        let file = t["checkpoint"].as_str().unwrap();
+        assert!(file.contains("robot/candidates/episode-"), "{file}");
+    }
     let chosen_file = chosen["checkpoint"].as_str().unwrap();
-    assert!(
-        chosen_file.contains("robot/candidates/episode-"),
-        "{chosen_file}"
-    );
     let manifest = std::fs::read_to_string(run_dir.join("policy.manifest.json")).unwrap();
     assert!(manifest.contains(chosen_file), "{manifest}");
+    let saved: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(robot_dir.join("selection.json")).unwrap())
+            .unwrap();
+    assert_eq!(&saved, selection);
     let kpol_bytes = std::fs::read(run_dir.join("policy.kpol")).unwrap();
     assert_eq!(report["export"]["image"]["bytes"], kpol_bytes.len());
     // ...and wrote its report: the run's curve, cross-evaluation and the image's robustness.

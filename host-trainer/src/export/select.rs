@@ -29,11 +29,12 @@ pub const DEFAULT_SELECTION_EPISODES: usize = 100;
 /// One candidate of the selection.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct CandidateTrial {
-    /// The evaluation it was saved at (episodes trained).
+    /// The evaluation it was saved at (episodes trained; 0 for the robot stage's starting
+    /// point, the paper-world run's best checkpoint).
     pub episode: u64,
     /// Its checkpoint.
     pub checkpoint: PathBuf,
-    /// That evaluation's headline figure, in the run's own world.
+    /// That evaluation's headline figure, in the world it was trained in.
     pub run_eval: f64,
     /// Its firmware's mean return on the selection episodes of the Kilobot world.
     pub kilobot_return: f64,
