@@ -209,11 +209,11 @@ pub fn options(args: &TrainArgs) -> anyhow::Result<TrainOptions> {
             || args.critic_input.is_some()
             || args.observation.is_some()
             || args.world.is_some()
-            || args.init_from.is_some()
-            || args.robot_episodes.is_some();
+            || args.init_from.is_some();
         if conflicting && args.out.is_some() {
             return Err(BadInput(
-                "with --resume and --out only --episodes and --minutes may be given".into(),
+                "with --resume and --out only --episodes, --minutes and --robot-episodes may be given"
+                    .into(),
             )
             .into());
         }
@@ -227,6 +227,10 @@ pub fn options(args: &TrainArgs) -> anyhow::Result<TrainOptions> {
         }
         if let Some(m) = args.minutes {
             cfg.minutes = m;
+        }
+        // A finished paper-world run can get a robot stage (or a longer one) afterwards.
+        if let Some(n) = args.robot_episodes {
+            cfg.robot_finetune_episodes = n;
         }
         cfg.validate()?;
         return Ok(TrainOptions {

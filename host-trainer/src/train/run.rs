@@ -180,9 +180,11 @@ impl Run {
             // Where the starting weights came from no longer matters once there is a
             // checkpoint (and a moved run folder moves its robot stage's `init_from`).
             (a.init_from, b.init_from) = (None, None);
+            // The robot stage runs after this run, in its own folder.
+            (a.robot_finetune_episodes, b.robot_finetune_episodes) = (0, 0);
             if a != b {
                 return Err(BadInput(format!(
-                    "{}: the config differs from the checkpoint's (only episodes, minutes and init_from may change on resume)",
+                    "{}: the config differs from the checkpoint's (only episodes, minutes, init_from and robot_finetune_episodes may change on resume)",
                     dir.display()
                 ))
                 .into());

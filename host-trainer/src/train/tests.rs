@@ -378,7 +378,7 @@ fn the_best_trial_is_the_highest_return_and_the_first_of_equals() {
 }
 
 #[test]
-fn a_fine_tuning_run_resumes_after_its_folder_and_starting_point_moved() {
+fn a_run_resumes_after_its_folder_and_starting_point_moved_and_with_a_robot_stage_added() {
     let root = tempfile::tempdir().unwrap();
     let (source, stage, moved) = (
         root.path().join("source"),
@@ -397,6 +397,8 @@ fn a_fine_tuning_run_resumes_after_its_folder_and_starting_point_moved() {
     // As `train --resume` rebuilds the stage's config from the moved run's own folder.
     cfg.init_from = Some(moved.join("elsewhere").join(checkpoint::BEST));
     cfg.episodes = total;
+    // `train --resume --robot-episodes N` adds a robot stage after the run.
+    cfg.robot_finetune_episodes = 7;
     let outcome = train(&opts(&cfg, &moved, true)).unwrap();
     assert_eq!(outcome.last_eval.episode, total as u64);
     // Anything else that differs is still refused.
