@@ -304,9 +304,14 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<TrainOutcome> {
                 )
             };
             // The stage's starting point competes too (as episode 0): when fine-tuning does not
-            // help on the robot, the paper-world policy stays.
-            let mut candidates = vec![(0, stage_start(&outcome))];
-            candidates.extend(checkpoint::candidates(&r.run_dir)?);
+            // help on the robot, the paper-world policy stays. The stage's own evaluation at
+            // episode 0 holds the same actor, when it ranked among the kept ones.
+            let stage = checkpoint::candidates(&r.run_dir)?;
+            let mut candidates = Vec::with_capacity(stage.len() + 1);
+            if stage.first().map(|c| c.0) != Some(0) {
+                candidates.push((0, stage_start(&outcome)));
+            }
+            candidates.extend(stage);
             select_for_robot(&candidates, opts.config.seed, counts, opts.progress)?
         }
         _ => None,

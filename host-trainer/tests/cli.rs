@@ -101,14 +101,19 @@ fn train_then_eval_float_int8_and_baselines() {
         .map(|t| t["kilobot_return"].as_f64().unwrap())
         .fold(f64::NEG_INFINITY, f64::max);
     assert_eq!(chosen["kilobot_return"].as_f64(), Some(best));
-    // The stage's starting point competes as episode 0, then the stage's own candidates.
+    // The stage's starting point competes as episode 0 (the paper run's best checkpoint, or
+    // the stage's own snapshot of it), then the stage's own candidates.
     assert_eq!(trials[0]["episode"], 0);
     let start = trials[0]["checkpoint"].as_str().unwrap();
-    assert!(start.ends_with("run/best.safetensors"), "{start}");
+    assert!(
+        start.ends_with("run/best.safetensors") || start.ends_with("episode-0000000.safetensors"),
+        "{start}"
+    );
     assert!(trials.len() >= 2, "{trials:?}");
     for t in &trials[1..] {
         let file = t["checkpoint"].as_str().unwrap();
         assert!(file.contains("robot/candidates/episode-"), "{file}");
+        assert_ne!(t["episode"], 0, "the start is measured once");
     }
     let chosen_file = chosen["checkpoint"].as_str().unwrap();
     let manifest = std::fs::read_to_string(run_dir.join("policy.manifest.json")).unwrap();
