@@ -108,8 +108,14 @@ pub fn random_report(spec: WorldSpec, episodes: usize, seed: u64) -> anyhow::Res
 
 /// A checkpoint's config and actor.
 pub fn load_checkpoint_actor(path: &Path) -> anyhow::Result<(TrainConfig, Mlp)> {
+    let (state, actor) = load_checkpoint_state_actor(path)?;
+    Ok((state.config, actor))
+}
+
+/// A checkpoint's whole trainer state (config, counters, evaluations) and its actor.
+pub fn load_checkpoint_state_actor(path: &Path) -> anyhow::Result<(checkpoint::TrainState, Mlp)> {
     let (state, bytes) = checkpoint::read(path)?;
-    let cfg = state.config;
+    let cfg = &state.config;
     let spec = cfg.world_spec(cfg.agents);
     let ddpg = cfg.ddpg(spec.state_dim(), spec.input_len());
     let mut actor = Mlp::new(
@@ -117,7 +123,7 @@ pub fn load_checkpoint_actor(path: &Path) -> anyhow::Result<(TrainConfig, Mlp)> 
         &mut Xoshiro256PlusPlus::seed_from_u64(0),
     );
     checkpoint::load_actor(&bytes, &mut actor)?;
-    Ok((cfg, actor))
+    Ok((state, actor))
 }
 
 fn bar(episodes: usize, horizon: usize, show: bool) -> anyhow::Result<ProgressBar> {

@@ -12,8 +12,7 @@
 
 use super::figures::{self, Bars};
 use super::{quantize_actor, world_spec, CALIBRATION_SALT, SAMPLE_HISTORIES};
-use crate::eval_cmd::load_checkpoint_actor;
-use crate::train::checkpoint;
+use crate::eval_cmd::load_checkpoint_state_actor;
 use crate::train::policy::{input_mask, ActorPolicy};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
@@ -69,7 +68,7 @@ pub fn best_trial(trials: &[CandidateTrial]) -> Option<usize> {
 }
 
 /// Measures every candidate of `candidates` (`(episode, checkpoint)`, as
-/// [`checkpoint::candidates`] lists them), each calibrated on `calibration_episodes` paper-world
+/// [`crate::train::checkpoint::candidates`] lists them), each calibrated on `calibration_episodes` paper-world
 /// episodes, on `episodes` Kilobot-world episodes of seed `seed ^ SELECTION_SALT` and picks the
 /// best; `None` when there are no candidates.
 pub fn select_for_robot(
@@ -97,9 +96,9 @@ pub fn select_for_robot(
     let selection_seed = seed ^ SELECTION_SALT;
     let mut trials = Vec::with_capacity(candidates.len());
     for (episode, path) in candidates {
-        let (state, _) = checkpoint::read(path)?;
-        let (cfg, actor) = load_checkpoint_actor(path)?;
-        let spec = world_spec(&cfg, cfg.agents);
+        let (state, actor) = load_checkpoint_state_actor(path)?;
+        let cfg = &state.config;
+        let spec = world_spec(cfg, cfg.agents);
         let mut policy = ActorPolicy::new(actor.clone(), input_mask(&spec.obs, cfg.observation));
         let calibration = (calibration_episodes, cfg.seed ^ CALIBRATION_SALT);
         let (_, histories) = figures::float_episodes(
