@@ -63,7 +63,8 @@ pub struct TrainArgs {
     #[arg(long)]
     pub init_from: Option<PathBuf>,
     /// Episodes of the robot stage after a paper-world run (default: the preset's, 1,000 for
-    /// firmware; 0 skips it).
+    /// firmware; 0 skips it). With `--resume` it adds a stage to a finished run, or lengthens
+    /// its stage.
     #[arg(long)]
     pub robot_episodes: Option<usize>,
     /// Do not export the best checkpoint as a policy image at the end.
