@@ -1,11 +1,10 @@
 //! `train`: resolves the config (preset, then `--config FILE`, then flags), trains, runs the
 //! robot stage (the best checkpoint fine-tuned in the Kilobot model, `RUN/robot/`, when
-//! `robot_finetune_episodes > 0`), exports the final policy into the run directory (after a
-//! robot stage: the stage's candidate checkpoint whose firmware scores best in the Kilobot
-//! world, `export::select`)
+//! `robot_finetune_episodes > 0`), exports the final policy into the run directory
 //! (`policy.kpol`, `policy.hex`, `policy.h`, `policy.manifest.json`, `policy.report.json`:
-//! train → export → firmware in the loop; skip it with `--no-export`), and prints where the run
-//! went.
+//! train → export → firmware in the loop; skip it with `--no-export`; after a robot stage the
+//! policy is its candidate whose firmware scores best in the Kilobot world, `export::select`),
+//! and prints where the run went.
 
 use crate::eval_cmd::load_checkpoint_actor;
 use crate::export::select::{select_for_robot, Selection, DEFAULT_SELECTION_EPISODES};
@@ -143,7 +142,7 @@ pub fn robot_stage(
     cfg: &TrainConfig,
     progress: bool,
 ) -> anyhow::Result<Option<TrainOutcome>> {
-    let best = stage_start(outcome);
+    let best = best_or_final(outcome);
     let Some(config) = cfg.robot_stage(&best) else {
         return Ok(None);
     };
@@ -166,9 +165,9 @@ pub fn robot_stage(
     .map(Some)
 }
 
-/// Where the robot stage of `outcome`'s run starts: its best checkpoint, or its final one
-/// when it has none.
-fn stage_start(outcome: &TrainOutcome) -> PathBuf {
+/// `outcome`'s best checkpoint, or its final one when it has none: where the robot stage
+/// starts, and what `export_run` exports by default.
+fn best_or_final(outcome: &TrainOutcome) -> PathBuf {
     if outcome.best_checkpoint.exists() {
         outcome.best_checkpoint.clone()
     } else {
@@ -184,13 +183,7 @@ pub fn export_run(
     source: Option<PathBuf>,
     progress: bool,
 ) -> anyhow::Result<ExportReport> {
-    let source = source.unwrap_or_else(|| {
-        if outcome.best_checkpoint.exists() {
-            outcome.best_checkpoint.clone()
-        } else {
-            outcome.checkpoint.clone()
-        }
-    });
+    let source = source.unwrap_or_else(|| best_or_final(outcome));
     let (cfg, actor) = load_checkpoint_actor(&source)?;
     let opts = ExportOptions {
         progress,
@@ -310,7 +303,7 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<TrainOutcome> {
             let stage = checkpoint::candidates(&r.run_dir)?;
             let mut candidates = Vec::with_capacity(stage.len() + 1);
             if stage.first().map(|c| c.0) != Some(0) {
-                candidates.push((0, stage_start(&outcome)));
+                candidates.push((0, best_or_final(&outcome)));
             }
             candidates.extend(stage);
             select_for_robot(&candidates, opts.config.seed, counts, opts.progress)?

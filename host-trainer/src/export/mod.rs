@@ -217,6 +217,15 @@ pub fn world_spec(cfg: &TrainConfig, agents: usize) -> WorldSpec {
     }
 }
 
+/// `base` with its episode length set to `spec`'s horizon, so a Kilobot-world return sums over
+/// as many control steps as the paper-world return it is compared with.
+pub fn kilobot_for(base: KilobotConfig, spec: &WorldSpec) -> anyhow::Result<KilobotConfig> {
+    Ok(KilobotConfig {
+        episode_steps: u32::try_from(spec.horizon)?,
+        ..base
+    })
+}
+
 /// Calibrates `actor` on `histories` (`[n][input_len]`, the float inputs) and quantizes it into
 /// image bytes for `spec`'s observation and the paper's action bounds, with the biases
 /// corrected on the same histories when `bias_correction`
@@ -343,8 +352,7 @@ pub fn export(
         &bars.paper("int8", spec, opts.eval_episodes)?,
     )?;
     let action_error = figures::action_error(&mut policy, &view, &held_out)?;
-    let mut kilobot_cfg = opts.kilobot;
-    kilobot_cfg.episode_steps = u32::try_from(spec.horizon)?;
+    let kilobot_cfg = kilobot_for(opts.kilobot, &spec)?;
     let kilobot = match opts.kilobot_episodes {
         0 => None,
         n => Some(figures::kilobot_episodes(

@@ -11,7 +11,7 @@
 //! figures stay unbiased). The highest mean return wins; the earlier candidate among equals.
 
 use super::figures::{self, Bars};
-use super::{quantize_actor, world_spec, CALIBRATION_SALT, SAMPLE_HISTORIES};
+use super::{kilobot_for, quantize_actor, world_spec, CALIBRATION_SALT, SAMPLE_HISTORIES};
 use crate::eval_cmd::load_checkpoint_state_actor;
 use crate::train::policy::{input_mask, ActorPolicy};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -109,10 +109,7 @@ pub fn select_for_robot(
             &quiet.paper("calibrate", spec, calibration.0)?,
         )?;
         let image = quantize_actor(&actor, &spec, &histories, true)?;
-        let kilobot = KilobotConfig {
-            episode_steps: u32::try_from(spec.horizon)?,
-            ..KilobotConfig::default()
-        };
+        let kilobot = kilobot_for(KilobotConfig::default(), &spec)?;
         let figures = figures::kilobot_episodes(
             &image,
             &kilobot,

@@ -529,8 +529,6 @@ impl Run {
     }
 }
 
-/// Adapts a freshly sampled batch to the run: masks the histories for the no-communication
-/// baseline and, for the non-guided critic, replaces the states by the concatenated histories.
 /// TD3's target smoothing noise: `clip(N(0, sd·range), ±2·sd·range)` per target action.
 fn draw_target_noise(
     batch: &mut Batch,
@@ -546,6 +544,8 @@ fn draw_target_noise(
     }
 }
 
+/// Adapts a freshly sampled batch to the run: masks the histories for the no-communication
+/// baseline and, for the non-guided critic, replaces the states by the concatenated histories.
 fn prepare_batch(batch: &mut Batch, mask: Option<&[f32]>, histories: bool) {
     if let Some(mask) = mask {
         apply_mask(&mut batch.h, mask);
