@@ -10,7 +10,7 @@ use crate::frame::{build_frame, TargetSense};
 use crate::hal::{Led, MotorCommand};
 use crate::histogram::{mm_to_q8, HistogramSpec, MAX_BINS};
 use crate::history::History;
-use crate::inference::{forward, ActionQ, Scratch, WeightStore};
+use crate::inference::{ActionQ, Actor, Int8Network, Scratch, WeightStore};
 use crate::message::{KiloMessage, Payload, FLAG_LOCALIZED, FLAG_SEES_TARGET, FLAG_TARGET_BEACON};
 use crate::motion::{MotionConfig, MotorSchedule};
 use crate::neighbours::NeighbourTable;
@@ -326,6 +326,12 @@ impl<S: WeightStore, const N: usize, const HIST: usize, const W: usize> Controll
     /// Advances to `now` (kilo_ticks): runs a control step when the last schedule is over,
     /// and returns what the motors and LED should do.
     pub fn step(&mut self, now: u32) -> MotorCommand {
+        self.step_with(now, &mut Int8Network)
+    }
+
+    /// [`step`](Self::step) with `actor` in place of the image's int8 network (a host running
+    /// a reference policy inside the firmware; the robot uses `step`).
+    pub fn step_with<A: Actor<S>>(&mut self, now: u32, actor: &mut A) -> MotorCommand {
         self.now = now;
         if self.policy().is_none() {
             return MotorCommand {
@@ -344,7 +350,7 @@ impl<S: WeightStore, const N: usize, const HIST: usize, const W: usize> Controll
             .duration()
             .max(self.config.motion.min_period_ticks as u32);
         if elapsed >= period {
-            self.control_step();
+            self.control_step(actor);
             self.schedule_start = Some(now);
         }
         let elapsed = now.wrapping_sub(self.schedule_start.unwrap_or(now));
@@ -385,7 +391,7 @@ impl<S: WeightStore, const N: usize, const HIST: usize, const W: usize> Controll
         }
     }
 
-    fn control_step(&mut self) {
+    fn control_step<A: Actor<S>>(&mut self, actor: &mut A) {
         self.neighbours
             .expire(self.now, self.config.neighbour_max_age);
         let Slot::Loaded(Some(view)) = &self.policy else {
@@ -430,7 +436,7 @@ impl<S: WeightStore, const N: usize, const HIST: usize, const W: usize> Controll
             self.history.next_frame_mut(),
         );
         self.history.advance();
-        self.action = forward(view, self.history.as_slices(), &mut self.scratch);
+        self.action = actor.act(view, self.history.as_slices(), &mut self.scratch);
         self.schedule = MotorSchedule::plan(self.action, &self.config.motion);
         self.steps = self.steps.wrapping_add(1);
     }

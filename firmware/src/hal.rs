@@ -1,7 +1,7 @@
 //! The hardware boundary. The robot binary implements [`Hal`] over registers and kilolib; the
 //! harness implements it over its simulated world. Logic above it is the same for both.
 
-use crate::inference::WeightStore;
+use crate::inference::{Actor, Int8Network, WeightStore};
 use crate::message::KiloMessage;
 use crate::{Controller, ControllerConfig};
 
@@ -84,8 +84,14 @@ impl<H: Hal, S: WeightStore, const N: usize, const HIST: usize, const W: usize>
 
     /// One pass of the main loop: read the clock, step, drive the hardware.
     pub fn tick(&mut self) -> MotorCommand {
+        self.tick_with(&mut Int8Network)
+    }
+
+    /// [`tick`](Self::tick) with `actor` in place of the image's int8 network (see
+    /// [`Controller::step_with`]).
+    pub fn tick_with<A: Actor<S>>(&mut self, actor: &mut A) -> MotorCommand {
         let now = self.hal.ticks();
-        let cmd = self.controller.step(now);
+        let cmd = self.controller.step_with(now, actor);
         self.hal.set_motors(cmd.left, cmd.right);
         self.hal.set_led(cmd.led);
         if self.controller.take_outgoing_changed() {

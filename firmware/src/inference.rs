@@ -232,6 +232,39 @@ fn run_layer<S: WeightStore>(store: &S, layer: &LayerRef<'_>, x: (&[i8], &[i8]),
     }
 }
 
+/// What turns a robot's history into its action.
+///
+/// The robot runs [`Int8Network`], the image's own int8 network. A host can put a reference
+/// implementation in its place (the simulation harness runs the float checkpoint this way)
+/// while the neighbour table, histogram, history and motor schedule around it stay the
+/// firmware's: the difference between the two is then the network's alone.
+pub trait Actor<S> {
+    /// The action for `history` (oldest frame first, as two slices that concatenate) under
+    /// the image `view`; `scratch` is the controller's activation buffer, free to use.
+    fn act<const W: usize>(
+        &mut self,
+        view: &PolicyView<S>,
+        history: (&[i8], &[i8]),
+        scratch: &mut Scratch<W>,
+    ) -> ActionQ;
+}
+
+/// The image's int8 network ([`forward`]): the robot's actor.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Int8Network;
+
+impl<S: WeightStore> Actor<S> for Int8Network {
+    #[inline(always)]
+    fn act<const W: usize>(
+        &mut self,
+        view: &PolicyView<S>,
+        history: (&[i8], &[i8]),
+        scratch: &mut Scratch<W>,
+    ) -> ActionQ {
+        forward(view, history, scratch)
+    }
+}
+
 /// Runs the network on `input` (the history, oldest first, as two slices that concatenate) and
 /// returns the action clamped to its bounds.
 ///

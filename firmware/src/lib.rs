@@ -29,5 +29,5 @@ pub mod neighbours;
 
 pub use controller::{Controller, ControllerConfig, Fault, Status};
 pub use hal::{Hal, Led, MotorCommand, Robot};
-pub use inference::{ActionQ, WeightStore};
+pub use inference::{ActionQ, Actor, Int8Network, WeightStore};
 pub use policy_format;

@@ -123,3 +123,98 @@ fn evaluation_refuses_bad_images_and_wrong_tasks() {
     let err = evaluate(&graph, &config, TaskKind::Localization, 3, 1, 0).unwrap_err();
     assert!(matches!(err, EvalError::TaskMismatch { .. }));
 }
+
+/// A float network standing in for the int8 one (`World::use_float_actor`): every robot's
+/// action is then the float network's on the history its firmware built, and the episode is
+/// reproducible; without it, the int8 network's. Both act on the same firmware history.
+#[test]
+fn a_float_actor_acts_on_the_firmware_history_in_place_of_the_int8_network() {
+    use firmware::inference::{forward, Scratch};
+    use policy_format::quant::{dequantize_input, float_action, random_mlp};
+    use policy_format::{ObservationSpec, PolicyView};
+    use sim_harness::kilobot::image::image_from_mlp;
+
+    let obs = ObservationSpec::paper(TaskKind::Graph);
+    let mlp = random_mlp(&obs, &[24, 16], 5);
+    let bytes = image_from_mlp(&mlp, TaskKind::Graph, 5).unwrap();
+    let image = SharedImage::new(&bytes);
+    let view = PolicyView::parse(bytes.as_slice()).unwrap();
+    let meta = view.meta().clone();
+    let config = small_world_config();
+    let mut differs = false;
+    for float in [false, true] {
+        let mut world = World::new(&image, &config, TaskKind::Graph, 6, 9).unwrap();
+        if float {
+            world.use_float_actor(mlp.clone()).unwrap();
+        }
+        assert_eq!(world.runs_float_actor(), float);
+        let mut scratch = Scratch::<64>::new();
+        for _ in 0..600 {
+            world.tick();
+            for r in world.robots() {
+                let c = &r.firmware.controller;
+                let history = c.history().unwrap();
+                let (older, newer) = history.as_slices();
+                let q: Vec<i8> = older.iter().chain(newer).copied().collect();
+                let x = dequantize_input(&meta.obs, &meta.action, &q);
+                let [a_r, a_phi] = float_action(&mlp, &meta.action, &x);
+                let float_q = firmware::ActionQ::from_real(a_r, a_phi, &meta.action);
+                let int8_q = forward(&view, (older, newer), &mut scratch);
+                if c.control_steps() == 0 {
+                    continue;
+                }
+                let expected = if float { float_q } else { int8_q };
+                assert_eq!(c.action(), expected, "float actor: {float}");
+                differs |= float_q != int8_q;
+            }
+        }
+    }
+    assert!(differs, "the float and int8 networks never disagreed");
+}
+
+#[test]
+fn float_evaluation_is_reproducible_and_refuses_a_network_that_does_not_fit() {
+    use policy_format::quant::random_mlp;
+    use policy_format::ObservationSpec;
+    use sim_harness::kilobot::image::image_from_mlp;
+    use sim_harness::kilobot::{evaluate_acting, Acting};
+
+    let obs = ObservationSpec::paper(TaskKind::Graph);
+    let mlp = random_mlp(&obs, &[24, 16], 6);
+    let bytes = image_from_mlp(&mlp, TaskKind::Graph, 6).unwrap();
+    let mut config = small_world_config();
+    config.episode_steps = 40;
+    let run = (4, 2, 3);
+    let float = |mlp| {
+        evaluate_acting(
+            &bytes,
+            Acting::Float(mlp),
+            &config,
+            TaskKind::Graph,
+            run,
+            &mut (),
+        )
+    };
+    let (a, _) = float(&mlp).unwrap();
+    let (b, _) = float(&mlp).unwrap();
+    assert_eq!(a, b);
+    let (int8, _) = evaluate_acting(
+        &bytes,
+        Acting::Firmware,
+        &config,
+        TaskKind::Graph,
+        run,
+        &mut (),
+    )
+    .unwrap();
+    assert_eq!(
+        int8,
+        evaluate(&bytes, &config, TaskKind::Graph, 4, 2, 3).unwrap()
+    );
+    let mut other_task = mlp.clone();
+    other_task.layers[0].inputs += 30;
+    match float(&other_task) {
+        Err(EvalError::Actor(e)) => assert!(e.contains("inputs"), "{e}"),
+        other => panic!("expected an actor error, got {other:?}"),
+    }
+}

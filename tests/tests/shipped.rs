@@ -1,8 +1,9 @@
 //! Regression tests of the shipped artifacts in `policies/` (produced by the commands in the
 //! README, "Shipped policies"): each image decodes and matches its manifest and float
-//! checkpoint, the int8 firmware path stays within 5 % of the float policy in the paper world,
-//! and each policy keeps at least the level it was measured at when it was shipped (fixed
-//! seeds; the floors are those measurements less a margin, not the trainer issue's goals,
+//! checkpoint, the int8 path stays within 5 % of the float policy in the paper world and, as
+//! firmware in the loop, in the Kilobot world (the float checkpoint in the int8 network's
+//! place on the same episodes), and each policy keeps at least the level it was measured at
+//! when it was shipped (fixed seeds; the floors are those measurements less a margin, not the trainer issue's goals,
 //! which these policies do not all reach: see the README).
 
 use host_trainer::eval_cmd::{evaluate, EvalArgs};
@@ -54,6 +55,42 @@ fn float_with_int8_within_5_percent(
     float
 }
 
+/// Kilobot-world episodes the firmware-in-the-loop comparisons run (seed 11): at 100, the
+/// paired int8 − float difference has a standard error of about 2.5 % of the return.
+const KILOBOT_EPISODES: usize = 100;
+
+/// The shipped image `stem` as firmware on every robot of the default Kilobot world, and the
+/// same episodes with its float checkpoint in the int8 network's place (the rest of the
+/// firmware unchanged); asserts the firmware's return is within 5 % of the float one.
+fn kilobot_firmware_within_5_percent_of_float(
+    stem: &str,
+    task: TaskKind,
+    agents: usize,
+) -> sim_harness::kilobot::EvalReport {
+    use sim_harness::kilobot::{evaluate_acting, Acting, KilobotConfig};
+    let bytes = std::fs::read(shipped(&format!("{stem}.kpol"))).expect("image");
+    let checkpoint = shipped(&format!("{stem}.safetensors"));
+    let (_, actor) =
+        host_trainer::eval_cmd::load_checkpoint_actor(&checkpoint).expect("checkpoint");
+    let mlp = actor.to_float_mlp();
+    let config = KilobotConfig::default();
+    let run = (agents, KILOBOT_EPISODES, 11);
+    let kilobot =
+        |acting| evaluate_acting(&bytes, acting, &config, task, run, &mut ()).expect("runs");
+    let (int8, _) = kilobot(Acting::Firmware);
+    let (float, _) = kilobot(Acting::Float(&mlp));
+    let ratio = int8.mean_return / float.mean_return;
+    assert!(
+        (0.95..=1.05).contains(&ratio),
+        "{stem} in the Kilobot world: firmware {} vs float {} ({:.1} %)",
+        int8.mean_return,
+        float.mean_return,
+        100.0 * ratio
+    );
+    assert_eq!(int8.truncated_episodes, 0, "{stem}");
+    int8
+}
+
 fn manifest(name: &str) -> serde_json::Value {
     let text = std::fs::read_to_string(shipped(name)).expect("manifest");
     serde_json::from_str(&text).expect("manifest is JSON")
@@ -101,24 +138,22 @@ fn graph_6_int8_stays_within_5_percent_of_float_and_keeps_its_level() {
 }
 
 /// The graph-6 image as firmware on every robot of the default Kilobot world (IR loss,
-/// distance and motor noise, bodies, walls). The issue asks for 95 % of the float policy's
-/// paper-world return; the shipped policy reaches about 58 % of it (100 episodes; the
-/// README's "Training for the robot" explains the gap), so this holds the level it was
-/// shipped at.
+/// distance and motor noise, bodies, walls) stays within 5 % of its float checkpoint run in
+/// the int8 network's place on the same episodes, and keeps its level. Against the float
+/// policy's paper-world return it reaches about 58 %; the float policy itself reaches about
+/// 60 % in the Kilobot world, so that gap is the policy's sim-to-real gap, not the
+/// firmware's (the README's "Training for the robot").
 #[test]
-fn graph_6_firmware_in_the_kilobot_world_keeps_its_level() {
-    let bytes = std::fs::read(shipped("graph-6.kpol")).unwrap();
-    let config = sim_harness::kilobot::KilobotConfig::default();
-    let report =
-        sim_harness::kilobot::evaluate(&bytes, &config, TaskKind::Graph, 6, 3, 11).expect("runs");
-    // Measured when shipped: 1618.6 (3 episodes, seed 11; the image before bias correction
-    // 1544.5, the previous graph-6 policy 468); a random image scores about 0.
+fn graph_6_firmware_in_the_kilobot_world_stays_within_5_percent_of_float() {
+    let report = kilobot_firmware_within_5_percent_of_float("graph-6", TaskKind::Graph, 6);
+    // Measured when shipped: firmware 1510.9, float 1551.0 (97.4 %; over 600 episodes from
+    // four seeds 97.4 %, batches of 100–200 between 93 % and 102 %); a random image scores
+    // about 0.
     assert!(
-        report.mean_return >= 1200.0,
+        report.mean_return >= 1300.0,
         "return {}",
         report.mean_return
     );
-    assert_eq!(report.truncated_episodes, 0);
 }
 
 /// The default run's robot-stage policy (`train`'s fine-tuning in the Kilobot model, then the
@@ -128,15 +163,11 @@ fn graph_6_firmware_in_the_kilobot_world_keeps_its_level() {
 #[test]
 fn graph_4_robot_firmware_keeps_its_paper_world_return_in_the_kilobot_world() {
     let float = float_with_int8_within_5_percent("graph-4-robot", 4);
-    let bytes = std::fs::read(shipped("graph-4-robot.kpol")).unwrap();
-    let config = sim_harness::kilobot::KilobotConfig::default();
-    let report =
-        sim_harness::kilobot::evaluate(&bytes, &config, TaskKind::Graph, 4, 10, 11).expect("runs");
-    // Measured when shipped: float 1227.1 (30 episodes, seed 11), firmware 1310.5 (10 Kilobot
-    // episodes, seed 11): 107 %; the export's 100 Kilobot episodes gave 117.9 % of its 500
-    // paper-world episodes. The previous image (the stage's best evaluation in the model,
-    // no selection) scored 1225.4 on these 10 episodes; the paper-world policy it was tuned
-    // from scores about 30 % there.
+    let report = kilobot_firmware_within_5_percent_of_float("graph-4-robot", TaskKind::Graph, 4);
+    // Measured when shipped: float 1227.1 (30 episodes, seed 11); in the Kilobot world
+    // firmware 1365.4 and float 1336.8 (100 episodes, seed 11): 111 % of the paper-world
+    // float; the export's 100 Kilobot episodes gave 117.9 % of its 500 paper-world episodes.
+    // The paper-world policy it was tuned from scores about 30 % there.
     assert!(
         report.mean_return >= 0.95 * float.mean_return && report.mean_return >= 1150.0,
         "Kilobot world {} vs float paper world {}",
@@ -158,13 +189,10 @@ fn graph_3_int8_stays_within_5_percent_of_float_and_keeps_its_level() {
 }
 
 #[test]
-fn graph_3_firmware_in_the_kilobot_world_keeps_its_level() {
-    let bytes = std::fs::read(shipped("graph-3.kpol")).unwrap();
-    let config = sim_harness::kilobot::KilobotConfig::default();
-    let report =
-        sim_harness::kilobot::evaluate(&bytes, &config, TaskKind::Graph, 3, 3, 11).expect("runs");
-    // Measured when shipped: 526.8 (3 episodes, seed 11; 383 before bias correction).
-    assert!(report.mean_return >= 290.0, "return {}", report.mean_return);
+fn graph_3_firmware_in_the_kilobot_world_stays_within_5_percent_of_float() {
+    let report = kilobot_firmware_within_5_percent_of_float("graph-3", TaskKind::Graph, 3);
+    // Measured when shipped: firmware 402.2, float 417.6 (100 episodes, seed 11: 96.3 %).
+    assert!(report.mean_return >= 320.0, "return {}", report.mean_return);
 }
 
 #[test]
@@ -176,13 +204,10 @@ fn localization_int8_stays_within_5_percent_of_float_and_keeps_its_level() {
 }
 
 #[test]
-fn localization_firmware_in_the_kilobot_world_keeps_its_level() {
-    let bytes = std::fs::read(shipped("localization.kpol")).unwrap();
-    let config = sim_harness::kilobot::KilobotConfig::default();
-    let report = sim_harness::kilobot::evaluate(&bytes, &config, TaskKind::Localization, 8, 3, 11)
-        .expect("runs");
-    // Measured when shipped: 54.2 % localized at the end, return 1596 (3 episodes, seed 11; 62.5 %
-    // and 1788 before bias correction).
+fn localization_firmware_in_the_kilobot_world_stays_within_5_percent_of_float() {
+    let report =
+        kilobot_firmware_within_5_percent_of_float("localization", TaskKind::Localization, 8);
+    // Measured when shipped: firmware 1830.7, float 1854.7 (100 episodes, seed 11: 98.7 %).
     let end = report.localized_fraction_at_end.unwrap();
     assert!(end >= 0.45, "{end} localized at the end");
 }

@@ -266,11 +266,14 @@ fn robustness(o: &mut String, s: &ReportSummary) {
     }
     let _ = writeln!(
         o,
-        "\n## Robustness in the Kilobot world (int8 firmware)\n\nEach image runs as firmware on \
+        "\n## Robustness in the Kilobot world (int8 firmware vs float)\n\nEach image runs as firmware on \
          every robot of the Kilobot world; one factor at a time is changed from the default \
          (IR loss 5 %, distance σ 3 mm at the edge of the range, motor noise low = the \
-         default model, walled box). \"float\" and \"int8\" are the checkpoint and the image in \
-         the paper world (torus, exact distances) on the same number of control steps.\n"
+         default model, walled box). \"float here\" is the float checkpoint in the int8 \
+         network's place on the same episodes, the rest of the firmware unchanged, so \"int8 of \
+         float here\" is what int8 inference alone costs; \"of float (paper)\" compares with \
+         the checkpoint in the paper world (torus, exact distances) on the same number of \
+         control steps.\n"
     );
     for r in &s.robustness {
         let t = r.task;
@@ -312,6 +315,10 @@ fn robustness(o: &mut String, s: &ReportSummary) {
                     row.factor.into(),
                     row.level.clone(),
                     pm(row.mean_return, row.std_return, 0),
+                    row.float_return.map_or("—".into(), |(m, sd)| pm(m, sd, 0)),
+                    row.float_return.map_or("—".into(), |(m, _)| {
+                        format!("{:.0} %", 100.0 * row.mean_return / m)
+                    }),
                     headline(t, row.headline),
                     {
                         let d = (100.0 * (row.mean_return / default - 1.0)).round();
@@ -334,9 +341,11 @@ fn robustness(o: &mut String, s: &ReportSummary) {
                 "factor",
                 "level",
                 "return ± σ",
+                "float here",
+                "int8 of float here",
                 headline_label(t),
                 "vs default",
-                "of float",
+                "of float (paper)",
                 "collisions/episode",
                 "truncated",
             ],

@@ -333,7 +333,10 @@ pub fn report(opts: &ReportOptions) -> anyhow::Result<ReportSummary> {
         let conditions = robustness::conditions(Default::default()).len() as u64;
         let mut total = 0u64;
         for im in &images {
-            total += conditions
+            // The firmware, and the float checkpoint in its place when known.
+            let actors = 1 + im.checkpoint.is_some() as u64;
+            total += actors
+                * conditions
                 * opts.robustness_episodes as u64
                 * robustness::episode_steps(im)? as u64;
         }

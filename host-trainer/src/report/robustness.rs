@@ -1,7 +1,8 @@
 //! The robustness table: each policy image as int8 firmware on every robot of the Kilobot world
-//! (`sim_harness::kilobot::evaluate_observed`) under one changed factor at a time (IR loss,
-//! distance noise, motor noise, arena boundary), next to the float checkpoint and the int8 image
-//! in the paper world.
+//! (`sim_harness::kilobot::evaluate_acting`) under one changed factor at a time (IR loss,
+//! distance noise, motor noise, arena boundary); under each, the float checkpoint in the int8
+//! network's place on the same episodes (the firmware otherwise unchanged), and next to it all
+//! the float checkpoint and the int8 image in the paper world.
 //!
 //! The images are the `*.kpol` files of a folder (each may have `<stem>.manifest.json` from
 //! `export`, which names the source checkpoint and the agents it was exported for); without
@@ -19,7 +20,7 @@ use policy_format::PolicyView;
 use serde::Serialize;
 use sim_harness::kilobot::eval::check_image;
 use sim_harness::kilobot::{
-    evaluate_observed, Boundary, EpisodeObserver, EpisodeReport, KilobotConfig, World,
+    evaluate_acting, Acting, Boundary, EpisodeObserver, EpisodeReport, KilobotConfig, World,
 };
 use sim_harness::paper::WorldSpec;
 use std::path::{Path, PathBuf};
@@ -199,10 +200,13 @@ pub struct RobustnessRow {
     pub factor: &'static str,
     /// Its level.
     pub level: String,
-    /// Mean return (the paper's reward in world units).
+    /// Mean return of the int8 firmware (the paper's reward in world units).
     pub mean_return: f64,
     /// Its standard deviation over episodes.
     pub std_return: f64,
+    /// The float checkpoint in the int8 network's place, same episodes (mean, σ); absent
+    /// when the checkpoint is not known.
+    pub float_return: Option<(f64, f64)>,
     /// Graph: mean edges over the last 100 control steps; localization: fraction localized
     /// at the end.
     pub headline: f64,
@@ -259,8 +263,9 @@ pub fn episode_steps(image: &PolicyImage) -> anyhow::Result<u32> {
     Ok(u32::try_from(horizon)?)
 }
 
-/// Runs every condition on `image`: `episodes` Kilobot episodes each, and `paper_episodes`
-/// paper-world episodes of the float checkpoint and the int8 image.
+/// Runs every condition on `image`: `episodes` Kilobot episodes each of the firmware and (with
+/// a known checkpoint) of the float checkpoint in its place, and `paper_episodes` paper-world
+/// episodes of the float checkpoint and the int8 image.
 pub fn evaluate(
     image: &PolicyImage,
     (episodes, paper_episodes, seed): (usize, usize, u64),
@@ -299,17 +304,31 @@ pub fn evaluate(
         episode_steps: steps,
         ..KilobotConfig::default()
     };
+    let float_mlp = match &image.checkpoint {
+        Some(c) => Some(load_checkpoint_actor(c)?.1.to_float_mlp()),
+        None => None,
+    };
     let mut rows = Vec::new();
     for c in conditions(base) {
         let run = (image.agents, episodes, seed);
-        let (r, per_episode) =
-            evaluate_observed(&bytes, &c.config, meta.task, run, &mut StepBar(bar))
-                .map_err(|e| anyhow::anyhow!("{}: Kilobot world: {e}", image.image.display()))?;
+        let kilobot = |acting| {
+            evaluate_acting(&bytes, acting, &c.config, meta.task, run, &mut StepBar(bar))
+                .map_err(|e| anyhow::anyhow!("{}: Kilobot world: {e}", image.image.display()))
+        };
+        let (r, per_episode) = kilobot(Acting::Firmware)?;
+        let float_return = match &float_mlp {
+            Some(mlp) => {
+                let (f, _) = kilobot(Acting::Float(mlp))?;
+                Some((f.mean_return, f.std_return))
+            }
+            None => None,
+        };
         rows.push(RobustnessRow {
             factor: c.factor,
             level: c.level,
             mean_return: r.mean_return,
             std_return: r.std_return,
+            float_return,
             headline: headline(task, &per_episode),
             collisions_per_episode: r.collisions as f64 / r.episodes.max(1) as f64,
             truncated_episodes: r.truncated_episodes,

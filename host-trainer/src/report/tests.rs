@@ -382,7 +382,14 @@ fn a_report_on_two_tiny_runs_writes_every_figure_it_references() {
         .robustness
         .iter()
         .all(|r| r.rows.len() == 10 && r.float_paper.is_some()));
+    // Each condition also ran the float checkpoint in the firmware's place.
+    assert!(s
+        .robustness
+        .iter()
+        .flat_map(|r| &r.rows)
+        .all(|row| row.float_return.is_some_and(|(m, _)| m.is_finite())));
     assert!(md.contains("Robustness") && md.contains("Wall-clock"));
+    assert!(md.contains("int8 of float here"), "{md}");
     assert!(s.notes.iter().any(|n| n.contains("no *.kpol images")));
     // Reproducible from the seed: the same evaluations again.
     let again = report(&ReportOptions {

@@ -20,6 +20,7 @@ use super::world::{World, WorldError};
 use crate::rng::{stream, RngCore};
 use firmware::motion::MotorSchedule;
 use firmware::ActionQ;
+use policy_format::quant::FloatMlp;
 use policy_format::{ActionSpec, FormatError, PolicyView, TaskKind};
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -45,6 +46,8 @@ pub enum EvalError {
     World(WorldError),
     /// Zero episodes asked for.
     NoEpisodes,
+    /// The float network cannot stand in for the image's (see [`Acting::Float`]).
+    Actor(String),
 }
 
 impl core::fmt::Display for EvalError {
@@ -57,6 +60,7 @@ impl core::fmt::Display for EvalError {
             ),
             EvalError::World(e) => write!(f, "{e}"),
             EvalError::NoEpisodes => write!(f, "at least one episode is needed"),
+            EvalError::Actor(e) => write!(f, "float actor: {e}"),
         }
     }
 }
@@ -67,6 +71,17 @@ impl From<WorldError> for EvalError {
     fn from(e: WorldError) -> Self {
         EvalError::World(e)
     }
+}
+
+/// What acts on every robot: the image's int8 network, as the robot runs it, or a float
+/// network in its place with the rest of the firmware unchanged ([`super::actor`]).
+#[derive(Debug, Clone, Copy, Default)]
+pub enum Acting<'a> {
+    /// The firmware as it ships.
+    #[default]
+    Firmware,
+    /// The float network (normally the checkpoint the image was exported from).
+    Float(&'a FloatMlp),
 }
 
 /// One episode's figures.
@@ -326,10 +341,29 @@ pub fn run_episode_observed(
     config: &KilobotConfig,
     task: TaskKind,
     agents: usize,
-    (index, seed): (usize, u64),
+    at: (usize, u64),
+    observer: &mut dyn EpisodeObserver,
+) -> Result<EpisodeReport, EvalError> {
+    let run = (agents, at);
+    run_episode_acting(image, Acting::Firmware, bounds, config, task, run, observer)
+}
+
+/// [`run_episode_observed`] with `acting` on the robots.
+pub fn run_episode_acting(
+    image: &SharedImage,
+    acting: Acting<'_>,
+    bounds: &ActionSpec,
+    config: &KilobotConfig,
+    task: TaskKind,
+    (agents, (index, seed)): (usize, (usize, u64)),
     observer: &mut dyn EpisodeObserver,
 ) -> Result<EpisodeReport, EvalError> {
     let mut world = World::new(image, config, task, agents, seed)?;
+    if let Acting::Float(mlp) = acting {
+        world
+            .use_float_actor(mlp.clone())
+            .map_err(EvalError::Actor)?;
+    }
     observer.start(index, seed, &mut world);
     let steps = config.episode_steps;
     let progress = drive_episode(&mut world, bounds, steps, tick_cap(config), observer);
@@ -378,6 +412,20 @@ pub fn evaluate_observed(
     image_bytes: &[u8],
     config: &KilobotConfig,
     task: TaskKind,
+    run: (usize, usize, u64),
+    observer: &mut dyn EpisodeObserver,
+) -> Result<(EvalReport, Vec<EpisodeReport>), EvalError> {
+    evaluate_acting(image_bytes, Acting::Firmware, config, task, run, observer)
+}
+
+/// [`evaluate_observed`] with `acting` on every robot: `Acting::Float(checkpoint)` on the
+/// image exported from it runs the same episodes (same seeds, same world draws) with only the
+/// network changed, so the two returns compare int8 inference with float inside the firmware.
+pub fn evaluate_acting(
+    image_bytes: &[u8],
+    acting: Acting<'_>,
+    config: &KilobotConfig,
+    task: TaskKind,
     (agents, episodes, seed): (usize, usize, u64),
     observer: &mut dyn EpisodeObserver,
 ) -> Result<(EvalReport, Vec<EpisodeReport>), EvalError> {
@@ -389,8 +437,8 @@ pub fn evaluate_observed(
     let reports = (0..episodes)
         .map(|e| {
             let episode_seed = episode_seed(seed, e);
-            let at = (e, episode_seed);
-            run_episode_observed(&image, &bounds, config, task, agents, at, observer)
+            let run = (agents, (e, episode_seed));
+            run_episode_acting(&image, acting, &bounds, config, task, run, observer)
         })
         .collect::<Result<Vec<_>, _>>()?;
     let summary = summarize(&reports, config, task, agents, seed, image_bytes);

@@ -5,7 +5,8 @@
 //! This module owns the realism side of the harness: the world ([`world`]), its pieces
 //! ([`arena`] geometry and collisions, [`motion`] motor model, [`channel`] IR channel, [`hal`]
 //! simulated hardware), its settings and units ([`config`]), and firmware-in-the-loop
-//! evaluation with the paper's reward ([`eval`], entry point [`evaluate`]). It must not
+//! evaluation with the paper's reward ([`eval`], entry point [`evaluate`]), and the float
+//! reference that can stand in for the int8 network ([`actor`]). It must not
 //! re-implement robot logic: histograms, history, inference and motor schedules are the
 //! firmware's, run as they run on a robot.
 //!
@@ -20,6 +21,7 @@
 //! channel, motor traits, per-robot motion noise, per-robot `rand_hard`), in index order, on
 //! one thread: the same seed gives bit-identical results.
 
+pub mod actor;
 pub mod arena;
 #[cfg(feature = "avr")]
 pub mod avr;
@@ -32,6 +34,7 @@ pub mod image;
 pub mod motion;
 pub mod world;
 
+pub use actor::FloatActor;
 pub use arena::{Arena, Body, Point};
 pub use channel::{Channel, ChannelEvent, ChannelEventKind, ChannelStats, Node, Reception};
 pub use config::{
@@ -39,8 +42,8 @@ pub use config::{
     KilobotConfig, MotorModel, Units, BODY_DIAMETER_MM, TICKS_PER_SECOND,
 };
 pub use eval::{
-    evaluate, evaluate_observed, evaluate_with_progress, EpisodeObserver, EpisodeReport, EvalError,
-    EvalReport,
+    evaluate, evaluate_acting, evaluate_observed, evaluate_with_progress, Acting, EpisodeObserver,
+    EpisodeReport, EvalError, EvalReport,
 };
 pub use external::{ExternalFirmware, ExternalOutput, ExternalStats, Mismatch};
 pub use hal::{SharedImage, SimController, SimFirmware, SimHal};

@@ -8,6 +8,7 @@
 //! [`World::tick`] does all five; [`World::step_firmware`] and [`World::step_physics`] split it
 //! so an observer can sample the state the firmware acted on.
 
+use super::actor::FloatActor;
 use super::arena::{Arena, Body, Point};
 use super::channel::{Channel, ChannelStats, Node};
 use super::config::{KilobotConfig, Units, BEACON_ID, BODY_DIAMETER_MM, BODY_RADIUS_MM};
@@ -111,6 +112,7 @@ pub struct World {
     nodes: Vec<Node>,
     bodies: Vec<Body>,
     externals: Externals,
+    float_actor: Option<FloatActor>,
 }
 
 /// The observation spec of an image, or the paper's when the image does not parse (a faulted
@@ -211,6 +213,7 @@ impl World {
             nodes: Vec::with_capacity(emitters),
             bodies: Vec::with_capacity(bodies),
             externals: Externals::new(layout.robots.len()),
+            float_actor: None,
         };
         world.sync_bodies();
         world.update_truth();
@@ -253,7 +256,10 @@ impl World {
         self.nodes = nodes;
         for (i, r) in self.robots.iter_mut().enumerate() {
             r.firmware.hal.now = now;
-            r.command = r.firmware.tick();
+            r.command = match &mut self.float_actor {
+                Some(actor) => r.firmware.tick_with(actor),
+                None => r.firmware.tick(),
+            };
             let hal = &mut r.firmware.hal;
             if let Some((cmd, outgoing)) = self.externals.pass(i, now, &r.command, &hal.outgoing) {
                 // The external firmware drives the body and the radio.
@@ -450,6 +456,25 @@ impl World {
             .map(|r| r.firmware.hal.outgoing)
             .ok_or_else(|| format!("no robot {i}"))?;
         self.externals.attach(i, ext, outgoing)
+    }
+
+    /// Every robot's firmware runs `actor` in place of the image's int8 network from now on
+    /// (see [`super::actor`]). Refused if the robots have no valid image or `actor` does not
+    /// fit it.
+    pub fn use_float_actor(&mut self, mlp: policy_format::quant::FloatMlp) -> Result<(), String> {
+        let meta = self
+            .robots
+            .first()
+            .and_then(|r| r.firmware.controller.policy())
+            .map(|view| view.meta().clone())
+            .ok_or("the robots have no valid policy image")?;
+        self.float_actor = Some(FloatActor::new(mlp, &meta)?);
+        Ok(())
+    }
+
+    /// Whether the robots run a float actor ([`use_float_actor`](Self::use_float_actor)).
+    pub fn runs_float_actor(&self) -> bool {
+        self.float_actor.is_some()
     }
 
     /// Passes, receptions and mismatches of the external robots.

@@ -1,0 +1,137 @@
+//! The float reference in the firmware's place: [`FloatActor`] runs a float network (the
+//! checkpoint an image was exported from) on the history the firmware itself built, through
+//! the firmware's [`Actor`] seam.
+//!
+//! Everything else stays the robot's: the IR channel, neighbour table, histogram, history ring,
+//! action encoding and motor schedule. Two Kilobot-world runs from the same seed, one with the
+//! image's int8 network and one with its float checkpoint, therefore differ by int8 inference
+//! alone; that is the comparison a firmware-in-the-loop regression test wants.
+
+use super::hal::SharedImage;
+use firmware::inference::{Actor, Scratch};
+use firmware::ActionQ;
+use policy_format::quant::{float_action, FloatMlp};
+use policy_format::{ImageMeta, PolicyView};
+
+/// A float network acting on the firmware's history: its input is the int8 frames
+/// dequantized element by element (`q × feature_scale`, what the trainer's actor sees), its
+/// output is clipped to the image's bounds and encoded as the firmware encodes an action.
+#[derive(Debug, Clone)]
+pub struct FloatActor {
+    mlp: FloatMlp,
+    input: Vec<f32>,
+}
+
+impl FloatActor {
+    /// `mlp` for images with `meta`; refused unless it reads the image's input (η frames of
+    /// the image's frame) and writes a 2-element action.
+    pub fn new(mlp: FloatMlp, meta: &ImageMeta) -> Result<Self, String> {
+        let input = meta.obs.input_len();
+        let (Some(first), Some(last)) = (mlp.layers.first(), mlp.layers.last()) else {
+            return Err("the float network has no layers".into());
+        };
+        if first.inputs != input {
+            return Err(format!(
+                "the float network reads {} inputs but the image's history has {input}",
+                first.inputs
+            ));
+        }
+        if last.outputs != 2 {
+            return Err(format!(
+                "the float network writes {} outputs, not the 2 of an action",
+                last.outputs
+            ));
+        }
+        Ok(FloatActor {
+            mlp,
+            input: Vec::with_capacity(input),
+        })
+    }
+
+    /// The network.
+    pub fn mlp(&self) -> &FloatMlp {
+        &self.mlp
+    }
+}
+
+impl Actor<SharedImage> for FloatActor {
+    fn act<const W: usize>(
+        &mut self,
+        view: &PolicyView<SharedImage>,
+        (older, newer): (&[i8], &[i8]),
+        _scratch: &mut Scratch<W>,
+    ) -> ActionQ {
+        let meta = view.meta();
+        self.input.clear();
+        self.input.extend(
+            older
+                .iter()
+                .chain(newer)
+                .enumerate()
+                .map(|(j, &q)| q as f32 * meta.obs.feature_scale(j, &meta.action)),
+        );
+        let [a_r, a_phi] = float_action(&self.mlp, &meta.action, &self.input);
+        ActionQ::from_real(a_r, a_phi, &meta.action)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use firmware::inference::{forward, Int8Network};
+    use policy_format::quant::{dequantize_input, random_mlp};
+    use policy_format::{ObservationSpec, TaskKind};
+
+    fn image_and_mlp() -> (SharedImage, FloatMlp) {
+        let obs = ObservationSpec::paper(TaskKind::Graph);
+        let mlp = random_mlp(&obs, &[32, 16], 7);
+        let bytes = crate::kilobot::image::image_from_mlp(&mlp, TaskKind::Graph, 3).unwrap();
+        (SharedImage::new(&bytes), mlp)
+    }
+
+    #[test]
+    fn refuses_a_network_of_the_wrong_shape() {
+        let (image, mlp) = image_and_mlp();
+        let view = PolicyView::parse(image.clone()).unwrap();
+        let meta = view.meta().clone();
+        assert!(FloatActor::new(mlp.clone(), &meta).is_ok());
+        let mut narrow = mlp.clone();
+        narrow.layers[0].inputs -= 1;
+        let err = FloatActor::new(narrow, &meta).unwrap_err();
+        assert!(err.contains("inputs"), "{err}");
+        let mut wide = mlp.clone();
+        wide.layers.last_mut().unwrap().outputs = 3;
+        assert!(FloatActor::new(wide, &meta)
+            .unwrap_err()
+            .contains("outputs"));
+        assert!(FloatActor::new(FloatMlp { layers: vec![] }, &meta).is_err());
+    }
+
+    /// On the same history the float actor returns the float network's action, encoded, and
+    /// that action is close to the int8 network's (same weights, quantized).
+    #[test]
+    fn acts_as_the_float_network_on_the_dequantized_history() {
+        let (image, mlp) = image_and_mlp();
+        let view = PolicyView::parse(image.clone()).unwrap();
+        let meta = view.meta().clone();
+        let mut actor = FloatActor::new(mlp.clone(), &meta).unwrap();
+        let n = meta.obs.input_len();
+        let mut scratch = Scratch::<64>::new();
+        let mut worst = 0i32;
+        for k in 0..50u32 {
+            let q: Vec<i8> = (0..n)
+                .map(|j| ((j as u32 * 37 + k * 101) % 128) as i8)
+                .collect();
+            let (older, newer) = q.split_at(k as usize % n);
+            let got = actor.act(&view, (older, newer), &mut scratch);
+            let x = dequantize_input(&meta.obs, &meta.action, &q);
+            let [r, phi] = float_action(&mlp, &meta.action, &x);
+            assert_eq!(got, ActionQ::from_real(r, phi, &meta.action));
+            let int8 = Int8Network.act(&view, (older, newer), &mut scratch);
+            assert_eq!(int8, forward(&view, (older, newer), &mut scratch));
+            worst = worst.max((int8.phi as i32 - got.phi as i32).abs());
+        }
+        // A random network's int8 image stays within a few encoding steps of its float.
+        assert!(worst <= 16, "int8 and float differ by {worst} steps");
+    }
+}
