@@ -7,8 +7,9 @@ use crate::train::policy::ActorPolicy;
 use anyhow::Context;
 use firmware::inference::{forward, Scratch};
 use indicatif::{ProgressBar, ProgressStyle};
+use policy_format::quant::FloatMlp;
 use policy_format::PolicyView;
-use sim_harness::kilobot::{evaluate_with_progress, KilobotConfig};
+use sim_harness::kilobot::{evaluate_acting, evaluate_with_progress, Acting, KilobotConfig};
 use sim_harness::paper::{
     run_episodes_i8, run_episodes_spec, EvalReport, WorldSpec, EVAL_BATCH_ENVS,
 };
@@ -55,10 +56,12 @@ impl Bars {
     }
 
     /// A bar over the swarm control steps of `episodes` Kilobot-world episodes.
-    pub fn kilobot(&self, episodes: usize, steps: u32) -> anyhow::Result<ProgressBar> {
+    pub fn kilobot(&self, what: &str, episodes: usize, steps: u32) -> anyhow::Result<ProgressBar> {
         self.bar(
             episodes as u64 * steps as u64,
-            "export kilobot   {bar:30} {pos}/{len} swarm steps [{elapsed_precise}]",
+            &format!(
+                "export {what:<9} {{bar:30}} {{pos}}/{{len}} swarm steps [{{elapsed_precise}}]"
+            ),
         )
     }
 }
@@ -188,4 +191,35 @@ pub fn kilobot_episodes(
     .map_err(|e| anyhow::anyhow!("Kilobot world: {e}"))?;
     bar.finish_and_clear();
     Ok(KilobotFigures::from_report(&report))
+}
+
+/// The float network `mlp` in the int8 network's place on every robot of the Kilobot world,
+/// on the same episodes as [`kilobot_episodes`] (`(mean, σ)` of the return): the firmware's
+/// return over this one is what int8 inference alone costs on the robot.
+pub fn kilobot_float_episodes(
+    image: &[u8],
+    mlp: &FloatMlp,
+    config: &KilobotConfig,
+    spec: WorldSpec,
+    (episodes, seed): (usize, u64),
+    bar: &ProgressBar,
+) -> anyhow::Result<(f64, f64)> {
+    struct Bar<'a>(&'a ProgressBar);
+    impl sim_harness::kilobot::EpisodeObserver for Bar<'_> {
+        fn step(&mut self, _step: u32, _world: &sim_harness::kilobot::World) {
+            self.0.inc(1);
+        }
+    }
+    let run = (spec.agents, episodes, seed);
+    let (report, _) = evaluate_acting(
+        image,
+        Acting::Float(mlp),
+        config,
+        spec.task,
+        run,
+        &mut Bar(bar),
+    )
+    .map_err(|e| anyhow::anyhow!("Kilobot world, float: {e}"))?;
+    bar.finish_and_clear();
+    Ok((report.mean_return, report.std_return))
 }

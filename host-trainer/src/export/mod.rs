@@ -355,13 +355,26 @@ pub fn export(
     let kilobot_cfg = kilobot_for(opts.kilobot, &spec)?;
     let kilobot = match opts.kilobot_episodes {
         0 => None,
-        n => Some(figures::kilobot_episodes(
-            &bytes,
-            &kilobot_cfg,
-            spec,
-            (n, opts.seed),
-            &bars.kilobot(n, kilobot_cfg.episode_steps)?,
-        )?),
+        n => {
+            let mut k = figures::kilobot_episodes(
+                &bytes,
+                &kilobot_cfg,
+                spec,
+                (n, opts.seed),
+                &bars.kilobot("kilobot", n, kilobot_cfg.episode_steps)?,
+            )?;
+            let float = figures::kilobot_float_episodes(
+                &bytes,
+                &actor.to_float_mlp(),
+                &kilobot_cfg,
+                spec,
+                (n, opts.seed),
+                &bars.kilobot("float kb", n, kilobot_cfg.episode_steps)?,
+            )?;
+            k.float_return = Some(float);
+            k.to_float_kilobot = report::ratio(k.mean_return, float.0);
+            Some(k)
+        }
     };
     let calibration = report::CalibrationChoice {
         episodes: chosen_episodes,

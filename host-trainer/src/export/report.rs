@@ -122,6 +122,11 @@ pub struct KilobotFigures {
     pub mm_per_unit: f64,
     /// `mean_return / float paper-world mean return` (absent when that is not positive).
     pub to_float_paper: Option<f64>,
+    /// The float checkpoint in the int8 network's place, same episodes: `(mean, σ)` of the
+    /// return (absent where only the firmware ran, e.g. the robot-stage selection).
+    pub float_return: Option<(f64, f64)>,
+    /// `mean_return / float_return.0`: what int8 inference alone costs on the robot.
+    pub to_float_kilobot: Option<f64>,
 }
 
 impl KilobotFigures {
@@ -142,6 +147,8 @@ impl KilobotFigures {
             arena_side_mm: r.arena_side_mm,
             mm_per_unit: r.mm_per_unit,
             to_float_paper: None,
+            float_return: None,
+            to_float_kilobot: None,
         }
     }
 }
@@ -170,7 +177,8 @@ impl Goal {
     }
 }
 
-fn ratio(value: f64, reference: f64) -> Option<f64> {
+/// `value / reference`, absent unless the reference is positive.
+pub(crate) fn ratio(value: f64, reference: f64) -> Option<f64> {
     (reference > 0.0).then(|| value / reference)
 }
 

@@ -115,7 +115,7 @@ pub fn select_for_robot(
             &kilobot,
             spec,
             (episodes, selection_seed),
-            &quiet.kilobot(episodes, kilobot.episode_steps)?,
+            &quiet.kilobot("select", episodes, kilobot.episode_steps)?,
         )?;
         trials.push(CandidateTrial {
             episode: *episode,

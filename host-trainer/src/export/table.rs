@@ -132,6 +132,16 @@ impl ExportReport {
                     k.mean_episode_seconds
                 ),
             );
+            if let Some((m, sd)) = k.float_return {
+                row(
+                    "Kilobot world return (float)",
+                    format!(
+                        "{m:.2} ± {sd:.2}: the firmware is {} of it (the float checkpoint in \
+                         the int8 network's place, same episodes)",
+                        pct(k.to_float_kilobot)
+                    ),
+                );
+            }
             if let Some(edges) = &k.edges_per_step_at {
                 let mut at: Vec<(u32, f64)> = edges
                     .iter()

@@ -139,6 +139,14 @@ fn export_writes_an_image_and_files_that_agree_with_it() {
     assert!(m["created"].as_str().unwrap().ends_with('Z'));
     assert_eq!(m["export"]["paper_world"]["episodes"], 3);
     assert_eq!(m["export"]["kilobot_world"]["episode_steps"], 10);
+    // The float checkpoint ran in the firmware's place on the same Kilobot episodes.
+    let kilobot = &report.figures.kilobot_world.as_ref().unwrap();
+    let (float_kilobot, _) = kilobot.float_return.unwrap();
+    assert!(float_kilobot.is_finite());
+    assert_eq!(
+        kilobot.to_float_kilobot,
+        (float_kilobot > 0.0).then(|| kilobot.mean_return / float_kilobot)
+    );
     assert_eq!(m["export"]["goals"].as_array().unwrap().len(), 2);
 
     // The report, as written, is the one returned.
