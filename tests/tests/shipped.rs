@@ -99,7 +99,13 @@ fn manifest(name: &str) -> serde_json::Value {
 /// Every shipped image decodes, and its manifest describes exactly these bytes.
 #[test]
 fn shipped_images_decode_and_match_their_manifests() {
-    for stem in ["graph-3", "graph-6", "graph-4-robot", "localization"] {
+    for stem in [
+        "graph-3",
+        "graph-4",
+        "graph-6",
+        "graph-4-robot",
+        "localization",
+    ] {
         let bytes = std::fs::read(shipped(&format!("{stem}.kpol"))).expect("image");
         let view = PolicyView::parse(bytes.as_slice()).expect("valid image");
         let m = manifest(&format!("{stem}.manifest.json"));
@@ -154,6 +160,26 @@ fn graph_6_firmware_in_the_kilobot_world_stays_within_5_percent_of_float() {
         "return {}",
         report.mean_return
     );
+}
+
+/// The default `train`'s paper-world policy (its paper stage's `best.safetensors`, before the
+/// robot stage): the trainer issue's first quality goal, at least 4.0 edges per step over the
+/// last 100 steps on 4 agents (random: about 0.35, at most 6).
+#[test]
+fn graph_4_paper_stage_meets_the_trainer_goal_of_4_edges() {
+    let float = float_with_int8_within_5_percent("graph-4", 4);
+    // Measured when shipped: 5.24 (30 episodes, seed 11; 4.93 on 500 episodes).
+    let edges = float.mean_edges_last_100.unwrap();
+    assert!(edges >= 4.0, "graph-4 on 4 agents: {edges} edges");
+}
+
+#[test]
+fn graph_4_firmware_in_the_kilobot_world_stays_within_5_percent_of_float() {
+    let report = kilobot_firmware_within_5_percent_of_float("graph-4", TaskKind::Graph, 4);
+    // Measured when shipped: firmware 620.0, float 644.2 (100 episodes, seed 11: 96.2 %; the
+    // export's seed 0: 628.1 and 622.4), about 30 % of the paper-world return, which is why
+    // `train` ships the robot stage's policy instead.
+    assert!(report.mean_return >= 450.0, "return {}", report.mean_return);
 }
 
 /// The default run's robot-stage policy (`train`'s fine-tuning in the Kilobot model, then the
