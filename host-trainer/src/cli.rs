@@ -5,6 +5,7 @@ use crate::bench_env::{self, BenchEnvArgs};
 use crate::bench_update::{self, BenchUpdateArgs};
 use crate::eval_cmd::{self, EvalArgs};
 use crate::export_cmd::{self, ExportArgs};
+use crate::fitl_cmd::{self, FitlArgs};
 use crate::inspect_cmd::{self, InspectArgs};
 use crate::report_cmd::{self, ReportArgs};
 use crate::sweep_cmd::{self, SweepArgs};
@@ -39,6 +40,9 @@ pub enum Command {
     Report(ReportArgs),
     /// Train every run of a TOML grid (the paper's evaluation), resumably, N at once.
     Sweep(SweepArgs),
+    /// Firmware in the loop against float: the image as firmware in the Kilobot world vs its
+    /// float checkpoint in the int8 network's place, same episodes; exit 1 past --max-loss.
+    Fitl(FitlArgs),
 }
 
 /// Runs one parsed command line.
@@ -52,5 +56,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::BenchEnv(args) => bench_env::run(&args),
         Command::Report(args) => report_cmd::run(&args).map(|_| ()),
         Command::Sweep(args) => sweep_cmd::run(&args),
+        Command::Fitl(args) => fitl_cmd::run(&args).map(|_| ()),
     }
 }

@@ -5,8 +5,9 @@
 //! ([`train`]; `train_cmd` adds the robot stage: fine-tuning in the paper world's Kilobot
 //! model), evaluation of checkpoints, policy images and baselines ([`eval_cmd`]), export of
 //! a trained actor as a calibrated int8 image with its HEX, C header, manifest and figures
-//! ([`export`]), and the command line ([`cli`]: `train`, `eval`, `export`, `inspect`,
-//! `bench-update`, `bench-env`).
+//! ([`export`]), the firmware-in-the-loop gate against the float checkpoint ([`fitl_cmd`]),
+//! and the command line ([`cli`]: `train`, `eval`, `export`, `inspect`, `fitl`, `report`,
+//! `sweep`, `bench-update`, `bench-env`).
 //!
 //! This crate owns training-time numerics, the training schedule and its files. It must not
 //! define the policy image format (that is `policy-format`), the observation pipeline
@@ -21,6 +22,7 @@ pub mod ddpg;
 pub mod eval_cmd;
 pub mod export;
 pub mod export_cmd;
+pub mod fitl_cmd;
 pub mod inspect_cmd;
 pub mod nn;
 pub mod replay;

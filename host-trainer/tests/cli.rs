@@ -1,6 +1,6 @@
 //! The command line end to end: a tiny `train` (which exports its best checkpoint), `eval` of
 //! its checkpoint, of a quantized image of its actor (int8 path) and of the random baseline,
-//! `export` and `inspect`, `bench-env`, and bad input (exit 2).
+//! `export` and `inspect`, `bench-env`, `fitl` on a shipped image, and bad input (exit 2).
 
 use std::path::Path;
 use std::process::{Command, Output};
@@ -334,4 +334,70 @@ fn bench_env_prints_its_figure() {
     ]));
     assert!(e["agent_steps_per_s"].as_f64().unwrap() > 0.0);
     assert_eq!(e["envs"], 2);
+}
+
+fn shipped(name: &str) -> String {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../policies")
+        .join(name)
+        .to_string_lossy()
+        .into_owned()
+}
+
+/// `fitl` on a shipped image: the manifest leads to its float checkpoint, the JSON holds both
+/// Kilobot-world returns, their ratio and the verdict, and the exit status follows the verdict.
+#[test]
+fn fitl_gates_the_firmware_against_its_float_checkpoint() {
+    let policy = shipped("graph-4.kpol");
+    let fitl = |extra: &[&str]| {
+        let mut args = vec!["fitl", "--policy", policy.as_str()];
+        args.extend_from_slice(extra);
+        if !extra.contains(&"--episodes") {
+            args.extend(["--episodes", "3"]);
+        }
+        run(&args)
+    };
+    let parse = |out: &Output| -> serde_json::Value {
+        serde_json::from_str(&String::from_utf8_lossy(&out.stdout)).expect("JSON")
+    };
+    // Seed 1: the firmware scores 141 % of float on these 3 episodes; seed 2: 59 %.
+    let x = json(&fitl(&["--seed", "1", "--json"]));
+    let (firmware, float) = (
+        x["firmware"]["mean_return"].as_f64().unwrap(),
+        x["float"]["mean_return"].as_f64().unwrap(),
+    );
+    let ratio = x["firmware_to_float"].as_f64().unwrap();
+    assert!((ratio - firmware / float).abs() < 1e-12);
+    assert!(ratio >= 0.95 && x["pass"] == true, "{x}");
+    assert_eq!(x["checkpoint_is_source"], true);
+    assert!(x["checkpoint"]
+        .as_str()
+        .unwrap()
+        .ends_with("graph-4.safetensors"));
+    assert_eq!(
+        (x["agents"].as_u64(), x["firmware"]["episodes"].as_u64()),
+        (Some(4), Some(3))
+    );
+
+    let fail = fitl(&["--seed", "2", "--json"]);
+    assert_eq!(fail.status.code(), Some(1));
+    let y = parse(&fail);
+    assert!(
+        y["firmware_to_float"].as_f64().unwrap() < 0.95 && y["pass"] == false,
+        "{y}"
+    );
+    assert!(String::from_utf8_lossy(&fail.stderr).contains("more than 5 % below"));
+    // The same episodes pass when the loss is allowed.
+    let allowed = fitl(&["--seed", "2", "--max-loss", "50"]);
+    assert!(allowed.status.success());
+    assert!(String::from_utf8_lossy(&allowed.stdout).contains("PASS"));
+
+    // A checkpoint of another task is bad input; one of the same shape runs, with a note.
+    let loc = shipped("localization.safetensors");
+    assert_bad_input(&fitl(&["--checkpoint", &loc]), "Localization checkpoint");
+    let g6 = shipped("graph-6.safetensors");
+    let other = fitl(&["--checkpoint", &g6, "--episodes", "1", "--max-loss", "100"]);
+    assert!(other.status.success());
+    assert!(String::from_utf8_lossy(&other.stderr).contains("not the checkpoint"));
+    assert_bad_input(&fitl(&["--max-loss", "120"]), "not a percentage");
 }

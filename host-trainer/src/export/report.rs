@@ -81,7 +81,7 @@ pub struct PaperWorldFigures {
 }
 
 /// Mean and standard error of the per-episode differences `b − a`.
-fn paired(a: &[f64], b: &[f64]) -> (f64, f64) {
+pub(crate) fn paired(a: &[f64], b: &[f64]) -> (f64, f64) {
     let d: Vec<f64> = a.iter().zip(b).map(|(x, y)| y - x).collect();
     let n = d.len().max(1) as f64;
     let mean = d.iter().sum::<f64>() / n;
