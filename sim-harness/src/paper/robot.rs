@@ -3,7 +3,8 @@
 //! were still moving. Off by default ([`RobotModel::NONE`]: the paper's world, bit for bit).
 //!
 //! This module owns the model's settings and its geometry (pivot displacement, body
-//! separation, sensing lag); [`super::world`] calls it from the step and the observation pass.
+//! separation, sensing lag); the world module (`paper::world`) calls it from the step and the
+//! observation pass.
 //! It must not simulate ticks, motors or the IR channel: that is the Kilobot world's job
 //! ([`crate::kilobot`]); here every effect is folded into one paper step so training stays fast.
 //!
