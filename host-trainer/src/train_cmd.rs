@@ -61,6 +61,10 @@ pub struct TrainArgs {
     /// replay and episode count).
     #[arg(long)]
     pub init_from: Option<PathBuf>,
+    /// Evaluate on this many agents instead of the training swarm (`best.safetensors` and the
+    /// learning curve then follow the transfer, e.g. `--agents 6 --eval-agents 8`).
+    #[arg(long)]
+    pub eval_agents: Option<usize>,
     /// Episodes of the robot stage after a paper-world run (default: the preset's, 1,000 for
     /// firmware; 0 skips it). With `--resume` it adds a stage to a finished run, or lengthens
     /// its stage.
@@ -203,7 +207,8 @@ pub fn options(args: &TrainArgs) -> anyhow::Result<TrainOptions> {
             || args.critic_input.is_some()
             || args.observation.is_some()
             || args.world.is_some()
-            || args.init_from.is_some();
+            || args.init_from.is_some()
+            || args.eval_agents.is_some();
         if conflicting && args.out.is_some() {
             return Err(BadInput(
                 "with --resume and --out only --episodes, --minutes and --robot-episodes may be given"
@@ -273,6 +278,9 @@ fn resolve(args: &TrainArgs) -> anyhow::Result<TrainConfig> {
     }
     if let Some(p) = &args.init_from {
         cfg.init_from = Some(p.clone());
+    }
+    if let Some(n) = args.eval_agents {
+        cfg.eval_agents = n;
     }
     if let Some(n) = args.robot_episodes {
         cfg.robot_finetune_episodes = n;

@@ -208,6 +208,11 @@ pub struct TrainConfig {
     /// Kilobot world the firmware runs in.
     #[serde(default)]
     pub robot_selection_candidates: usize,
+    /// Evaluate on this many agents instead of `agents` (0: the training swarm). The shared
+    /// actor runs on any swarm size, so `best.safetensors` and the learning curve can then
+    /// follow how it transfers, e.g. 8 for a 6-agent run (the paper's Fig. 3 setting).
+    #[serde(default)]
+    pub eval_agents: usize,
 }
 
 /// Candidates the robot stage keeps for the Kilobot-world selection.
@@ -263,6 +268,7 @@ impl TrainConfig {
             target_noise: 0.0,
             actor_every: 1,
             robot_selection_candidates: 0,
+            eval_agents: 0,
         };
         match preset {
             Preset::Firmware => firmware,
@@ -444,6 +450,15 @@ impl TrainConfig {
 
     /// The paper world this run trains in, for `agents` agents (the critic state follows
     /// `critic_input`).
+    /// Agents the evaluations run with: `eval_agents`, or `agents` when it is 0.
+    pub fn evaluation_agents(&self) -> usize {
+        if self.eval_agents == 0 {
+            self.agents
+        } else {
+            self.eval_agents
+        }
+    }
+
     pub fn world_spec(&self, agents: usize) -> WorldSpec {
         let paper = WorldSpec::paper(self.task.kind(), agents);
         WorldSpec {

@@ -72,7 +72,8 @@ const NOISE_SALT: u64 = 0x401_5E00_0000_0002;
 struct Run {
     cfg: TrainConfig,
     dir: PathBuf,
-    spec: WorldSpec,
+    /// The world the evaluations run in (`eval_agents` agents).
+    eval_spec: WorldSpec,
     env: BatchEnv,
     learner: GuidedDdpg,
     snapshot: ActorPolicy,
@@ -205,6 +206,7 @@ impl Run {
         checkpoint::write_atomic(&dir.join("config.toml"), cfg.to_toml()?.as_bytes())?;
 
         let spec = cfg.world_spec(cfg.agents);
+        let eval_spec = cfg.world_spec(cfg.evaluation_agents());
         let env = BatchEnv::new(spec, cfg.envs, cfg.seed)?;
         let (h_dim, f_len) = (env.input_len(), env.frame_len());
         let ddpg = cfg.ddpg(env.state_dim(), h_dim);
@@ -257,7 +259,7 @@ impl Run {
                 noise_rng: Xoshiro256PlusPlus::seed_from_u64(cfg.seed ^ NOISE_SALT),
                 sample_rng: Xoshiro256PlusPlus::seed_from_u64(cfg.seed ^ SAMPLE_SALT),
                 evals: Vec::new(),
-                random_baseline: random_baseline(&cfg, spec)?,
+                random_baseline: random_baseline(&cfg, eval_spec)?,
             },
         };
         let rows = env.rows();
@@ -273,7 +275,7 @@ impl Run {
             bounds: ddpg.bounds,
             cfg,
             dir,
-            spec,
+            eval_spec,
             env,
             learner,
             snapshot,
@@ -337,7 +339,7 @@ impl Run {
     fn evaluate(&mut self, wall_s: f64) -> anyhow::Result<()> {
         let eval = evaluate(
             &self.cfg,
-            self.spec,
+            self.eval_spec,
             self.learner.actor().clone(),
             &self.mask,
         )?;
@@ -361,8 +363,12 @@ impl Run {
             self.keep_candidates()?;
         }
         metrics::write_jsonl(&self.dir.join("metrics.jsonl"), &self.state.evals)?;
+        let evaluated_on = match self.cfg.evaluation_agents() {
+            a if a == self.cfg.agents => String::new(),
+            a => format!(" (evaluated on {a})"),
+        };
         let title = format!(
-            "{} task, {} agents, {:?} preset, seed {}",
+            "{} task, {} agents{evaluated_on}, {:?} preset, seed {}",
             self.cfg.task.name(),
             self.cfg.agents,
             self.cfg.preset,

@@ -406,3 +406,39 @@ fn a_run_resumes_after_its_folder_and_starting_point_moved_and_with_a_robot_stag
     let err = train(&opts(&cfg, &moved, true)).unwrap_err();
     assert!(err.to_string().contains("config differs"), "{err}");
 }
+
+/// `eval_agents` moves the evaluations to another swarm size and nothing else: the trained
+/// networks are the same, and the last evaluation is the final actor's figure on that many
+/// agents over the run's evaluation episodes.
+#[test]
+fn eval_agents_evaluates_on_another_swarm_size() {
+    use super::metrics::EvalSummary;
+    use super::policy::ActorPolicy;
+    let root = tempfile::tempdir().unwrap();
+    let cfg = tiny(Task::Graph);
+    let mut on5 = cfg.clone();
+    on5.eval_agents = 5;
+    assert_eq!((cfg.evaluation_agents(), on5.evaluation_agents()), (3, 5));
+    let (a, b) = (root.path().join("a"), root.path().join("b"));
+    train(&opts(&cfg, &a, false)).unwrap();
+    train(&opts(&on5, &b, false)).unwrap();
+    assert_eq!(tensors(&a), tensors(&b));
+    let (sa, sb) = (state(&a), state(&b));
+    assert_eq!(sb.evals.last().unwrap().episode, cfg.episodes as u64);
+    let (_, actor) = crate::eval_cmd::load_checkpoint_actor(&b.join(CHECKPOINT)).unwrap();
+    let on = |agents: usize| {
+        let spec = cfg.world_spec(agents);
+        let mut policy = ActorPolicy::new(actor.clone(), input_mask(&spec.obs, cfg.observation));
+        let report = sim_harness::paper::run_episodes_spec(
+            spec,
+            cfg.eval_episodes,
+            cfg.eval_seed,
+            &mut |x, rows, out| policy.act(x, rows, out),
+        )
+        .unwrap();
+        EvalSummary::from_report(cfg.task, &report)
+    };
+    assert_eq!(on(5), sb.evals.last().unwrap().eval);
+    assert_eq!(on(3), sa.evals.last().unwrap().eval);
+    assert_ne!(on(5), on(3));
+}
