@@ -448,8 +448,6 @@ impl TrainConfig {
         }
     }
 
-    /// The paper world this run trains in, for `agents` agents (the critic state follows
-    /// `critic_input`).
     /// Agents the evaluations run with: `eval_agents`, or `agents` when it is 0.
     pub fn evaluation_agents(&self) -> usize {
         if self.eval_agents == 0 {
@@ -459,6 +457,8 @@ impl TrainConfig {
         }
     }
 
+    /// The paper world this run trains in, for `agents` agents (the critic state follows
+    /// `critic_input`).
     pub fn world_spec(&self, agents: usize) -> WorldSpec {
         let paper = WorldSpec::paper(self.task.kind(), agents);
         WorldSpec {
