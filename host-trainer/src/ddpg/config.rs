@@ -34,6 +34,9 @@ pub struct DdpgConfig {
     pub actor_output_init: f32,
     /// Critic output layer init bound (paper: 3e-4).
     pub critic_output_init: f32,
+    /// TD3's clipped double-Q: a second critic trained on the same targets, and the smaller
+    /// of the two target critics' values in the bootstrap (the paper: one critic).
+    pub twin_critics: bool,
 }
 
 impl DdpgConfig {
@@ -53,6 +56,7 @@ impl DdpgConfig {
             bounds: ActionBounds::paper(),
             actor_output_init: 3e-3,
             critic_output_init: 3e-4,
+            twin_critics: false,
         }
     }
 

@@ -55,6 +55,9 @@ impl fmt::Display for UpdateError {
 
 impl std::error::Error for UpdateError {}
 
+/// The second critic of [`DdpgConfig::twin_critics`], writable: online, target, optimiser.
+pub type TwinParts<'a> = (&'a mut Mlp, &'a mut Mlp, &'a mut Adam);
+
 /// Writable views of a learner's networks and optimisers ([`GuidedDdpg::parts_mut`]).
 #[derive(Debug)]
 pub struct LearnerParts<'a> {
@@ -70,6 +73,21 @@ pub struct LearnerParts<'a> {
     pub actor_opt: &'a mut Adam,
     /// The critic's Adam state.
     pub critic_opt: &'a mut Adam,
+    /// The second critic, with twin critics.
+    pub twin: Option<TwinParts<'a>>,
+}
+
+/// TD3's second critic: trained on the same targets as the first; its target network's value
+/// caps the bootstrap (the smaller of the two), which keeps the critic from chasing its own
+/// overestimates.
+#[derive(Debug, Clone)]
+struct Twin {
+    critic: Mlp,
+    target: Mlp,
+    opt: Adam,
+    work: Workspace,
+    work_target: Workspace,
+    grads: Vec<f32>,
 }
 
 /// Preallocated buffers for one batch size, so an update never allocates.
@@ -85,6 +103,10 @@ struct Scratch {
     actor_grads: Vec<f32>,
     /// `[B]`: ∂loss/∂Q per transition.
     d_q: Vec<f32>,
+    /// `[B]`: the bootstrap targets, kept for the twin critic.
+    targets: Vec<f32>,
+    /// `[B]`: the target critics' values at the next states.
+    next_q: Vec<f32>,
     /// `[B·M][2]`: ∂/∂a per agent and action component.
     d_actions: Vec<f32>,
 }
@@ -99,6 +121,7 @@ pub struct GuidedDdpg {
     critic_target: Mlp,
     actor_opt: Adam,
     critic_opt: Adam,
+    twin: Option<Twin>,
     compute: Compute,
     scratch: Scratch,
     updates: u64,
@@ -127,6 +150,18 @@ impl GuidedDdpg {
         let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
         let actor = Mlp::new(&config.actor_spec(), &mut rng);
         let critic = Mlp::new(&config.critic_spec(), &mut rng);
+        // Drawn after the paper's two networks, so a run without it starts the same.
+        let twin = config.twin_critics.then(|| {
+            let critic = Mlp::new(&config.critic_spec(), &mut rng);
+            Twin {
+                target: critic.clone(),
+                opt: Adam::new(AdamConfig::with_lr(config.lr_critic), critic.params().len()),
+                work: Workspace::new(&critic, config.batch),
+                work_target: Workspace::new(&critic, config.batch),
+                grads: vec![0.0; critic.params().len()],
+                critic,
+            }
+        });
         let rows = config.batch * config.agents;
         let scratch = Scratch {
             actor: Workspace::new(&actor, rows),
@@ -137,6 +172,8 @@ impl GuidedDdpg {
             critic_grads: vec![0.0; critic.params().len()],
             actor_grads: vec![0.0; actor.params().len()],
             d_q: vec![0.0; config.batch],
+            targets: vec![0.0; config.batch],
+            next_q: vec![0.0; config.batch],
             d_actions: vec![0.0; rows * ACTION_DIM],
         };
         Self {
@@ -146,6 +183,7 @@ impl GuidedDdpg {
             critic_target: critic.clone(),
             actor,
             critic,
+            twin,
             compute: Compute::single(),
             scratch,
             updates: 0,
@@ -198,6 +236,14 @@ impl GuidedDdpg {
     pub fn sync_targets(&mut self) {
         self.actor_target.clone_from(&self.actor);
         self.critic_target.clone_from(&self.critic);
+        if let Some(t) = &mut self.twin {
+            t.target.clone_from(&t.critic);
+        }
+    }
+
+    /// The second critic, its target and its optimiser, with twin critics (checkpoints).
+    pub fn twin(&self) -> Option<(&Mlp, &Mlp, &Adam)> {
+        self.twin.as_ref().map(|t| (&t.critic, &t.target, &t.opt))
     }
 
     /// Updates applied so far.
@@ -219,6 +265,10 @@ impl GuidedDdpg {
             critic_target: &mut self.critic_target,
             actor_opt: &mut self.actor_opt,
             critic_opt: &mut self.critic_opt,
+            twin: self
+                .twin
+                .as_mut()
+                .map(|t| (&mut t.critic, &mut t.target, &mut t.opt)),
         }
     }
 
@@ -283,12 +333,22 @@ impl GuidedDdpg {
         let next_q =
             self.critic_target
                 .forward(&compute, &sc.critic_input, b, &mut sc.critic_target);
+        sc.next_q.copy_from_slice(next_q);
+        if let Some(t) = &mut self.twin {
+            let next_q2 = t
+                .target
+                .forward(&compute, &sc.critic_input, b, &mut t.work_target);
+            for (q, &q2) in sc.next_q.iter_mut().zip(next_q2) {
+                *q = q.min(q2);
+            }
+        }
         // y = r + γ(1 − done)Q'(s2, μ'(h2)); reuse d_q to hold y for now.
         let targets = &mut sc.d_q;
         for (i, y) in targets.iter_mut().enumerate() {
-            *y = batch.r[i] + c.gamma * (1.0 - batch.done[i]) * next_q[i];
+            *y = batch.r[i] + c.gamma * (1.0 - batch.done[i]) * sc.next_q[i];
         }
         let mean_target = mean(targets);
+        sc.targets.copy_from_slice(targets);
 
         join_rows(&mut sc.critic_input, &batch.s, &batch.a, s_dim, a_dim);
         let q = self
@@ -324,6 +384,30 @@ impl GuidedDdpg {
             self.critic_target.params_mut(),
             c.tau,
         );
+        if let Some(t) = &mut self.twin {
+            // The same regression for the second critic (`critic_input` still holds [s | a]).
+            let q2 = t.critic.forward(&compute, &sc.critic_input, b, &mut t.work);
+            let mut loss2 = 0.0;
+            for (g, (&qi, &y)) in sc.d_q.iter_mut().zip(q2.iter().zip(&sc.targets)) {
+                let err = qi - y;
+                loss2 += err * err;
+                *g = 2.0 * err / b as f32;
+            }
+            if !(loss2 / b as f32).is_finite() {
+                return Err(UpdateError::NonFinite("twin critic loss"));
+            }
+            t.critic
+                .backward(&compute, &mut t.work, &sc.d_q, Some(&mut t.grads), None);
+            if !nn::all_finite(&t.grads) {
+                return Err(UpdateError::NonFinite("twin critic gradient"));
+            }
+            t.opt.step_and_track(
+                t.critic.params_mut(),
+                &t.grads,
+                t.target.params_mut(),
+                c.tau,
+            );
+        }
         if !actor {
             self.updates += 1;
             return Ok(UpdateStats {

@@ -328,3 +328,69 @@ fn target_smoothing_noise_is_applied_to_the_target_actions_and_clamped() {
     learner.update(&batch).unwrap();
     assert_ne!(learner.actor().params(), &before[..]);
 }
+
+/// Twin critics (TD3's clipped double-Q): the bootstrap uses the smaller of the two target
+/// critics' values, both critics learn from the same targets, and the paper's path (one
+/// critic) starts from the same networks.
+#[test]
+fn twin_critics_bootstrap_from_the_smaller_target_value() {
+    let config = DdpgConfig {
+        twin_critics: true,
+        ..toy_config(2)
+    };
+    let batch = Batch::random(&config, &mut rng(4));
+    let learner = GuidedDdpg::new(config.clone(), 9);
+    let single = GuidedDdpg::new(toy_config(2), 9);
+    assert_eq!(learner.actor().params(), single.actor().params());
+    assert_eq!(learner.critic().params(), single.critic().params());
+    assert!(single.twin().is_none());
+    let (critic2, target2, _) = learner.twin().unwrap();
+    assert_eq!(critic2.params(), target2.params());
+    assert_ne!(critic2.params(), learner.critic().params());
+
+    // The expected targets, by hand: y = r + γ (1 − done) min(Q1'(s2, μ'(h2)), Q2'(...)).
+    let (b, m) = (config.batch, config.agents);
+    let compute = Compute::single();
+    let mut aw = crate::nn::Workspace::new(learner.actor_target(), b * m);
+    let next = learner
+        .actor_target()
+        .forward(&compute, &batch.h2, b * m, &mut aw)
+        .to_vec();
+    let (s, a) = (config.state_dim, m * ACTION_DIM);
+    let mut input = Vec::with_capacity(b * (s + a));
+    for i in 0..b {
+        input.extend_from_slice(&batch.s2[i * s..(i + 1) * s]);
+        input.extend_from_slice(&next[i * a..(i + 1) * a]);
+    }
+    let q_of = |net: &Mlp| {
+        let mut w = crate::nn::Workspace::new(net, b);
+        net.forward(&compute, &input, b, &mut w).to_vec()
+    };
+    let (q1, q2) = (q_of(learner.critic_target()), q_of(target2));
+    let mean_y = |q: &dyn Fn(usize) -> f32| {
+        (0..b)
+            .map(|i| batch.r[i] + config.gamma * (1.0 - batch.done[i]) * q(i))
+            .sum::<f32>()
+            / b as f32
+    };
+    let want_twin = mean_y(&|i| q1[i].min(q2[i]));
+    let want_single = mean_y(&|i| q1[i]);
+    assert!(q1.iter().zip(&q2).any(|(x, y)| x != y));
+
+    let (mut twin, mut one) = (learner.clone(), single.clone());
+    let got_twin = twin.update(&batch).unwrap().mean_target;
+    let got_single = one.update(&batch).unwrap().mean_target;
+    assert!(
+        (got_twin - want_twin).abs() < 1e-5,
+        "{got_twin} vs {want_twin}"
+    );
+    assert!(
+        (got_single - want_single).abs() < 1e-5,
+        "{got_single} vs {want_single}"
+    );
+    assert!(got_twin <= got_single + 1e-6);
+    // Both critics stepped.
+    let (c2_after, _, _) = twin.twin().unwrap();
+    assert_ne!(c2_after.params(), critic2.params());
+    assert_ne!(twin.critic().params(), learner.critic().params());
+}

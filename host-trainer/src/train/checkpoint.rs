@@ -9,8 +9,9 @@
 //!   `actor.{l}.weight` loads into `nn.Sequential(Linear, ELU, ..., Linear)` (indices `2l`).
 //!   The actor's input is one agent's history (η frames, oldest first, dequantized), its output
 //!   `[a_r, a_phi]` before clamping to `[0, 1] × [−π, π]`.
-//! - `adam.{actor,critic}.{m,v}` F32 `[P]`: Adam moments over the flat parameters (per layer:
-//!   weight row-major, then bias).
+//! - with `twin_critics`, also `critic2` and `critic2_target` (same layout as `critic`).
+//! - `adam.{actor,critic}.{m,v}` F32 `[P]` (and `adam.critic2.*` with twin critics): Adam
+//!   moments over the flat parameters (per layer: weight row-major, then bias).
 //! - metadata key `host_trainer`: the [`TrainState`] JSON (format `host-trainer-checkpoint-1`).
 //!
 //! `best.safetensors` has the same format: the learner as it stood at the evaluation with the
@@ -218,7 +219,13 @@ pub fn write_checkpoint(
     net_views("actor_target", learner.actor_target(), &mut views);
     net_views("critic_target", learner.critic_target(), &mut views);
     let (aopt, copt) = learner.optimisers();
-    for (name, opt) in [("actor", aopt), ("critic", copt)] {
+    let mut optimisers = vec![("actor", aopt), ("critic", copt)];
+    if let Some((critic2, target2, opt2)) = learner.twin() {
+        net_views("critic2", critic2, &mut views);
+        net_views("critic2_target", target2, &mut views);
+        optimisers.push(("critic2", opt2));
+    }
+    for (name, opt) in optimisers {
         let (m, v) = opt.moments();
         for (k, x) in [("m", m), ("v", v)] {
             views.push((
@@ -268,10 +275,15 @@ pub fn restore(bytes: &[u8], state: &TrainState, learner: &mut GuidedDdpg) -> an
     warm_start(bytes, learner)?;
     let st = SafeTensors::deserialize(bytes).map_err(|e| BadInput(format!("checkpoint: {e}")))?;
     let parts = learner.parts_mut();
-    for (name, opt, steps) in [
+    let mut optimisers = vec![
         ("actor", parts.actor_opt, state.adam_steps[0]),
         ("critic", parts.critic_opt, state.adam_steps[1]),
-    ] {
+    ];
+    if let Some((_, _, opt2)) = parts.twin {
+        // The twin steps with the critic, so it has taken as many steps.
+        optimisers.push(("critic2", opt2, state.adam_steps[1]));
+    }
+    for (name, opt, steps) in optimisers {
         let len = opt.moments().0.len();
         let m = read_f32(&st, &format!("adam.{name}.m"), len)?;
         let v = read_f32(&st, &format!("adam.{name}.v"), len)?;
@@ -281,8 +293,9 @@ pub fn restore(bytes: &[u8], state: &TrainState, learner: &mut GuidedDdpg) -> an
     Ok(())
 }
 
-/// Loads the four networks of a checkpoint into `learner` (built for the same shapes) and
-/// leaves its optimisers and counters fresh: the start of a fine-tuning run.
+/// Loads the four networks of a checkpoint (six with twin critics, when it has them) into
+/// `learner` (built for the same shapes) and leaves its optimisers and counters fresh: the
+/// start of a fine-tuning run.
 pub fn warm_start(bytes: &[u8], learner: &mut GuidedDdpg) -> anyhow::Result<()> {
     let st = SafeTensors::deserialize(bytes).map_err(|e| BadInput(format!("checkpoint: {e}")))?;
     let parts = learner.parts_mut();
@@ -290,6 +303,13 @@ pub fn warm_start(bytes: &[u8], learner: &mut GuidedDdpg) -> anyhow::Result<()> 
     load_net(&st, "critic", parts.critic)?;
     load_net(&st, "actor_target", parts.actor_target)?;
     load_net(&st, "critic_target", parts.critic_target)?;
+    if let Some((critic2, target2, _)) = parts.twin {
+        // A checkpoint trained with one critic leaves the second one fresh.
+        if st.names().iter().any(|n| n.starts_with("critic2.")) {
+            load_net(&st, "critic2", critic2)?;
+            load_net(&st, "critic2_target", target2)?;
+        }
+    }
     Ok(())
 }
 

@@ -213,6 +213,10 @@ pub struct TrainConfig {
     /// follow how it transfers, e.g. 8 for a 6-agent run (the paper's Fig. 3 setting).
     #[serde(default)]
     pub eval_agents: usize,
+    /// TD3's clipped double-Q (`ddpg::DdpgConfig::twin_critics`): a second critic, and the
+    /// smaller target value in the bootstrap; false: the paper's single critic.
+    #[serde(default)]
+    pub twin_critics: bool,
 }
 
 /// Candidates the robot stage keeps for the Kilobot-world selection.
@@ -269,6 +273,7 @@ impl TrainConfig {
             actor_every: 1,
             robot_selection_candidates: 0,
             eval_agents: 0,
+            twin_critics: false,
         };
         match preset {
             Preset::Firmware => firmware,
@@ -444,6 +449,7 @@ impl TrainConfig {
             lr_critic: self.lr_critic,
             batch: self.batch,
             bounds: ActionBounds::paper(),
+            twin_critics: self.twin_critics,
             ..DdpgConfig::paper(self.agents, critic_state, history_dim)
         }
     }

@@ -442,3 +442,37 @@ fn eval_agents_evaluates_on_another_swarm_size() {
     assert_eq!(on(3), sa.evals.last().unwrap().eval);
     assert_ne!(on(5), on(3));
 }
+
+/// With twin critics the checkpoint holds the second critic, its target and its Adam state,
+/// so a resumed run still ends bit for bit where an unbroken one does.
+#[test]
+fn twin_critics_resume_exactly() {
+    let root = tempfile::tempdir().unwrap();
+    let cfg = TrainConfig {
+        twin_critics: true,
+        ..tiny(Task::Graph)
+    };
+    let whole = root.path().join("whole");
+    train(&opts(&cfg, &whole, false)).unwrap();
+    let split = root.path().join("split");
+    let first = TrainConfig {
+        episodes: 4,
+        ..cfg.clone()
+    };
+    train(&opts(&first, &split, false)).unwrap();
+    train(&opts(&cfg, &split, true)).unwrap();
+    let t = tensors(&whole);
+    for name in [
+        "critic2.0.weight",
+        "critic2_target.0.weight",
+        "adam.critic2.m",
+    ] {
+        assert!(t.iter().any(|(n, _)| n == name), "{name}");
+    }
+    assert_eq!(t, tensors(&split));
+    // It is another learner than the single-critic run's.
+    let single = root.path().join("single");
+    train(&opts(&tiny(Task::Graph), &single, false)).unwrap();
+    let actor = |t: &[(String, Vec<u8>)]| t.iter().find(|(n, _)| n == "actor.0.weight").cloned();
+    assert_ne!(actor(&t), actor(&tensors(&single)));
+}
