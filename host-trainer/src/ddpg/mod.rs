@@ -103,7 +103,7 @@ struct Scratch {
     actor_grads: Vec<f32>,
     /// `[B]`: ∂loss/∂Q per transition.
     d_q: Vec<f32>,
-    /// `[B]`: the bootstrap targets, kept for the twin critic.
+    /// `[B]`: the bootstrap targets y.
     targets: Vec<f32>,
     /// `[B]`: the target critics' values at the next states.
     next_q: Vec<f32>,
@@ -137,6 +137,19 @@ fn join_rows(dst: &mut [f32], states: &[f32], actions: &[f32], s: usize, a: usiz
         row[..s].copy_from_slice(st);
         row[s..].copy_from_slice(ac);
     }
+}
+
+/// The mean squared error of `q` against `y`, with its gradient `∂loss/∂q = 2(q − y)/B` in
+/// `d_q`.
+fn squared_error_grad(q: &[f32], y: &[f32], d_q: &mut [f32]) -> f32 {
+    let b = q.len() as f32;
+    let mut loss = 0.0;
+    for (g, (&qi, &yi)) in d_q.iter_mut().zip(q.iter().zip(y)) {
+        let err = qi - yi;
+        loss += err * err;
+        *g = 2.0 * err / b;
+    }
+    loss / b
 }
 
 fn mean(values: &[f32]) -> f32 {
@@ -342,27 +355,18 @@ impl GuidedDdpg {
                 *q = q.min(q2);
             }
         }
-        // y = r + γ(1 − done)Q'(s2, μ'(h2)); reuse d_q to hold y for now.
-        let targets = &mut sc.d_q;
-        for (i, y) in targets.iter_mut().enumerate() {
+        // y = r + γ(1 − done)Q'(s2, μ'(h2)).
+        for (i, y) in sc.targets.iter_mut().enumerate() {
             *y = batch.r[i] + c.gamma * (1.0 - batch.done[i]) * sc.next_q[i];
         }
-        let mean_target = mean(targets);
-        sc.targets.copy_from_slice(targets);
+        let mean_target = mean(&sc.targets);
 
         join_rows(&mut sc.critic_input, &batch.s, &batch.a, s_dim, a_dim);
         let q = self
             .critic
             .forward(&compute, &sc.critic_input, b, &mut sc.critic);
         let mean_q = mean(q);
-        // loss = mean (Q − y)², ∂loss/∂Q = 2(Q − y)/B.
-        let mut loss = 0.0;
-        for (y, &qi) in sc.d_q.iter_mut().zip(q) {
-            let err = qi - *y;
-            loss += err * err;
-            *y = 2.0 * err / b as f32;
-        }
-        let critic_loss = loss / b as f32;
+        let critic_loss = squared_error_grad(q, &sc.targets, &mut sc.d_q);
         if !critic_loss.is_finite() {
             return Err(UpdateError::NonFinite("critic loss"));
         }
@@ -387,13 +391,7 @@ impl GuidedDdpg {
         if let Some(t) = &mut self.twin {
             // The same regression for the second critic (`critic_input` still holds [s | a]).
             let q2 = t.critic.forward(&compute, &sc.critic_input, b, &mut t.work);
-            let mut loss2 = 0.0;
-            for (g, (&qi, &y)) in sc.d_q.iter_mut().zip(q2.iter().zip(&sc.targets)) {
-                let err = qi - y;
-                loss2 += err * err;
-                *g = 2.0 * err / b as f32;
-            }
-            if !(loss2 / b as f32).is_finite() {
+            if !squared_error_grad(q2, &sc.targets, &mut sc.d_q).is_finite() {
                 return Err(UpdateError::NonFinite("twin critic loss"));
             }
             t.critic

@@ -78,15 +78,12 @@ fn the_same_seed_gives_the_same_run_on_one_thread_or_two() {
     assert_ne!(ta, tensors(&d));
 }
 
-#[test]
-fn resuming_at_a_checkpoint_ends_with_the_same_weights() {
-    let root = tempfile::tempdir().unwrap();
-    let cfg = tiny(Task::Graph);
-    let whole = root.path().join("whole");
-    train(&opts(&cfg, &whole, false)).unwrap();
-
-    // The same run stopped at episode 4 (its checkpoint; what a kill leaves), then resumed.
-    let split = root.path().join("split");
+/// `cfg` trained in one go into `root/whole`, and into `root/split` stopped at episode 4 (its
+/// checkpoint; what a kill leaves), then resumed to the end.
+fn whole_and_resumed(cfg: &TrainConfig, root: &Path) -> (std::path::PathBuf, std::path::PathBuf) {
+    let whole = root.join("whole");
+    train(&opts(cfg, &whole, false)).unwrap();
+    let split = root.join("split");
     let first = TrainConfig {
         episodes: 4,
         ..cfg.clone()
@@ -94,8 +91,16 @@ fn resuming_at_a_checkpoint_ends_with_the_same_weights() {
     train(&opts(&first, &split, false)).unwrap();
     assert_eq!(state(&split).episodes, 4);
     assert!(split.join(checkpoint::REPLAY).exists());
-    train(&opts(&cfg, &split, true)).unwrap();
-    assert_eq!(state(&split).episodes, 8);
+    train(&opts(cfg, &split, true)).unwrap();
+    assert_eq!(state(&split).episodes, cfg.episodes as u64);
+    (whole, split)
+}
+
+#[test]
+fn resuming_at_a_checkpoint_ends_with_the_same_weights() {
+    let root = tempfile::tempdir().unwrap();
+    let cfg = tiny(Task::Graph);
+    let (whole, split) = whole_and_resumed(&cfg, root.path());
     assert_eq!(tensors(&whole), tensors(&split));
     let (sw, ss) = (state(&whole), state(&split));
     assert_eq!(sw.noise_rng, ss.noise_rng);
@@ -452,15 +457,7 @@ fn twin_critics_resume_exactly() {
         twin_critics: true,
         ..tiny(Task::Graph)
     };
-    let whole = root.path().join("whole");
-    train(&opts(&cfg, &whole, false)).unwrap();
-    let split = root.path().join("split");
-    let first = TrainConfig {
-        episodes: 4,
-        ..cfg.clone()
-    };
-    train(&opts(&first, &split, false)).unwrap();
-    train(&opts(&cfg, &split, true)).unwrap();
+    let (whole, split) = whole_and_resumed(&cfg, root.path());
     let t = tensors(&whole);
     for name in [
         "critic2.0.weight",
