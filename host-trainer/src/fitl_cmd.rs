@@ -6,6 +6,7 @@
 //! image, a checkpoint that does not fit it) exits 2.
 
 use crate::eval_cmd::load_checkpoint_actor;
+use crate::export::figures::StepBar;
 use crate::export::kilobot_for;
 use crate::export::report::{paired, KilobotFigures};
 use crate::report::cross;
@@ -16,9 +17,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use policy_format::PolicyView;
 use serde::Serialize;
 use sim_harness::kilobot::eval::check_image;
-use sim_harness::kilobot::{
-    evaluate_acting, Acting, EpisodeObserver, EvalError, KilobotConfig, World,
-};
+use sim_harness::kilobot::{evaluate_acting, Acting, EvalError, KilobotConfig};
 use std::path::{Path, PathBuf};
 
 /// Arguments of `fitl`.
@@ -100,14 +99,6 @@ fn checkpoint_for(args: &FitlArgs, manifest: Option<&serde_json::Value>) -> Path
         .map(PathBuf::from)
         .filter(|p| p.is_file())
         .unwrap_or_else(|| args.policy.with_extension("safetensors"))
-}
-
-struct StepBar<'a>(&'a ProgressBar);
-
-impl EpisodeObserver for StepBar<'_> {
-    fn step(&mut self, _step: u32, _world: &World) {
-        self.0.inc(1);
-    }
 }
 
 /// Measures the image against its checkpoint (no printing).

@@ -193,6 +193,15 @@ pub fn kilobot_episodes(
     Ok(KilobotFigures::from_report(&report))
 }
 
+/// A progress bar as a Kilobot-world observer: one tick per completed swarm control step.
+pub struct StepBar<'a>(pub &'a ProgressBar);
+
+impl sim_harness::kilobot::EpisodeObserver for StepBar<'_> {
+    fn step(&mut self, _step: u32, _world: &sim_harness::kilobot::World) {
+        self.0.inc(1);
+    }
+}
+
 /// The float network `mlp` in the int8 network's place on every robot of the Kilobot world,
 /// on the same episodes as [`kilobot_episodes`] (`(mean, σ)` of the return): the firmware's
 /// return over this one is what int8 inference alone costs on the robot.
@@ -204,12 +213,6 @@ pub fn kilobot_float_episodes(
     (episodes, seed): (usize, u64),
     bar: &ProgressBar,
 ) -> anyhow::Result<(f64, f64)> {
-    struct Bar<'a>(&'a ProgressBar);
-    impl sim_harness::kilobot::EpisodeObserver for Bar<'_> {
-        fn step(&mut self, _step: u32, _world: &sim_harness::kilobot::World) {
-            self.0.inc(1);
-        }
-    }
     let run = (spec.agents, episodes, seed);
     let (report, _) = evaluate_acting(
         image,
@@ -217,7 +220,7 @@ pub fn kilobot_float_episodes(
         config,
         spec.task,
         run,
-        &mut Bar(bar),
+        &mut StepBar(bar),
     )
     .map_err(|e| anyhow::anyhow!("Kilobot world, float: {e}"))?;
     bar.finish_and_clear();

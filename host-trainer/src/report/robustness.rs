@@ -11,7 +11,8 @@
 
 use super::cross::{self, LoadedPolicy};
 use crate::eval_cmd::load_checkpoint_actor;
-use crate::export::{self, figures::int8_episodes, ExportOptions};
+use crate::export::figures::{int8_episodes, StepBar};
+use crate::export::{self, ExportOptions};
 use crate::train::config::{Task, TrainConfig};
 use crate::train::metrics::EvalSummary;
 use crate::BadInput;
@@ -19,9 +20,7 @@ use indicatif::ProgressBar;
 use policy_format::PolicyView;
 use serde::Serialize;
 use sim_harness::kilobot::eval::check_image;
-use sim_harness::kilobot::{
-    evaluate_acting, Acting, Boundary, EpisodeObserver, EpisodeReport, KilobotConfig, World,
-};
+use sim_harness::kilobot::{evaluate_acting, Acting, Boundary, EpisodeReport, KilobotConfig};
 use sim_harness::paper::WorldSpec;
 use std::path::{Path, PathBuf};
 
@@ -239,14 +238,6 @@ pub struct RobustnessTable {
     pub paper_episodes: usize,
     /// One row per condition.
     pub rows: Vec<RobustnessRow>,
-}
-
-struct StepBar<'a>(&'a ProgressBar);
-
-impl EpisodeObserver for StepBar<'_> {
-    fn step(&mut self, _step: u32, _world: &World) {
-        self.0.inc(1);
-    }
 }
 
 /// The horizon and checkpoint config of an image (the paper's 500 steps without one).
