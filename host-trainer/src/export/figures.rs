@@ -7,9 +7,8 @@ use crate::train::policy::ActorPolicy;
 use anyhow::Context;
 use firmware::inference::{forward, Scratch};
 use indicatif::{ProgressBar, ProgressStyle};
-use policy_format::quant::FloatMlp;
 use policy_format::PolicyView;
-use sim_harness::kilobot::{evaluate_acting, evaluate_with_progress, Acting, KilobotConfig};
+use sim_harness::kilobot::{evaluate_acting, Acting, KilobotConfig};
 use sim_harness::paper::{
     run_episodes_i8, run_episodes_spec, EvalReport, WorldSpec, EVAL_BATCH_ENVS,
 };
@@ -170,25 +169,20 @@ pub fn action_error(
     })
 }
 
-/// The image as firmware on every robot of the Kilobot world: `(episodes, seed)` as
-/// `sim-harness run` runs them.
+/// The image on every robot of the Kilobot world, `(episodes, seed)` as `sim-harness run`
+/// runs them: as firmware (`Acting::Firmware`), or with a float network in the int8 network's
+/// place (`Acting::Float`, the same episodes: what int8 inference alone costs on the robot).
 pub fn kilobot_episodes(
     image: &[u8],
+    acting: Acting<'_>,
     config: &KilobotConfig,
     spec: WorldSpec,
     (episodes, seed): (usize, u64),
     bar: &ProgressBar,
 ) -> anyhow::Result<KilobotFigures> {
-    let report = evaluate_with_progress(
-        image,
-        config,
-        spec.task,
-        spec.agents,
-        episodes,
-        seed,
-        &mut || bar.inc(1),
-    )
-    .map_err(|e| anyhow::anyhow!("Kilobot world: {e}"))?;
+    let run = (spec.agents, episodes, seed);
+    let (report, _) = evaluate_acting(image, acting, config, spec.task, run, &mut StepBar(bar))
+        .map_err(|e| anyhow::anyhow!("Kilobot world: {e}"))?;
     bar.finish_and_clear();
     Ok(KilobotFigures::from_report(&report))
 }
@@ -200,29 +194,4 @@ impl sim_harness::kilobot::EpisodeObserver for StepBar<'_> {
     fn step(&mut self, _step: u32, _world: &sim_harness::kilobot::World) {
         self.0.inc(1);
     }
-}
-
-/// The float network `mlp` in the int8 network's place on every robot of the Kilobot world,
-/// on the same episodes as [`kilobot_episodes`] (`(mean, σ)` of the return): the firmware's
-/// return over this one is what int8 inference alone costs on the robot.
-pub fn kilobot_float_episodes(
-    image: &[u8],
-    mlp: &FloatMlp,
-    config: &KilobotConfig,
-    spec: WorldSpec,
-    (episodes, seed): (usize, u64),
-    bar: &ProgressBar,
-) -> anyhow::Result<(f64, f64)> {
-    let run = (spec.agents, episodes, seed);
-    let (report, _) = evaluate_acting(
-        image,
-        Acting::Float(mlp),
-        config,
-        spec.task,
-        run,
-        &mut StepBar(bar),
-    )
-    .map_err(|e| anyhow::anyhow!("Kilobot world, float: {e}"))?;
-    bar.finish_and_clear();
-    Ok((report.mean_return, report.std_return))
 }

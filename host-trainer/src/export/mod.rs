@@ -44,7 +44,7 @@ use crate::BadInput;
 use policy_format::quant::{quantize, quantize_bias_corrected, Calibration};
 use policy_format::{ActionSpec, PolicyView};
 use serde::Serialize;
-use sim_harness::kilobot::KilobotConfig;
+use sim_harness::kilobot::{Acting, KilobotConfig};
 use sim_harness::paper::WorldSpec;
 use std::path::{Path, PathBuf};
 
@@ -356,23 +356,15 @@ pub fn export(
     let kilobot = match opts.kilobot_episodes {
         0 => None,
         n => {
-            let mut k = figures::kilobot_episodes(
-                &bytes,
-                &kilobot_cfg,
-                spec,
-                (n, opts.seed),
-                &bars.kilobot("kilobot", n, kilobot_cfg.episode_steps)?,
-            )?;
-            let float = figures::kilobot_float_episodes(
-                &bytes,
-                &actor.to_float_mlp(),
-                &kilobot_cfg,
-                spec,
-                (n, opts.seed),
-                &bars.kilobot("float kb", n, kilobot_cfg.episode_steps)?,
-            )?;
-            k.float_return = Some(float);
-            k.to_float_kilobot = report::ratio(k.mean_return, float.0);
+            let steps = kilobot_cfg.episode_steps;
+            let run = |acting, what| {
+                let bar = bars.kilobot(what, n, steps)?;
+                figures::kilobot_episodes(&bytes, acting, &kilobot_cfg, spec, (n, opts.seed), &bar)
+            };
+            let mut k = run(Acting::Firmware, "kilobot")?;
+            let float = run(Acting::Float(&actor.to_float_mlp()), "float kb")?;
+            k.float_return = Some((float.mean_return, float.std_return));
+            k.to_float_kilobot = report::ratio(k.mean_return, float.mean_return);
             Some(k)
         }
     };

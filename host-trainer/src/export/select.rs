@@ -16,7 +16,7 @@ use crate::eval_cmd::load_checkpoint_state_actor;
 use crate::train::policy::{input_mask, ActorPolicy};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
-use sim_harness::kilobot::KilobotConfig;
+use sim_harness::kilobot::{Acting, KilobotConfig};
 use std::path::PathBuf;
 
 /// Mixed into the run's seed for the selection's Kilobot-world episodes.
@@ -112,6 +112,7 @@ pub fn select_for_robot(
         let kilobot = kilobot_for(KilobotConfig::default(), &spec)?;
         let figures = figures::kilobot_episodes(
             &image,
+            Acting::Firmware,
             &kilobot,
             spec,
             (episodes, selection_seed),
