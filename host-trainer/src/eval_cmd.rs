@@ -4,7 +4,7 @@
 use crate::nn::Mlp;
 use crate::train::checkpoint;
 use crate::train::config::{one_line, Observation, Task, TrainConfig, TrainWorld};
-use crate::train::metrics::EvalSummary;
+use crate::train::metrics::{spread_at, EpisodeSpread, EvalSummary};
 use crate::train::policy::{input_mask, ActorPolicy};
 use crate::BadInput;
 use anyhow::Context;
@@ -18,6 +18,7 @@ use sim_harness::paper::{
     run_episodes_i8, run_episodes_spec, EvalReport, WorldSpec, EVAL_BATCH_ENVS, HISTORY_CAP,
 };
 use sim_harness::rng::unit_f32;
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 /// Widest layer the int8 path runs (activation buffers on the host).
@@ -92,6 +93,9 @@ pub struct EvalOutput {
     /// The figures.
     #[serde(flatten)]
     pub summary: EvalSummary,
+    /// How the edges (graph) or the localized fraction (localization) spread over the
+    /// episodes at each reported step.
+    pub spread_at: BTreeMap<String, EpisodeSpread>,
 }
 
 /// Uniformly random actions on `episodes` episodes of `spec` (the random baseline).
@@ -230,6 +234,7 @@ pub fn evaluate(args: &EvalArgs) -> anyhow::Result<EvalOutput> {
         agents,
         seed: args.seed,
         summary: EvalSummary::from_report(task, &report),
+        spread_at: spread_at(task, &report),
     })
 }
 
@@ -349,6 +354,21 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
             s.mean_return,
             s.std_return
         );
+        let (unit, scale) = match out.task {
+            Task::Graph => ("edges", 1.0),
+            Task::Localization => ("% localized", 100.0),
+        };
+        let mut steps: Vec<_> = out.spread_at.iter().collect();
+        steps.sort_by_key(|(t, _)| t.parse::<usize>().unwrap_or(usize::MAX));
+        for (t, p) in steps {
+            println!(
+                "  t = {t}: {unit} over episodes 10th pct {:.1}, median {:.1}, 90th pct {:.1}, best {:.1}",
+                scale * p.p10,
+                scale * p.median,
+                scale * p.p90,
+                scale * p.max
+            );
+        }
     }
     Ok(())
 }

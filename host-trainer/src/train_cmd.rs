@@ -61,6 +61,10 @@ pub struct TrainArgs {
     /// replay and episode count).
     #[arg(long)]
     pub init_from: Option<PathBuf>,
+    /// With `--init-from`: take only its actor, with fresh critics, so the checkpoint may come
+    /// from another swarm size (a curriculum, e.g. a 3-agent actor trained on with 6 agents).
+    #[arg(long, requires = "init_from")]
+    pub init_actor_only: bool,
     /// Evaluate on this many agents instead of the training swarm (`best.safetensors` and the
     /// learning curve then follow the transfer, e.g. `--agents 6 --eval-agents 8`).
     #[arg(long)]
@@ -208,6 +212,7 @@ pub fn options(args: &TrainArgs) -> anyhow::Result<TrainOptions> {
             || args.observation.is_some()
             || args.world.is_some()
             || args.init_from.is_some()
+            || args.init_actor_only
             || args.eval_agents.is_some();
         if conflicting && args.out.is_some() {
             return Err(BadInput(
@@ -278,6 +283,9 @@ fn resolve(args: &TrainArgs) -> anyhow::Result<TrainConfig> {
     }
     if let Some(p) = &args.init_from {
         cfg.init_from = Some(p.clone());
+    }
+    if args.init_actor_only {
+        cfg.init_actor_only = true;
     }
     if let Some(n) = args.eval_agents {
         cfg.eval_agents = n;

@@ -165,7 +165,16 @@ fn train_then_eval_float_int8_and_baselines() {
         (Some(5), Some("float"))
     );
     for k in ["50", "150", "350", "500"] {
-        assert!(e["edges_per_step_at"][k].is_number(), "{e}");
+        let mean = e["edges_per_step_at"][k].as_f64().unwrap();
+        // Two episodes: the 10th percentile is the worse one, the best the better one, and
+        // both are edge counts of 5 agents.
+        let spread = &e["spread_at"][k];
+        let (low, best) = (
+            spread["p10"].as_f64().unwrap(),
+            spread["max"].as_f64().unwrap(),
+        );
+        assert!(low <= mean && mean <= best && best <= 10.0, "{e}");
+        assert_eq!((low.fract(), best.fract()), (0.0, 0.0), "{e}");
     }
     assert!(e["mean_edges_last_100"].is_number() && e["std_return"].is_number());
 

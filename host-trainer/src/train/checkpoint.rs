@@ -269,6 +269,17 @@ pub fn load_actor(bytes: &[u8], actor: &mut Mlp) -> anyhow::Result<()> {
     load_net(&st, "actor", actor)
 }
 
+/// Loads only the actor and its target from a checkpoint into `learner`, leaving the critics
+/// fresh: the start of a run on another swarm size (the actor reads one agent's history,
+/// whatever M is; the critic reads all M agents' state and actions).
+pub fn warm_start_actor(bytes: &[u8], learner: &mut GuidedDdpg) -> anyhow::Result<()> {
+    let st = SafeTensors::deserialize(bytes).map_err(|e| BadInput(format!("checkpoint: {e}")))?;
+    let parts = learner.parts_mut();
+    load_net(&st, "actor", parts.actor)?;
+    load_net(&st, "actor_target", parts.actor_target)?;
+    Ok(())
+}
+
 /// Restores every network and optimiser of `learner` (built from the same config) from
 /// checkpoint bytes.
 pub fn restore(bytes: &[u8], state: &TrainState, learner: &mut GuidedDdpg) -> anyhow::Result<()> {

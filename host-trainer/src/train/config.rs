@@ -183,6 +183,11 @@ pub struct TrainConfig {
     /// `world = "kilobot"`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub init_from: Option<std::path::PathBuf>,
+    /// With `init_from`: take only its actor (and actor target), with fresh critics, so the
+    /// checkpoint may come from another swarm size: a curriculum over swarm sizes. Pair it
+    /// with `critic_warmup_updates`, so the new critic learns the actor's value first.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub init_actor_only: bool,
     /// Updates at the start that train only the critic (the actor waits for a critic that
     /// knows the world; meant for `init_from` runs, where a critic from another world would
     /// otherwise pull a good actor apart in the first few thousand updates).
@@ -265,6 +270,7 @@ impl TrainConfig {
             checkpoint_replay: true,
             world: TrainWorld::Paper,
             init_from: None,
+            init_actor_only: false,
             critic_warmup_updates: 0,
             // Graph-4, seed 0: the stage doubled the firmware's Kilobot-world return (README,
             // "Training for the robot"); its best evaluation came at episode 864.
@@ -403,6 +409,11 @@ impl TrainConfig {
         if !(self.target_noise.is_finite() && self.target_noise >= 0.0) {
             return bad("target_noise must be a finite number >= 0");
         }
+        if self.init_actor_only && self.init_from.is_none() {
+            return bad(
+                "init_actor_only needs init_from (the checkpoint whose actor to start from)",
+            );
+        }
         if self.minutes < 0.0 || !self.minutes.is_finite() {
             return bad("minutes must be a finite number >= 0");
         }
@@ -494,6 +505,8 @@ impl TrainConfig {
             noise_decay_episodes: 600,
             world: TrainWorld::Kilobot,
             init_from: Some(best.to_path_buf()),
+            // The robot stage continues this run's swarm: its critic carries over too.
+            init_actor_only: false,
             robot_finetune_episodes: 0,
             robot_selection_candidates: ROBOT_STAGE_CANDIDATES,
             ..self.clone()

@@ -100,6 +100,64 @@ impl EvalSummary {
     }
 }
 
+/// How one figure spreads over the episodes at one step: nearest-rank quantiles, so each is
+/// a value some episode had. The paper's 8-agent figures are single illustrated episodes,
+/// which a mean alone cannot be set against.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct EpisodeSpread {
+    /// 10th percentile.
+    pub p10: f64,
+    /// Median.
+    pub median: f64,
+    /// 90th percentile.
+    pub p90: f64,
+    /// The best episode.
+    pub max: f64,
+}
+
+impl EpisodeSpread {
+    /// The spread of `values` (`None` when there are none).
+    pub fn of(values: &mut [f64]) -> Option<Self> {
+        if values.is_empty() {
+            return None;
+        }
+        values.sort_by(f64::total_cmp);
+        let rank =
+            |q: f64| values[((q * values.len() as f64).ceil() as usize).clamp(1, values.len()) - 1];
+        Some(Self {
+            p10: rank(0.1),
+            median: rank(0.5),
+            p90: rank(0.9),
+            max: values[values.len() - 1],
+        })
+    }
+}
+
+/// The spread over episodes at each of [`REPORT_STEPS`] of the task's figure: edges (graph)
+/// or the localized fraction (localization).
+pub fn spread_at(task: Task, report: &EvalReport) -> BTreeMap<String, EpisodeSpread> {
+    let at = |t: usize| -> Vec<f64> {
+        match task {
+            Task::Graph => report
+                .edges
+                .iter()
+                .filter_map(|e| e.get(t))
+                .map(|&v| v as f64)
+                .collect(),
+            Task::Localization => report
+                .localized_fraction
+                .iter()
+                .filter_map(|l| l.get(t))
+                .map(|&v| v as f64)
+                .collect(),
+        }
+    };
+    REPORT_STEPS
+        .iter()
+        .filter_map(|&t| EpisodeSpread::of(&mut at(t)).map(|s| (t.to_string(), s)))
+        .collect()
+}
+
 /// One line of `metrics.jsonl`: an evaluation during training.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct EvalRecord {
@@ -139,6 +197,36 @@ pub fn write_jsonl(path: &Path, records: &[EvalRecord]) -> anyhow::Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn spread_takes_nearest_rank_quantiles_of_the_episodes() {
+        let mut ten: Vec<f64> = (1..=10).rev().map(f64::from).collect();
+        let s = EpisodeSpread::of(&mut ten).unwrap();
+        assert_eq!((s.p10, s.median, s.p90, s.max), (1.0, 5.0, 9.0, 10.0));
+        let s = EpisodeSpread::of(&mut [7.0]).unwrap();
+        assert_eq!((s.p10, s.median, s.p90, s.max), (7.0, 7.0, 7.0, 7.0));
+        assert_eq!(EpisodeSpread::of(&mut []), None);
+    }
+
+    #[test]
+    fn spread_reads_each_episode_at_the_report_steps() {
+        // Episode k has k edges from step 100 on and none before.
+        let episodes: Vec<Vec<u32>> = (0..20)
+            .map(|k| (0..=500).map(|t| if t >= 100 { k } else { 0 }).collect())
+            .collect();
+        let report = EvalReport {
+            returns: vec![0.0; 20],
+            edges: episodes,
+            localized_fraction: vec![vec![0.0; 501]; 20],
+        };
+        let at = spread_at(Task::Graph, &report);
+        assert_eq!(at["50"].max, 0.0);
+        let s = at["150"];
+        assert_eq!((s.p10, s.median, s.p90, s.max), (1.0, 9.0, 17.0, 19.0));
+        assert_eq!(at.len(), REPORT_STEPS.len());
+        // Localization reads the fraction instead.
+        assert_eq!(spread_at(Task::Localization, &report)["500"].max, 0.0);
+    }
 
     #[test]
     fn graph_summary_reads_the_right_steps() {

@@ -213,9 +213,14 @@ impl Run {
         let mut learner = GuidedDdpg::new(ddpg.clone(), cfg.seed);
         if let (None, Some(from)) = (&saved, &cfg.init_from) {
             let (_, bytes) = checkpoint::read(from)?;
-            checkpoint::warm_start(&bytes, &mut learner).map_err(|e| {
+            let (loaded, what) = if cfg.init_actor_only {
+                (checkpoint::warm_start_actor(&bytes, &mut learner), "actor")
+            } else {
+                (checkpoint::warm_start(&bytes, &mut learner), "networks")
+            };
+            loaded.map_err(|e| {
                 BadInput(format!(
-                    "init_from {}: {} (it must have this run's network shapes)",
+                    "init_from {}: {} (its {what} must have this run's shapes)",
                     from.display(),
                     one_line(&e)
                 ))

@@ -473,3 +473,50 @@ fn twin_critics_resume_exactly() {
     let actor = |t: &[(String, Vec<u8>)]| t.iter().find(|(n, _)| n == "actor.0.weight").cloned();
     assert_ne!(actor(&t), actor(&tensors(&single)));
 }
+
+/// `init_actor_only` starts a run on another swarm size from a checkpoint's actor: the
+/// critic's input grows with M and is built fresh, the actor's does not. With the critic
+/// warm-up longer than the run the actor never steps, so it ends as the checkpoint's.
+#[test]
+fn init_actor_only_starts_another_swarm_size_from_a_checkpoint_actor() {
+    let root = tempfile::tempdir().unwrap();
+    let (source, grown) = (root.path().join("on3"), root.path().join("on5"));
+    train(&opts(&tiny(Task::Graph), &source, false)).unwrap();
+    let best = source.join(checkpoint::BEST);
+    let all = TrainConfig {
+        init_from: Some(best.clone()),
+        critic_warmup_updates: 1_000_000,
+        ..TrainConfig::tiny(Task::Graph, 5)
+    };
+    let err = train(&opts(&all, &root.path().join("refused"), false)).unwrap_err();
+    assert!(err.to_string().contains("shapes"), "{err}");
+    let actor_only = TrainConfig {
+        init_actor_only: true,
+        ..all
+    };
+    train(&opts(&actor_only, &grown, false)).unwrap();
+    let actor = |bytes: &[u8]| {
+        let st = SafeTensors::deserialize(bytes).unwrap();
+        let mut v: Vec<_> = st
+            .tensors()
+            .into_iter()
+            .filter(|(n, _)| n.starts_with("actor."))
+            .map(|(n, t)| (n, t.data().to_vec()))
+            .collect();
+        v.sort();
+        v
+    };
+    let from = actor(&std::fs::read(&best).unwrap());
+    assert_eq!(from.len(), 4, "two layers of the tiny actor");
+    assert_eq!(actor(&std::fs::read(grown.join(CHECKPOINT)).unwrap()), from);
+    // Asking for the actor of no checkpoint is refused up front.
+    let alone = TrainConfig {
+        init_actor_only: true,
+        ..TrainConfig::tiny(Task::Graph, 5)
+    };
+    let err = alone.validate().unwrap_err();
+    assert!(
+        err.to_string().contains("init_actor_only needs init_from"),
+        "{err}"
+    );
+}
