@@ -79,6 +79,11 @@ pub struct GroupKey {
     /// The training world (a run in the Kilobot model is another experiment, and its
     /// evaluations are in that world).
     pub world: TrainWorld,
+    /// Started from another run's actor (`init_actor_only`: a curriculum over swarm sizes).
+    pub curriculum: bool,
+    /// Agents the evaluations ran on (the training swarm unless `eval_agents` was set), so
+    /// the curve and the final and best figures are on this many agents.
+    pub eval_agents: usize,
 }
 
 impl GroupKey {
@@ -91,6 +96,8 @@ impl GroupKey {
             critic_input: c.critic_input,
             observation: c.observation,
             world: c.world,
+            curriculum: c.init_actor_only,
+            eval_agents: c.evaluation_agents(),
         }
     }
 
@@ -101,6 +108,8 @@ impl GroupKey {
             critic_input: self.critic_input,
             observation: self.observation,
             world: self.world,
+            init_actor_only: self.curriculum,
+            eval_agents: self.eval_agents,
             seed: 0,
             ..TrainConfig::preset(self.preset, self.task, self.agents)
         };
@@ -122,14 +131,22 @@ impl GroupKey {
             && self.world == TrainWorld::Paper
     }
 
+    /// Trained from scratch and evaluated on its own swarm: the runs a learning-curve chart
+    /// per agent count compares.
+    pub fn is_plain(&self) -> bool {
+        !self.curriculum && self.eval_agents == self.agents
+    }
+
     /// Ordering: task, preset, variant, agents.
-    pub fn sort_key(&self) -> (u8, u8, u8, u8, u8, usize) {
+    pub fn sort_key(&self) -> (u8, u8, u8, u8, u8, bool, usize, usize) {
         (
             self.task as u8,
             self.preset as u8,
             self.world as u8,
             self.observation as u8,
             self.critic_input as u8,
+            self.curriculum,
+            self.eval_agents,
             self.agents,
         )
     }

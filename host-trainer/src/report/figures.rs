@@ -6,6 +6,7 @@ use super::cross::PROGRESSION_AGENTS;
 use super::plot::{Chart, Dash, HeatMap, Line, Mark, PALETTE};
 use super::{Figure, GroupSummary, ReportSummary};
 use crate::train::config::{CriticInput, Observation, Preset, Task};
+use plotters::chart::SeriesLabelPosition;
 use plotters::style::RGBColor;
 use std::path::Path;
 
@@ -95,7 +96,7 @@ fn learning_curves(
         .groups
         .iter()
         .filter(|g| g.key.task == task && g.key.preset == preset)
-        .filter(|g| g.key.critic_input == critic)
+        .filter(|g| g.key.critic_input == critic && g.key.is_plain())
         .collect();
     if gs.is_empty() {
         return None;
@@ -139,6 +140,43 @@ fn learning_curves(
         y_label: headline_label(task).into(),
         lines,
         marks: Vec::new(),
+        legend: SeriesLabelPosition::UpperLeft,
+    })
+}
+
+/// Learning curves of the runs that start from another run's actor or evaluate on another
+/// swarm size, one line per group: their figures are not those of the per-agent charts.
+fn transfer_curves(s: &ReportSummary, task: Task, preset: Preset) -> Option<Chart> {
+    let gs: Vec<&GroupSummary> = s
+        .groups
+        .iter()
+        .filter(|g| g.key.task == task && g.key.preset == preset && !g.key.is_plain())
+        .collect();
+    if gs.is_empty() {
+        return None;
+    }
+    let mut lines = Vec::new();
+    for (i, g) in gs.iter().enumerate() {
+        let label = format!(
+            "{}: trained on {}, evaluated on {} agents ({})",
+            g.name,
+            g.key.agents,
+            g.key.eval_agents,
+            trials(g)
+        );
+        lines.push(curve_line(g, label, PALETTE[i % 10], Dash::Solid));
+    }
+    Some(Chart {
+        title: format!(
+            "Curriculum and transfer runs, {} task, {} preset: mean ± 2σ over trials",
+            task.name(),
+            preset_name(preset)
+        ),
+        x_label: "episodes".into(),
+        y_label: headline_label(task).into(),
+        lines,
+        marks: Vec::new(),
+        legend: SeriesLabelPosition::UpperLeft,
     })
 }
 
@@ -154,7 +192,7 @@ fn guided_vs_nonguided(
         .groups
         .iter()
         .filter(|g| g.key.task == task && g.key.agents == agents && g.key.preset == preset)
-        .filter(|g| g.key.observation == Observation::Full)
+        .filter(|g| g.key.observation == Observation::Full && g.key.is_plain())
         .collect();
     let mut critics: Vec<u8> = gs.iter().map(|g| g.key.critic_input as u8).collect();
     critics.sort_unstable();
@@ -188,6 +226,7 @@ fn guided_vs_nonguided(
         y_label: headline_label(task).into(),
         lines,
         marks: Vec::new(),
+        legend: SeriesLabelPosition::UpperLeft,
     })
 }
 
@@ -211,6 +250,19 @@ pub fn draw(s: &ReportSummary, out: &Path) -> anyhow::Result<Vec<Figure>> {
                         caption: chart.title.clone(),
                     });
                 }
+            }
+            if let Some(chart) = transfer_curves(s, task, preset) {
+                let file = format!(
+                    "learning-curves-{}-{}-transfer.png",
+                    task.name(),
+                    preset_name(preset)
+                );
+                chart.draw(&out.join(&file), (1100, 620))?;
+                figs.push(Figure {
+                    kind: "learning-curves",
+                    file,
+                    caption: chart.title.clone(),
+                });
             }
             let mut agents: Vec<usize> = s.groups.iter().map(|g| g.key.agents).collect();
             agents.sort_unstable();
@@ -325,6 +377,8 @@ pub fn draw(s: &ReportSummary, out: &Path) -> anyhow::Result<Vec<Figure>> {
             y_label: "edges".into(),
             lines,
             marks,
+            // The curves rise to the upper left and flatten; the lower right stays clear.
+            legend: SeriesLabelPosition::LowerRight,
         };
         let file = format!("progression-{PROGRESSION_AGENTS}-agents.png");
         chart.draw(&out.join(&file), (1100, 620))?;

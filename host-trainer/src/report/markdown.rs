@@ -84,9 +84,18 @@ pub fn render(s: &ReportSummary) -> String {
             vec![
                 g.name.clone(),
                 critic_name(g.key.critic_input).into(),
-                match g.key.observation {
-                    Observation::Full => "full".into(),
-                    Observation::NoCommunication => "no communication".into(),
+                {
+                    let mut what: String = match g.key.observation {
+                        Observation::Full => "full".into(),
+                        Observation::NoCommunication => "no communication".into(),
+                    };
+                    if g.key.curriculum {
+                        what.push_str("; from another run's actor (curriculum)");
+                    }
+                    if g.key.eval_agents != g.key.agents {
+                        what.push_str(&format!("; evaluated on {} agents", g.key.eval_agents));
+                    }
+                    what
                 },
                 format!("{} ({:?})", g.seeds.len(), g.seeds),
                 g.episodes.to_string(),

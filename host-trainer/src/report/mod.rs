@@ -246,11 +246,12 @@ fn fill_random_baselines(groups: &mut [Group]) -> anyhow::Result<()> {
             continue;
         }
         let c = &run.config;
-        let key = (c.task, c.agents, c.horizon, c.eval_episodes, c.eval_seed);
+        let agents = c.evaluation_agents();
+        let key = (c.task, agents, c.horizon, c.eval_episodes, c.eval_seed);
         let value = match cache.iter().find(|(k, _)| *k == key) {
             Some(&(_, v)) => v,
             None => {
-                let spec = cross::spec(c, c.agents);
+                let spec = cross::spec(c, agents);
                 let report = random_report(spec, c.eval_episodes, c.eval_seed)?;
                 let v = EvalSummary::from_report(c.task, &report).headline();
                 cache.push((key, v));

@@ -72,6 +72,8 @@ pub struct Chart {
     pub lines: Vec<Line>,
     /// Marks.
     pub marks: Vec<Mark>,
+    /// Where the legend goes: a corner the lines leave empty.
+    pub legend: SeriesLabelPosition,
 }
 
 fn tmp_of(path: &Path) -> std::path::PathBuf {
@@ -164,7 +166,7 @@ impl Chart {
             }
             chart
                 .configure_series_labels()
-                .position(SeriesLabelPosition::UpperLeft)
+                .position(self.legend.clone())
                 .background_style(WHITE.mix(0.85))
                 .border_style(BLACK)
                 .label_font(("sans-serif", 15))

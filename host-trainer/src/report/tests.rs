@@ -1,7 +1,7 @@
 //! Discovery and grouping on fake run folders, the ±2σ aggregation, the Markdown table, the
 //! robustness conditions, bad input, and one end-to-end report on two tiny trained runs.
 
-use super::discover::{aggregate, discover, group, mean_two_sigma, CurvePoint};
+use super::discover::{aggregate, discover, group, mean_two_sigma, CurvePoint, GroupKey};
 use super::markdown::table;
 use super::robustness::conditions;
 use super::{report, ReportOptions};
@@ -169,6 +169,42 @@ fn a_run_in_the_kilobot_model_is_its_own_experiment() {
     assert_eq!(names, [stem(&paper), stem(&robot)]);
     assert!(names[1].ends_with("-kilobot"), "{names:?}");
     assert!(groups[0].key.is_guided_full() && !groups[1].key.is_guided_full());
+}
+
+/// A curriculum run (another run's actor, `init_actor_only`) and a run evaluated on another
+/// swarm size are experiments of their own, named as `train` names their folders, and stay off
+/// the per-agent learning-curve charts, whose figures are on the training swarm from scratch.
+#[test]
+fn curriculum_and_transfer_runs_are_their_own_experiments() {
+    let tmp = tempfile::tempdir().unwrap();
+    let plain = cfg(Task::Graph, 6, 0);
+    let eval8 = TrainConfig {
+        eval_agents: 8,
+        ..plain.clone()
+    };
+    let curriculum = TrainConfig {
+        init_from: Some("policies/graph-3.safetensors".into()),
+        init_actor_only: true,
+        ..eval8.clone()
+    };
+    for (dir, c) in [("p", &plain), ("e", &eval8), ("c", &curriculum)] {
+        fake_run(&tmp.path().join(dir), c, &[record(0, 1.0, 1.0)]);
+    }
+    let mut notes = Vec::new();
+    let groups = group(discover(tmp.path(), &mut notes).unwrap(), &mut notes);
+    assert!(notes.is_empty(), "{notes:?}");
+    let names: Vec<String> = groups.iter().map(|g| g.name()).collect();
+    assert_eq!(names, [stem(&plain), stem(&eval8), stem(&curriculum)]);
+    assert!(names[1].ends_with("-eval8") && names[2].ends_with("-curriculum-eval8"));
+    let plain_runs: Vec<bool> = groups.iter().map(|g| g.key.is_plain()).collect();
+    assert_eq!(plain_runs, [true, false, false]);
+    assert_eq!(groups[2].key.eval_agents, 8);
+    // Evaluating on the training swarm, said explicitly, is the plain experiment.
+    let explicit = TrainConfig {
+        eval_agents: 6,
+        ..plain.clone()
+    };
+    assert_eq!(GroupKey::of(&explicit), GroupKey::of(&plain));
 }
 
 #[test]

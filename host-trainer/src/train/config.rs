@@ -522,7 +522,9 @@ impl TrainConfig {
         self.noise_std + (self.noise_std_final - self.noise_std) * f
     }
 
-    /// The default run directory name: `runs/<task>-<agents>-<preset>[-<variant>]-seed<seed>`.
+    /// The default run directory name: `runs/<task>-<agents>-<preset>[-<variant>]-seed<seed>`
+    /// (variants: the critic, `-nocomm`, `-kilobot`, `-curriculum` for an `init_actor_only` run,
+    /// `-eval<N>` for evaluations on N agents).
     pub fn default_run_dir(&self) -> std::path::PathBuf {
         let mut name = format!(
             "{}-{}-{}",
@@ -545,6 +547,12 @@ impl TrainConfig {
         }
         if self.world == TrainWorld::Kilobot {
             name.push_str("-kilobot");
+        }
+        if self.init_actor_only {
+            name.push_str("-curriculum");
+        }
+        if self.evaluation_agents() != self.agents {
+            name.push_str(&format!("-eval{}", self.evaluation_agents()));
         }
         std::path::Path::new("runs").join(format!("{name}-seed{}", self.seed))
     }
