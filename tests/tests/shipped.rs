@@ -130,15 +130,17 @@ fn shipped_images_decode_and_match_their_manifests() {
 #[test]
 fn graph_6_int8_stays_within_5_percent_of_float_and_keeps_its_level() {
     let float = float_with_int8_within_5_percent("graph-6", 6);
-    // Measured when shipped: 6.52 edges per step over the last 100 steps (float, 30 episodes).
+    // Measured when shipped: 11.57 edges per step over the last 100 steps (float, 30
+    // episodes; the previous, non-curriculum graph-6: 6.52).
     let edges = float.mean_edges_last_100.unwrap();
-    assert!(edges >= 5.5, "graph-6 on 6 agents: {edges} edges");
-    // On 8 agents (measured 9.0 at t = 150, 9.5 at t = 350; the trainer issue asks for 20 at
-    // t = 150, the paper shows about 20 at t = 350).
+    assert!(edges >= 10.0, "graph-6 on 6 agents: {edges} edges");
+    // On 8 agents, measured 16.73 at t = 150 and 19.33 at t = 350 (500 episodes of seed 5:
+    // 16.39 and 20.46). The paper shows about 20 at t = 350; the trainer issue asks for 20 at
+    // t = 150, which this policy does not reach.
     let eight = eval(Some("graph-6.safetensors"), None, 8, 30);
     let at = eight.edges_per_step_at.unwrap();
     assert!(
-        at["150"] >= 7.5 && at["350"] >= 8.0,
+        at["150"] >= 14.5 && at["350"] >= 17.0,
         "graph-6 on 8 agents: {at:?}"
     );
 }
@@ -146,17 +148,16 @@ fn graph_6_int8_stays_within_5_percent_of_float_and_keeps_its_level() {
 /// The graph-6 image as firmware on every robot of the default Kilobot world (IR loss,
 /// distance and motor noise, bodies, walls) stays within 5 % of its float checkpoint run in
 /// the int8 network's place on the same episodes, and keeps its level. Against the float
-/// policy's paper-world return it reaches about 58 %; the float policy itself reaches about
-/// 60 % in the Kilobot world, so that gap is the policy's sim-to-real gap, not the
+/// policy's paper-world return it reaches about 33 %, and the float policy itself about the
+/// same in the Kilobot world, so that gap is the policy's sim-to-real gap, not the
 /// firmware's (the README's "Training for the robot").
 #[test]
 fn graph_6_firmware_in_the_kilobot_world_stays_within_5_percent_of_float() {
     let report = kilobot_firmware_within_5_percent_of_float("graph-6", TaskKind::Graph, 6);
-    // Measured when shipped: firmware 1510.9, float 1551.0 (97.4 %; over 600 episodes from
-    // four seeds 97.4 %, batches of 100–200 between 93 % and 102 %); a random image scores
-    // about 0.
+    // Measured when shipped: firmware 1453.3, float 1391.4 (104.4 %; the export's 100
+    // episodes of seed 0: 101.1 %); a random image scores about 0.
     assert!(
-        report.mean_return >= 1300.0,
+        report.mean_return >= 1250.0,
         "return {}",
         report.mean_return
     );
