@@ -4,7 +4,7 @@
 use crate::nn::Mlp;
 use crate::train::checkpoint;
 use crate::train::config::{one_line, Observation, Task, TrainConfig, TrainWorld};
-use crate::train::metrics::{spread_at, EpisodeSpread, EvalSummary};
+use crate::train::metrics::{spread_at, EpisodeSpread, EvalSummary, REPORT_STEPS};
 use crate::train::policy::{input_mask, ActorPolicy};
 use crate::BadInput;
 use anyhow::Context;
@@ -358,9 +358,10 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
             Task::Graph => ("edges", 1.0),
             Task::Localization => ("% localized", 100.0),
         };
-        let mut steps: Vec<_> = out.spread_at.iter().collect();
-        steps.sort_by_key(|(t, _)| t.parse::<usize>().unwrap_or(usize::MAX));
-        for (t, p) in steps {
+        for (t, p) in REPORT_STEPS
+            .iter()
+            .filter_map(|t| Some((t, out.spread_at.get(&t.to_string())?)))
+        {
             println!(
                 "  t = {t}: {unit} over episodes 10th pct {:.1}, median {:.1}, 90th pct {:.1}, best {:.1}",
                 scale * p.p10,

@@ -8,7 +8,7 @@
 use crate::eval_cmd::load_checkpoint_actor;
 use crate::export::figures::StepBar;
 use crate::export::kilobot_for;
-use crate::export::report::{paired, KilobotFigures};
+use crate::export::report::{paired, ratio, KilobotFigures};
 use crate::report::cross;
 use crate::train::config::Task;
 use crate::BadInput;
@@ -159,8 +159,7 @@ pub fn measure(args: &FitlArgs) -> anyhow::Result<FitlReport> {
     let returns = |e: &[sim_harness::kilobot::EpisodeReport]| e.iter().map(|r| r.ret).collect();
     let (a, b): (Vec<f64>, Vec<f64>) = (returns(&float_episodes), returns(&firmware_episodes));
     let (firmware_minus_float, paired_standard_error) = paired(&a, &b);
-    let firmware_to_float =
-        (float.mean_return > 0.0).then(|| firmware.mean_return / float.mean_return);
+    let firmware_to_float = ratio(firmware.mean_return, float.mean_return);
     let floor = float.mean_return - args.max_loss / 100.0 * float.mean_return.abs();
     Ok(FitlReport {
         policy: args.policy.clone(),

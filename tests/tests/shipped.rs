@@ -61,34 +61,33 @@ const KILOBOT_EPISODES: usize = 100;
 
 /// The shipped image `stem` as firmware on every robot of the default Kilobot world, and the
 /// same episodes with its float checkpoint in the int8 network's place (the rest of the
-/// firmware unchanged); asserts the firmware's return is within 5 % of the float one.
+/// firmware unchanged), as `host-trainer fitl` measures them; asserts the firmware's return is
+/// within 5 % of the float one, either way.
 fn kilobot_firmware_within_5_percent_of_float(
     stem: &str,
-    task: TaskKind,
     agents: usize,
-) -> sim_harness::kilobot::EvalReport {
-    use sim_harness::kilobot::{evaluate_acting, Acting, KilobotConfig};
-    let bytes = std::fs::read(shipped(&format!("{stem}.kpol"))).expect("image");
-    let checkpoint = shipped(&format!("{stem}.safetensors"));
-    let (_, actor) =
-        host_trainer::eval_cmd::load_checkpoint_actor(&checkpoint).expect("checkpoint");
-    let mlp = actor.to_float_mlp();
-    let config = KilobotConfig::default();
-    let run = (agents, KILOBOT_EPISODES, 11);
-    let kilobot =
-        |acting| evaluate_acting(&bytes, acting, &config, task, run, &mut ()).expect("runs");
-    let (int8, _) = kilobot(Acting::Firmware);
-    let (float, _) = kilobot(Acting::Float(&mlp));
-    let ratio = int8.mean_return / float.mean_return;
+) -> host_trainer::export::report::KilobotFigures {
+    use host_trainer::fitl_cmd::{measure, FitlArgs};
+    let args = FitlArgs {
+        policy: shipped(&format!("{stem}.kpol")),
+        checkpoint: Some(shipped(&format!("{stem}.safetensors"))),
+        agents: Some(agents),
+        episodes: KILOBOT_EPISODES,
+        seed: 11,
+        max_loss: 5.0,
+        json: true,
+    };
+    let r = measure(&args).expect("runs");
+    let ratio = r.firmware.mean_return / r.float.mean_return;
     assert!(
         (0.95..=1.05).contains(&ratio),
         "{stem} in the Kilobot world: firmware {} vs float {} ({:.1} %)",
-        int8.mean_return,
-        float.mean_return,
+        r.firmware.mean_return,
+        r.float.mean_return,
         100.0 * ratio
     );
-    assert_eq!(int8.truncated_episodes, 0, "{stem}");
-    int8
+    assert_eq!(r.firmware.truncated_episodes, 0, "{stem}");
+    r.firmware
 }
 
 fn manifest(name: &str) -> serde_json::Value {
@@ -154,7 +153,7 @@ fn graph_6_int8_stays_within_5_percent_of_float_and_keeps_its_level() {
 /// firmware's (the README's "Training for the robot").
 #[test]
 fn graph_6_firmware_in_the_kilobot_world_stays_within_5_percent_of_float() {
-    let report = kilobot_firmware_within_5_percent_of_float("graph-6", TaskKind::Graph, 6);
+    let report = kilobot_firmware_within_5_percent_of_float("graph-6", 6);
     // Measured when shipped: firmware 1453.3, float 1391.4 (104.4 %; the export's 100
     // episodes of seed 0: 101.1 %); a random image scores about 0.
     assert!(
@@ -170,7 +169,7 @@ fn graph_6_firmware_in_the_kilobot_world_stays_within_5_percent_of_float() {
 #[test]
 fn graph_6_robot_firmware_beats_graph_6_in_the_kilobot_world() {
     let float = float_with_int8_within_5_percent("graph-6-robot", 6);
-    let report = kilobot_firmware_within_5_percent_of_float("graph-6-robot", TaskKind::Graph, 6);
+    let report = kilobot_firmware_within_5_percent_of_float("graph-6-robot", 6);
     // Measured when shipped: float paper world 849.5 (30 episodes, seed 11); Kilobot world
     // firmware 1913.5, float 1853.0 (103.3 %), where graph-6 scores 1453.3 on the same
     // episodes (400 episodes of seed 1000: 1831.9 against 1396.4).
@@ -195,7 +194,7 @@ fn graph_4_paper_stage_meets_the_trainer_goal_of_4_edges() {
 
 #[test]
 fn graph_4_firmware_in_the_kilobot_world_stays_within_5_percent_of_float() {
-    let report = kilobot_firmware_within_5_percent_of_float("graph-4", TaskKind::Graph, 4);
+    let report = kilobot_firmware_within_5_percent_of_float("graph-4", 4);
     // Measured when shipped: firmware 620.0, float 644.2 (100 episodes, seed 11: 96.2 %; the
     // export's seed 0: 628.1 and 622.4), about 30 % of the paper-world return, which is why
     // `train` ships the robot stage's policy instead.
@@ -209,7 +208,7 @@ fn graph_4_firmware_in_the_kilobot_world_stays_within_5_percent_of_float() {
 #[test]
 fn graph_4_robot_firmware_keeps_its_paper_world_return_in_the_kilobot_world() {
     let float = float_with_int8_within_5_percent("graph-4-robot", 4);
-    let report = kilobot_firmware_within_5_percent_of_float("graph-4-robot", TaskKind::Graph, 4);
+    let report = kilobot_firmware_within_5_percent_of_float("graph-4-robot", 4);
     // Measured when shipped: float 1227.1 (30 episodes, seed 11); in the Kilobot world
     // firmware 1365.4 and float 1336.8 (100 episodes, seed 11): 111 % of the paper-world
     // float; the export's 100 Kilobot episodes gave 117.9 % of its 500 paper-world episodes.
@@ -236,7 +235,7 @@ fn graph_3_int8_stays_within_5_percent_of_float_and_keeps_its_level() {
 
 #[test]
 fn graph_3_firmware_in_the_kilobot_world_stays_within_5_percent_of_float() {
-    let report = kilobot_firmware_within_5_percent_of_float("graph-3", TaskKind::Graph, 3);
+    let report = kilobot_firmware_within_5_percent_of_float("graph-3", 3);
     // Measured when shipped: firmware 402.2, float 417.6 (100 episodes, seed 11: 96.3 %).
     assert!(report.mean_return >= 320.0, "return {}", report.mean_return);
 }
@@ -251,8 +250,7 @@ fn localization_int8_stays_within_5_percent_of_float_and_keeps_its_level() {
 
 #[test]
 fn localization_firmware_in_the_kilobot_world_stays_within_5_percent_of_float() {
-    let report =
-        kilobot_firmware_within_5_percent_of_float("localization", TaskKind::Localization, 8);
+    let report = kilobot_firmware_within_5_percent_of_float("localization", 8);
     // Measured when shipped: firmware 1830.7, float 1854.7 (100 episodes, seed 11: 98.7 %).
     let end = report.localized_fraction_at_end.unwrap();
     assert!(end >= 0.45, "{end} localized at the end");

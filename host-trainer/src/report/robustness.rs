@@ -271,7 +271,7 @@ pub fn evaluate(
     check_image(&bytes, meta.task)
         .map_err(|e| BadInput(format!("{}: {e}", image.image.display())))?;
     let steps = episode_steps(image)?;
-    let (mut float_paper, mut int8_paper) = (None, None);
+    let (mut float_paper, mut int8_paper, mut float_mlp) = (None, None, None);
     if let Some(ckpt) = &image.checkpoint {
         let (config, actor) = load_checkpoint_actor(ckpt)?;
         let loaded = LoadedPolicy {
@@ -290,14 +290,11 @@ pub fn evaluate(
         };
         let int8 = int8_episodes(spec, &view, (paper_episodes, seed), &hidden)?;
         int8_paper = Some(EvalSummary::from_report(task, &int8));
+        float_mlp = Some(loaded.actor.to_float_mlp());
     }
     let base = KilobotConfig {
         episode_steps: steps,
         ..KilobotConfig::default()
-    };
-    let float_mlp = match &image.checkpoint {
-        Some(c) => Some(load_checkpoint_actor(c)?.1.to_float_mlp()),
-        None => None,
     };
     let mut rows = Vec::new();
     for c in conditions(base) {
