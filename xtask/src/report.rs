@@ -3,10 +3,11 @@
 //! Budgets (exit code 1, with the reasons on stderr, when one is broken):
 //! - `code_bytes` (text + data of the robot ELF, which holds no policy) ≤ the policy region's
 //!   address 0x4800 (18432), so the firmware never overlaps the policy;
-//! - `flash_bytes` = code + the default-size policy image (graph task), reported: DESIGN.md's
-//!   "about 20 KB" exists to leave kilolib its 7 KB, and the program that shares flash with
-//!   kilolib is the C example below, so that is where the budget is checked. The standalone
-//!   firmware owns the whole 28 KB; what it must respect is the region boundary.
+//! - `flash_bytes` = code + the default-size policy image (graph task), reported: the
+//!   "about 20 KB" budget for code and weights exists to leave kilolib its 7 KB, and the
+//!   program that shares flash with kilolib is the C example below, so that is where the
+//!   budget is checked. The standalone firmware owns the whole 28 KB; what it must respect
+//!   is the region boundary.
 //! - `kilolib_example_flash_bytes` (the C example + libkilopolicy.a + a default-size policy
 //!   compiled in, linked against the kilolib stand-in) ≤ 21504, leaving 7 KB for kilolib
 //!   below the bootloader at 0x7000;
