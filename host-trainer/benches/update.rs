@@ -4,6 +4,7 @@
 use criterion::{criterion_group, criterion_main, Criterion};
 use host_trainer::bench_update::{GRAPH_HISTORY_DIM, GRAPH_STATE_PER_AGENT};
 use host_trainer::ddpg::{Batch, DdpgConfig, GuidedDdpg};
+use host_trainer::train::{Preset, Task, TrainConfig};
 use rand_core::SeedableRng;
 use rand_xoshiro::Xoshiro256PlusPlus;
 use std::hint::black_box;
@@ -13,7 +14,11 @@ fn config(actor: &[usize], critic: &[usize]) -> DdpgConfig {
     DdpgConfig {
         actor_hidden: actor.to_vec(),
         critic_hidden: critic.to_vec(),
-        ..DdpgConfig::paper(agents, GRAPH_STATE_PER_AGENT * agents, GRAPH_HISTORY_DIM)
+        ..DdpgConfig::from_train(
+            &TrainConfig::preset(Preset::Paper, Task::Graph, agents),
+            GRAPH_STATE_PER_AGENT * agents,
+            GRAPH_HISTORY_DIM,
+        )
     }
 }
 

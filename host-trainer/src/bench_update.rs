@@ -7,6 +7,7 @@
 
 use crate::ddpg::{Batch, DdpgConfig, GuidedDdpg};
 use crate::nn::Compute;
+use crate::train::{Preset, Task, TrainConfig};
 use anyhow::Context;
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
@@ -90,8 +91,8 @@ pub fn bench_config(args: &BenchUpdateArgs) -> DdpgConfig {
         actor_hidden: args.actor.clone(),
         critic_hidden: args.critic.clone(),
         batch: args.batch,
-        ..DdpgConfig::paper(
-            args.agents,
+        ..DdpgConfig::from_train(
+            &TrainConfig::preset(Preset::Paper, Task::Graph, args.agents),
             GRAPH_STATE_PER_AGENT * args.agents,
             GRAPH_HISTORY_DIM,
         )

@@ -121,7 +121,7 @@ pub fn load_checkpoint_state_actor(path: &Path) -> anyhow::Result<(checkpoint::T
     let (state, bytes) = checkpoint::read(path)?;
     let cfg = &state.config;
     let spec = cfg.world_spec(cfg.agents);
-    let ddpg = cfg.ddpg(spec.state_dim(), spec.input_len());
+    let ddpg = crate::ddpg::DdpgConfig::from_train(cfg, spec.state_dim(), spec.input_len());
     let mut actor = Mlp::new(
         &ddpg.actor_spec(),
         &mut Xoshiro256PlusPlus::seed_from_u64(0),

@@ -1,8 +1,11 @@
 //! The update's behaviour on toy problems whose answers are known.
 
+use super::learner::join_rows;
 use super::*;
-use crate::nn::Workspace;
-use rand_core::RngCore;
+use crate::nn::{Compute, Mlp, Workspace};
+use crate::train::{Preset, Task, TrainConfig};
+use rand_core::{RngCore, SeedableRng};
+use rand_xoshiro::Xoshiro256PlusPlus;
 
 fn toy_config(agents: usize) -> DdpgConfig {
     DdpgConfig {
@@ -16,7 +19,11 @@ fn toy_config(agents: usize) -> DdpgConfig {
         lr_actor: 1e-3,
         lr_critic: 1e-3,
         batch: 8,
-        ..DdpgConfig::paper(agents, 3, 5)
+        ..DdpgConfig::from_train(
+            &TrainConfig::preset(Preset::Paper, Task::Graph, agents),
+            3,
+            5,
+        )
     }
 }
 

@@ -19,7 +19,7 @@ fn tiny() -> (TrainConfig, Mlp) {
         ..TrainConfig::preset(Preset::Firmware, Task::Graph, 3)
     };
     let spec = world_spec(&cfg, cfg.agents);
-    let ddpg = cfg.ddpg(spec.state_dim(), spec.input_len());
+    let ddpg = crate::ddpg::DdpgConfig::from_train(&cfg, spec.state_dim(), spec.input_len());
     let actor = Mlp::new(
         &ddpg.actor_spec(),
         &mut Xoshiro256PlusPlus::seed_from_u64(5),

@@ -2,7 +2,6 @@
 //! presets, and the TOML layering: preset defaults, then a config file, then command-line flags.
 //! The resolved config is saved as `config.toml` in the run directory.
 
-use crate::ddpg::{ActionBounds, DdpgConfig};
 use crate::BadInput;
 use policy_format::TaskKind;
 use serde::{Deserialize, Serialize};
@@ -441,27 +440,6 @@ impl TrainConfig {
             eval_episodes: 3,
             robot_finetune_episodes: 0,
             ..TrainConfig::preset(Preset::Firmware, task, agents)
-        }
-    }
-
-    /// The learner's configuration for a world with `state_dim` state values and
-    /// `history_dim` history values per agent.
-    pub fn ddpg(&self, state_dim: usize, history_dim: usize) -> DdpgConfig {
-        let critic_state = match self.critic_input {
-            CriticInput::State | CriticInput::StateAndDistances => state_dim,
-            CriticInput::Histories => self.agents * history_dim,
-        };
-        DdpgConfig {
-            actor_hidden: self.actor_hidden.clone(),
-            critic_hidden: self.critic_hidden.clone(),
-            gamma: self.gamma,
-            tau: self.tau,
-            lr_actor: self.lr_actor,
-            lr_critic: self.lr_critic,
-            batch: self.batch,
-            bounds: ActionBounds::paper(),
-            twin_critics: self.twin_critics,
-            ..DdpgConfig::paper(self.agents, critic_state, history_dim)
         }
     }
 

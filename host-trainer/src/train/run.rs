@@ -1,11 +1,11 @@
 //! The run loop (schedule in the module documentation of [`super`]).
 
 use super::checkpoint::{self, TrainState, BEST, CHECKPOINT};
-use super::config::{one_line, CriticInput, TrainConfig};
+use super::config::{one_line, TrainConfig};
 use super::metrics::{self, EvalRecord, EvalSummary};
 use super::plot;
-use super::policy::{apply_mask, input_mask, zero_masked_columns, ActorPolicy};
-use crate::ddpg::{ActionBounds, Batch, GuidedDdpg, ACTION_DIM};
+use super::policy::{input_mask, ActorPolicy};
+use crate::ddpg::{DdpgConfig, Exploration, GuidedDdpg, ACTION_DIM};
 use crate::replay::{Replay, ReplayShape};
 use crate::BadInput;
 use anyhow::Context;
@@ -14,7 +14,6 @@ use policy_format::quant::FloatMlp;
 use rand_core::SeedableRng;
 use rand_xoshiro::Xoshiro256PlusPlus;
 use sim_harness::paper::{run_episodes_spec, BatchEnv, WorldSpec};
-use sim_harness::rng::{normal_f32, unit_f32};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -76,7 +75,9 @@ struct Run {
     eval_spec: WorldSpec,
     env: BatchEnv,
     learner: GuidedDdpg,
+    /// The actor the rollout acts with: the learner's, copied after every step.
     snapshot: ActorPolicy,
+    exploration: Exploration,
     replay: Replay,
     state: TrainState,
     mask: Option<Vec<f32>>,
@@ -84,14 +85,12 @@ struct Run {
     learn_after: u64,
     /// Episodes at the last checkpoint.
     saved_at: u64,
-    bounds: ActionBounds,
     // Buffers.
     hist: Vec<f32>,
     states: Vec<f32>,
     frames: Vec<i8>,
     actions: Vec<f32>,
     scaled_rewards: Vec<f32>,
-    batch: Batch,
     // Learner statistics since the last evaluation.
     loss_sum: f64,
     q_sum: f64,
@@ -209,8 +208,8 @@ impl Run {
         let eval_spec = cfg.world_spec(cfg.evaluation_agents());
         let env = BatchEnv::new(spec, cfg.envs, cfg.seed)?;
         let (h_dim, f_len) = (env.input_len(), env.frame_len());
-        let ddpg = cfg.ddpg(env.state_dim(), h_dim);
-        let mut learner = GuidedDdpg::new(ddpg.clone(), cfg.seed);
+        let ddpg = DdpgConfig::from_train(&cfg, env.state_dim(), h_dim);
+        let mut learner = GuidedDdpg::new(ddpg, cfg.seed);
         if let (None, Some(from)) = (&saved, &cfg.init_from) {
             let (_, bytes) = checkpoint::read(from)?;
             let (loaded, what) = if cfg.init_actor_only {
@@ -228,9 +227,7 @@ impl Run {
         }
         let mask = input_mask(&spec.obs, cfg.observation);
         if let Some(mask) = &mask {
-            let parts = learner.parts_mut();
-            zero_masked_columns(parts.actor, mask);
-            zero_masked_columns(parts.actor_target, mask);
+            learner.mask_histories(mask.clone());
         }
         let shape = ReplayShape {
             envs: cfg.envs,
@@ -276,8 +273,7 @@ impl Run {
             frames: vec![0; rows * f_len],
             actions: vec![0.0; rows * ACTION_DIM],
             scaled_rewards: vec![0.0; cfg.envs],
-            batch: Batch::zeros(&ddpg),
-            bounds: ddpg.bounds,
+            exploration: Exploration::from_train(&cfg),
             cfg,
             dir,
             eval_spec,
@@ -358,7 +354,7 @@ impl Run {
             eval,
             critic_loss: self.loss_sum / n,
             mean_q: self.q_sum / n,
-            noise: self.cfg.noise_at(self.state.episodes) as f64,
+            noise: self.exploration.noise_at(self.state.episodes) as f64,
         });
         (self.loss_sum, self.q_sum, self.stat_n) = (0.0, 0.0, 0);
         if self.best().map(|b| b.episode) == Some(self.state.episodes) {
@@ -392,9 +388,8 @@ impl Run {
         let be = self.state.batch_episodes;
         let e = self.cfg.envs as u64;
         self.env.reseed(self.cfg.seed, be * e);
-        let noise = self.cfg.noise_at(self.state.episodes);
         for t in 0..self.cfg.horizon {
-            self.step(be as u32, t as u32, noise)?;
+            self.step(be as u32, t as u32)?;
             if t % 100 == 99 {
                 bar.tick();
             }
@@ -429,77 +424,45 @@ impl Run {
         }
     }
 
-    fn step(&mut self, be: u32, t: u32, noise: f32) -> anyhow::Result<()> {
+    /// One lockstep step: the rollout acts and steps the worlds while the learner runs this
+    /// step's updates on the replay memory as it stood before the step (on a second thread
+    /// with `threads = 2`; the two sides share nothing, so the results are the same).
+    fn step(&mut self, be: u32, t: u32) -> anyhow::Result<()> {
         self.observe();
-        let random = self.state.transitions < self.cfg.warmup_transitions as u64;
         let learn =
             self.state.transitions >= self.learn_after && self.replay.len() >= self.cfg.batch;
+        let updates = if learn { self.cfg.updates_per_step } else { 0 };
         let Run {
-            cfg,
             env,
             learner,
             snapshot,
+            exploration,
             replay,
             state,
-            mask,
             hist,
             actions,
-            batch,
-            bounds,
             ..
         } = self;
+        let (transitions, episodes) = (state.transitions, state.episodes);
         let TrainState {
             noise_rng,
             sample_rng,
             ..
         } = state;
-        let rows = env.rows();
-        let bounds = *bounds;
         let mut rollout = move || {
-            if random {
-                for a in actions.chunks_exact_mut(ACTION_DIM) {
-                    for (j, v) in a.iter_mut().enumerate() {
-                        *v = bounds.low[j] + unit_f32(noise_rng) * (bounds.high[j] - bounds.low[j]);
-                    }
-                }
-            } else {
+            exploration.act(transitions, episodes, noise_rng, actions, |out| {
                 env.write_histories_f32(hist);
-                actions.copy_from_slice(snapshot.raw(hist, rows));
-                for a in actions.chunks_exact_mut(ACTION_DIM) {
-                    for (j, v) in a.iter_mut().enumerate() {
-                        *v += noise * (bounds.high[j] - bounds.low[j]) * normal_f32(noise_rng);
-                    }
-                    bounds.clamp(a);
-                }
-            }
+                let rows = env.rows();
+                out.copy_from_slice(snapshot.raw(hist, rows));
+            });
             env.step(actions);
         };
-        let updates = if learn { cfg.updates_per_step } else { 0 };
-        let critic_histories = cfg.critic_input == CriticInput::Histories;
-        let (batch_size, mask) = (cfg.batch, mask.as_deref());
-        let critic_warmup = cfg.critic_warmup_updates as u64;
-        let (actor_every, target_noise) = (cfg.actor_every.max(1) as u64, cfg.target_noise);
-        let mut learn_job = move || -> anyhow::Result<(f64, f64)> {
-            let (mut loss, mut q) = (0.0, 0.0);
-            for _ in 0..updates {
-                replay.sample(batch_size, sample_rng, batch);
-                prepare_batch(batch, mask, critic_histories);
-                if target_noise > 0.0 {
-                    draw_target_noise(batch, target_noise, &bounds, sample_rng);
-                }
-                let n = learner.updates();
-                let stats = if n < critic_warmup || n % actor_every != 0 {
-                    learner.update_critic(batch)
-                } else {
-                    learner.update(batch)
-                }
-                .map_err(|e| anyhow::anyhow!("{e} at update {}", learner.updates() + 1))?;
-                loss += stats.critic_loss as f64;
-                q += stats.mean_q as f64;
-            }
-            Ok((loss, q))
+        let mut learn_job = move || {
+            learner
+                .learn(replay, sample_rng, updates)
+                .map_err(|e| anyhow::anyhow!("{e} at update {}", learner.updates() + 1))
         };
-        let result = if cfg.threads >= 2 && updates > 0 {
+        let result = if self.cfg.threads >= 2 && updates > 0 {
             std::thread::scope(|s| {
                 let handle = s.spawn(learn_job);
                 rollout();
@@ -510,9 +473,9 @@ impl Run {
             rollout();
             r
         };
-        let (loss, q) = result.map_err(|e| self.diverged(e))?;
-        self.loss_sum += loss;
-        self.q_sum += q;
+        let sums = result.map_err(|e| self.diverged(e))?;
+        self.loss_sum += sums.critic_loss;
+        self.q_sum += sums.mean_q;
         self.stat_n += updates as u64;
         for (s, &r) in self.scaled_rewards.iter_mut().zip(self.env.rewards()) {
             *s = r * self.cfg.reward_scale;
@@ -537,34 +500,6 @@ impl Run {
             self.state.episodes,
             self.dir.join(CHECKPOINT).display()
         )
-    }
-}
-
-/// TD3's target smoothing noise: `clip(N(0, sd·range), ±2·sd·range)` per target action.
-fn draw_target_noise(
-    batch: &mut Batch,
-    sd: f32,
-    bounds: &ActionBounds,
-    rng: &mut Xoshiro256PlusPlus,
-) {
-    for a in batch.target_noise.chunks_exact_mut(ACTION_DIM) {
-        for (j, v) in a.iter_mut().enumerate() {
-            let s = sd * (bounds.high[j] - bounds.low[j]);
-            *v = (s * normal_f32(rng)).clamp(-2.0 * s, 2.0 * s);
-        }
-    }
-}
-
-/// Adapts a freshly sampled batch to the run: masks the histories for the no-communication
-/// baseline and, for the non-guided critic, replaces the states by the concatenated histories.
-fn prepare_batch(batch: &mut Batch, mask: Option<&[f32]>, histories: bool) {
-    if let Some(mask) = mask {
-        apply_mask(&mut batch.h, mask);
-        apply_mask(&mut batch.h2, mask);
-    }
-    if histories {
-        batch.s.clone_from(&batch.h);
-        batch.s2.clone_from(&batch.h2);
     }
 }
 
