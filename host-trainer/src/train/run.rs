@@ -1,20 +1,21 @@
-//! The run loop (schedule in the module documentation of [`super`]).
+//! The run loop (schedule in the module documentation of [`super`]): batch-episodes of
+//! lockstep environment steps, the learner's updates beside each step, evaluations and
+//! checkpoints between batch-episodes. The algorithm itself is [`crate::ddpg`]'s.
+
+mod evaluation;
+mod start;
 
 use super::checkpoint::{self, TrainState, BEST, CHECKPOINT};
-use super::config::{one_line, TrainConfig};
-use super::metrics::{self, EvalRecord, EvalSummary};
-use super::plot;
-use super::policy::{input_mask, ActorPolicy};
-use crate::ddpg::{DdpgConfig, Exploration, GuidedDdpg, ACTION_DIM};
-use crate::replay::{Replay, ReplayShape};
-use crate::BadInput;
+use super::config::TrainConfig;
+use super::metrics::EvalRecord;
+use super::policy::ActorPolicy;
+use crate::ddpg::{Exploration, GuidedDdpg};
+use crate::replay::Replay;
 use anyhow::Context;
 use indicatif::{ProgressBar, ProgressStyle};
 use policy_format::quant::FloatMlp;
-use rand_core::SeedableRng;
-use rand_xoshiro::Xoshiro256PlusPlus;
-use sim_harness::paper::{run_episodes_spec, BatchEnv, WorldSpec};
-use std::path::{Path, PathBuf};
+use sim_harness::paper::{BatchEnv, WorldSpec};
+use std::path::PathBuf;
 use std::time::Instant;
 
 /// How to run [`train`].
@@ -62,11 +63,6 @@ pub struct TrainOutcome {
     /// Why it stopped.
     pub stopped: StopReason,
 }
-
-/// Salt of the replay-sampling generator's seed.
-const SAMPLE_SALT: u64 = 0x5A3B_1E00_0000_0001;
-/// Salt of the exploration generator's seed.
-const NOISE_SALT: u64 = 0x401_5E00_0000_0002;
 
 struct Run {
     cfg: TrainConfig,
@@ -170,126 +166,6 @@ pub fn train(opts: &TrainOptions) -> anyhow::Result<TrainOutcome> {
 }
 
 impl Run {
-    fn start(opts: &TrainOptions) -> anyhow::Result<Self> {
-        let dir = opts.out.clone();
-        let ckpt_path = dir.join(CHECKPOINT);
-        let saved = if opts.resume {
-            let (state, bytes) = checkpoint::read(&ckpt_path)?;
-            let (mut a, mut b) = (state.config.clone(), opts.config.clone());
-            (a.episodes, a.minutes, b.episodes, b.minutes) = (0, 0.0, 0, 0.0);
-            // Where the starting weights came from no longer matters once there is a
-            // checkpoint (and a moved run folder moves its robot stage's `init_from`).
-            (a.init_from, b.init_from) = (None, None);
-            // The robot stage runs after this run, in its own folder.
-            (a.robot_finetune_episodes, b.robot_finetune_episodes) = (0, 0);
-            if a != b {
-                return Err(BadInput(format!(
-                    "{}: the config differs from the checkpoint's (only episodes, minutes, init_from and robot_finetune_episodes may change on resume)",
-                    dir.display()
-                ))
-                .into());
-            }
-            Some((state, bytes))
-        } else {
-            if ckpt_path.exists() {
-                return Err(BadInput(format!(
-                    "{} already holds a run: pass --resume to continue it or choose another --out",
-                    dir.display()
-                ))
-                .into());
-            }
-            None
-        };
-        let cfg = opts.config.clone();
-        std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
-        checkpoint::write_atomic(&dir.join("config.toml"), cfg.to_toml()?.as_bytes())?;
-
-        let spec = cfg.world_spec(cfg.agents);
-        let eval_spec = cfg.world_spec(cfg.evaluation_agents());
-        let env = BatchEnv::new(spec, cfg.envs, cfg.seed)?;
-        let (h_dim, f_len) = (env.input_len(), env.frame_len());
-        let ddpg = DdpgConfig::from_train(&cfg, env.state_dim(), h_dim);
-        let mut learner = GuidedDdpg::new(ddpg, cfg.seed);
-        if let (None, Some(from)) = (&saved, &cfg.init_from) {
-            let (_, bytes) = checkpoint::read(from)?;
-            let (loaded, what) = if cfg.init_actor_only {
-                (checkpoint::warm_start_actor(&bytes, &mut learner), "actor")
-            } else {
-                (checkpoint::warm_start(&bytes, &mut learner), "networks")
-            };
-            loaded.map_err(|e| {
-                BadInput(format!(
-                    "init_from {}: {} (its {what} must have this run's shapes)",
-                    from.display(),
-                    one_line(&e)
-                ))
-            })?;
-        }
-        let mask = input_mask(&spec.obs, cfg.observation);
-        if let Some(mask) = &mask {
-            learner.mask_histories(mask.clone());
-        }
-        let shape = ReplayShape {
-            envs: cfg.envs,
-            agents: cfg.agents,
-            state_dim: env.state_dim(),
-            frame_len: f_len,
-            history: spec.obs.history as usize,
-        };
-        let mut replay = Replay::new(shape, cfg.replay_capacity, env.feature_scales());
-        let mut learn_after = cfg.warmup_transitions as u64;
-        let state = match saved {
-            Some((mut state, bytes)) => {
-                checkpoint::restore(&bytes, &state, &mut learner)?;
-                if !checkpoint::load_replay(&dir, &mut replay, state.episodes)? {
-                    learn_after = state.transitions + cfg.warmup_transitions as u64;
-                }
-                state.config = cfg.clone();
-                state.evals.retain(|r| r.episode <= state.episodes);
-                metrics::write_jsonl(&dir.join("metrics.jsonl"), &state.evals)?;
-                state
-            }
-            None => TrainState {
-                format: checkpoint::FORMAT.into(),
-                config: cfg.clone(),
-                episodes: 0,
-                batch_episodes: 0,
-                transitions: 0,
-                updates: 0,
-                adam_steps: [0, 0],
-                wall_s: 0.0,
-                noise_rng: Xoshiro256PlusPlus::seed_from_u64(cfg.seed ^ NOISE_SALT),
-                sample_rng: Xoshiro256PlusPlus::seed_from_u64(cfg.seed ^ SAMPLE_SALT),
-                evals: Vec::new(),
-                random_baseline: random_baseline(&cfg, eval_spec)?,
-            },
-        };
-        let rows = env.rows();
-        let snapshot = ActorPolicy::new(learner.actor().clone(), mask.clone());
-        Ok(Run {
-            saved_at: state.episodes,
-            hist: vec![0.0; rows * h_dim],
-            states: vec![0.0; cfg.envs * env.state_dim()],
-            frames: vec![0; rows * f_len],
-            actions: vec![0.0; rows * ACTION_DIM],
-            scaled_rewards: vec![0.0; cfg.envs],
-            exploration: Exploration::from_train(&cfg),
-            cfg,
-            dir,
-            eval_spec,
-            env,
-            learner,
-            snapshot,
-            replay,
-            state,
-            mask,
-            learn_after,
-            loss_sum: 0.0,
-            q_sum: 0.0,
-            stat_n: 0,
-        })
-    }
-
     fn save(&mut self) -> anyhow::Result<()> {
         self.saved_at = self.state.episodes;
         let (a, c) = self.learner.optimisers();
@@ -297,91 +173,6 @@ impl Run {
         self.state.updates = self.learner.updates();
         let replay = self.cfg.checkpoint_replay.then_some(&self.replay);
         checkpoint::save(&self.dir, &self.learner, &self.state, replay)
-    }
-
-    /// The evaluation with the best headline figure (the first of equals).
-    fn best(&self) -> Option<&EvalRecord> {
-        self.state
-            .evals
-            .iter()
-            .fold(None, |best: Option<&EvalRecord>, r| match best {
-                Some(b) if b.eval.headline() >= r.eval.headline() => Some(b),
-                _ => Some(r),
-            })
-    }
-
-    /// Writes the learner as it stands (with its counters) to `path`.
-    fn write_snapshot(&mut self, path: &Path) -> anyhow::Result<()> {
-        let (a, c) = self.learner.optimisers();
-        self.state.adam_steps = [a.steps(), c.steps()];
-        self.state.updates = self.learner.updates();
-        checkpoint::write_checkpoint(path, &self.learner, &self.state)
-    }
-
-    /// Saves this evaluation's checkpoint into `candidates/` if it ranks among the
-    /// `robot_selection_candidates` best, and deletes those that no longer do (or that belong
-    /// to evaluations lost to a kill).
-    fn keep_candidates(&mut self) -> anyhow::Result<()> {
-        let dir = self.dir.join(checkpoint::CANDIDATES);
-        let keep = top_evaluations(&self.state.evals, self.cfg.robot_selection_candidates);
-        if keep.contains(&self.state.episodes) {
-            std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
-            self.write_snapshot(&dir.join(checkpoint::candidate_file(self.state.episodes)))?;
-        }
-        for (episode, path) in checkpoint::candidates(&self.dir)? {
-            if !keep.contains(&episode) {
-                std::fs::remove_file(&path)
-                    .with_context(|| format!("removing {}", path.display()))?;
-            }
-        }
-        Ok(())
-    }
-
-    fn evaluate(&mut self, wall_s: f64) -> anyhow::Result<()> {
-        let eval = evaluate(
-            &self.cfg,
-            self.eval_spec,
-            self.learner.actor().clone(),
-            &self.mask,
-        )?;
-        let n = self.stat_n.max(1) as f64;
-        self.state.wall_s = wall_s;
-        self.state.evals.push(EvalRecord {
-            episode: self.state.episodes,
-            updates: self.learner.updates(),
-            transitions: self.state.transitions,
-            wall_s,
-            eval,
-            critic_loss: self.loss_sum / n,
-            mean_q: self.q_sum / n,
-            noise: self.exploration.noise_at(self.state.episodes) as f64,
-        });
-        (self.loss_sum, self.q_sum, self.stat_n) = (0.0, 0.0, 0);
-        if self.best().map(|b| b.episode) == Some(self.state.episodes) {
-            self.write_snapshot(&self.dir.join(BEST))?;
-        }
-        if self.cfg.robot_selection_candidates > 0 {
-            self.keep_candidates()?;
-        }
-        metrics::write_jsonl(&self.dir.join("metrics.jsonl"), &self.state.evals)?;
-        let evaluated_on = match self.cfg.evaluation_agents() {
-            a if a == self.cfg.agents => String::new(),
-            a => format!(" (evaluated on {a})"),
-        };
-        let title = format!(
-            "{} task, {} agents{evaluated_on}, {:?} preset, seed {}",
-            self.cfg.task.name(),
-            self.cfg.agents,
-            self.cfg.preset,
-            self.cfg.seed
-        );
-        plot::learning_curve(
-            &self.dir.join("learning_curve.png"),
-            self.cfg.task,
-            &title,
-            &self.state.evals,
-            self.state.random_baseline,
-        )
     }
 
     fn batch_episode(&mut self, bar: &ProgressBar) -> anyhow::Result<()> {
@@ -501,39 +292,4 @@ impl Run {
             self.dir.join(CHECKPOINT).display()
         )
     }
-}
-
-/// Noise-free evaluation of `actor` on the run's evaluation episodes.
-fn evaluate(
-    cfg: &TrainConfig,
-    spec: WorldSpec,
-    actor: crate::nn::Mlp,
-    mask: &Option<Vec<f32>>,
-) -> anyhow::Result<EvalSummary> {
-    let mut policy = ActorPolicy::new(actor, mask.clone());
-    let report = run_episodes_spec(
-        spec,
-        cfg.eval_episodes,
-        cfg.eval_seed,
-        &mut |x, rows, out| policy.act(x, rows, out),
-    )?;
-    Ok(EvalSummary::from_report(cfg.task, &report))
-}
-
-/// The uniformly random policy's headline figure on the run's evaluation episodes.
-fn random_baseline(cfg: &TrainConfig, spec: WorldSpec) -> anyhow::Result<f64> {
-    let report = super::super::eval_cmd::random_report(spec, cfg.eval_episodes, cfg.eval_seed)?;
-    Ok(EvalSummary::from_report(cfg.task, &report).headline())
-}
-
-/// The episodes of the `k` best evaluations by headline figure (the earlier of equals first).
-pub fn top_evaluations(evals: &[EvalRecord], k: usize) -> Vec<u64> {
-    let mut ranked: Vec<&EvalRecord> = evals.iter().collect();
-    ranked.sort_by(|a, b| {
-        b.eval
-            .headline()
-            .total_cmp(&a.eval.headline())
-            .then(a.episode.cmp(&b.episode))
-    });
-    ranked.iter().take(k).map(|r| r.episode).collect()
 }
