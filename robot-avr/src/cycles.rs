@@ -15,14 +15,30 @@ const TOV1: u8 = 1;
 
 static mut OVERFLOWS: u16 = 0;
 
-/// Timer1 overflow (vector 13 on the ATmega328P).
-#[no_mangle]
-pub extern "avr-interrupt" fn __vector_13() {
+/// The Timer1 overflow interrupt's body. The vector itself (`__vector_13`) is defined by
+/// the binaries that count cycles, with [`cycle_counter_vector!`](crate::cycle_counter_vector):
+/// a library crate that defined it would put it into every program linking the library,
+/// `libkilopolicy.a` included, where kilolib owns the timers.
+#[inline(always)]
+pub fn on_overflow() {
     // SAFETY: the main program reads OVERFLOWS only with interrupts masked.
     unsafe {
         let p = addr_of_mut!(OVERFLOWS);
         p.write_volatile(p.read_volatile().wrapping_add(1));
     }
+}
+
+/// Defines the Timer1 overflow vector (`__vector_13` on the ATmega328P) for [`now`]: expand
+/// it once in a binary that uses this module (`cargo xtask avr-report` checks the bench and
+/// kernel ELFs define it).
+#[macro_export]
+macro_rules! cycle_counter_vector {
+    () => {
+        #[no_mangle]
+        pub extern "avr-interrupt" fn __vector_13() {
+            $crate::cycles::on_overflow()
+        }
+    };
 }
 
 /// Starts counting from zero. Needs interrupts enabled for spans over 65535 cycles.

@@ -46,14 +46,30 @@ const EEPROM_RIGHT_STRAIGHT: u16 = 0x14;
 
 static mut TICKS: u32 = 0;
 
-/// Timer0 compare A (vector 14): one kilo_tick.
-#[no_mangle]
-pub extern "avr-interrupt" fn __vector_14() {
+/// The Timer0 compare A interrupt's body: one kilo_tick. The vector itself (`__vector_14`)
+/// is defined by the robot binary with [`kilobot_tick_vector!`](crate::kilobot_tick_vector),
+/// never by this library: whatever cargo's feature unification enables here, no program
+/// linking the library (`libkilopolicy.a` beside kilolib's own Timer0 vector) gets it.
+#[inline(always)]
+pub fn on_tick() {
     // SAFETY: the main program reads TICKS only with interrupts masked.
     unsafe {
         let p = addr_of_mut!(TICKS);
         p.write_volatile(p.read_volatile().wrapping_add(1));
     }
+}
+
+/// Defines the Timer0 compare A vector (`__vector_14`) that drives [`KiloHal`]'s ticks:
+/// expand it once in the binary that uses this module (`cargo xtask avr-report` checks the
+/// robot ELF defines it).
+#[macro_export]
+macro_rules! kilobot_tick_vector {
+    () => {
+        #[no_mangle]
+        pub extern "avr-interrupt" fn __vector_14() {
+            $crate::kilobot::on_tick()
+        }
+    };
 }
 
 /// Sets up the tick timer, the motor PWM and the ADC. Interrupts stay off until the caller

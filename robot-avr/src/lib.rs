@@ -6,7 +6,7 @@
 //! release ELFs are checked for any `panic` symbol), use floats, or keep anything large in
 //! ordinary statics (they are copied into the 2 KB of SRAM).
 #![no_std]
-#![feature(asm_experimental_arch, abi_avr_interrupt)]
+#![feature(asm_experimental_arch)]
 
 pub mod cycles;
 pub mod dot;

@@ -167,7 +167,8 @@ impl firmware::WeightStore for Progmem {
 
 impl Progmem {
     /// Weights past the end read as zero, as the portable default does: only the part
-    /// inside the range contributes.
+    /// inside the range contributes. Never reached with a validated image (its layers lie
+    /// inside it), so this is the plain loop: small, slow and exact.
     #[cold]
     #[inline(never)]
     fn dot2_clipped(&self, offset: usize, a: &[i8], b: &[i8]) -> i32 {
@@ -175,12 +176,7 @@ impl Progmem {
         let a = a.get(..inside).unwrap_or(a);
         let b = b.get(..inside - a.len()).unwrap_or(b);
         let w = self.addr(offset);
-        if crate::dot::fits(a, b) {
-            crate::dot::dot2_fitting(w, a, b)
-        } else {
-            // Longer than any firmware-size layer: the plain loop (small, slow, exact).
-            crate::dot::dot_reference(w, a)
-                .wrapping_add(crate::dot::dot_reference(w.wrapping_add(a.len() as u16), b))
-        }
+        crate::dot::dot_reference(w, a)
+            .wrapping_add(crate::dot::dot_reference(w.wrapping_add(a.len() as u16), b))
     }
 }

@@ -8,17 +8,6 @@ use std::process::Command;
 /// exercises the firmware, it is not a trained policy).
 const DEFAULT_POLICY_SEED: u64 = 0x4B50_4F4C_0001;
 
-/// Link flags a C program needs before `libkilopolicy.a`: they pull libgcc's hand-written
-/// 32-bit division and avr-libc's memcpy/memset in first, so the library's generic Rust
-/// versions (1.6 KB more) are never linked.
-pub const KILOPOLICY_LINK_FLAGS: &[&str] = &[
-    "-Wl,-u,__udivmodsi4",
-    "-lgcc",
-    "-Wl,-u,memcpy",
-    "-Wl,-u,memset",
-    "-lc",
-];
-
 /// What `avr-build` produced.
 pub struct Artifacts {
     /// `target/robot/`.
@@ -95,6 +84,41 @@ pub fn elf_to_hex(elf: &Path, hex: &Path) -> Result<(), Failure> {
     }
 }
 
+/// Copies the staticlib cargo built without its `compiler_builtins` member. That member
+/// defines generic Rust versions of libgcc's and avr-libc's routines (division, float
+/// arithmetic, memcpy...); left in, it answers whatever kilolib needs from them when the
+/// archive comes first on the link line (kilolib's float code then costs 2 KB more), and a
+/// C program needed link flags to keep it out. The library's own object needs only routines
+/// libgcc and avr-libc provide (`__mulsi3`, `__udivmodsi4`, `__udivmodhi4`, `memcpy`,
+/// `memset`), so without the member every program gets those, shared with kilolib.
+fn library_without_runtime(from: &Path, to: &Path) -> Result<(), Failure> {
+    copy(from, to)?;
+    let members = Command::new("avr-ar")
+        .arg("t")
+        .arg(to)
+        .output()
+        .map_err(|e| other(format!("avr-ar: {e}")))?;
+    let runtime: Vec<String> = String::from_utf8_lossy(&members.stdout)
+        .lines()
+        .filter(|m| m.starts_with("compiler_builtins-"))
+        .map(str::to_string)
+        .collect();
+    if runtime.is_empty() {
+        return Ok(());
+    }
+    let status = Command::new("avr-ar")
+        .arg("d")
+        .arg(to)
+        .args(&runtime)
+        .status()
+        .map_err(|e| other(format!("avr-ar: {e}")))?;
+    if status.success() {
+        Ok(())
+    } else {
+        Err(other(format!("avr-ar d failed on {}", to.display())))
+    }
+}
+
 /// Builds `robot-avr/` (firmware, benchmarks, C library) and collects the artifacts.
 pub fn avr_build() -> Result<Artifacts, Failure> {
     check_tools()?;
@@ -119,7 +143,7 @@ pub fn avr_build() -> Result<Artifacts, Failure> {
     elf_to_hex(&artifacts.robot_elf, &artifacts.robot_hex)?;
     copy(&out.join("fitl.elf"), &artifacts.fitl_elf)?;
     elf_to_hex(&artifacts.fitl_elf, &artifacts.fitl_hex)?;
-    copy(&out.join("libkilopolicy.a"), &artifacts.kilopolicy_lib)?;
+    library_without_runtime(&out.join("libkilopolicy.a"), &artifacts.kilopolicy_lib)?;
     copy(
         &kilopolicy_dir().join("include/kilopolicy.h"),
         &artifacts.kilopolicy_header,

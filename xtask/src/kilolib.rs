@@ -1,13 +1,194 @@
-//! The kilolib example (`robot-avr/kilopolicy/example/policy_bot.c`) linked with
-//! `libkilopolicy.a`, a default-size policy compiled in, and the kilolib link-test stand-in:
-//! proof that a kilolib user's bot compiles, links and fits beside kilolib.
+//! The C library beside kilolib: `libkilopolicy.a`'s symbols (no interrupt vector, none of
+//! kilolib's names), the kilolib link-test stand-in (its footprint against kilolib's, its
+//! vectors refusing a clashing program), and the example (`robot-avr/kilopolicy/example/`)
+//! built by its own `build.sh` against the stand-in, with the default policy and with every
+//! shipped one.
 
-use crate::artifacts::{kilopolicy_dir, Artifacts, KILOPOLICY_LINK_FLAGS};
-use crate::{other, simavr, sizes, Failure};
+use crate::artifacts::{kilopolicy_dir, Artifacts};
+use crate::{other, root, simavr, sizes, Failure};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-/// The linked example.
+/// kilolib's blank.c program, built from kilolib's source with its Makefile (avr-gcc 5.4.0,
+/// -O3): text, data and bss. The stand-in is padded to exactly these.
+pub const KILOLIB_BLANK: (u64, u64, u64) = (7042, 12, 98);
+
+/// kilolib's Makefile flags (the stand-in is compiled as kilolib is).
+const KILOLIB_CFLAGS: &[&str] = &[
+    "-mmcu=atmega328p",
+    "-Wall",
+    "-O3",
+    "-funsigned-char",
+    "-funsigned-bitfields",
+    "-fpack-struct",
+    "-fshort-enums",
+    "-DF_CPU=8000000",
+];
+
+/// Every name kilolib.a defines (kilolib.c, message_crc.c, message_send.S; `avr-nm` of the
+/// archive built from acornejo/kilolib): a library defining one would clash with it.
+pub const KILOLIB_NAMES: &[&str] = &[
+    "delay",
+    "estimate_distance",
+    "get_ambientlight",
+    "get_temperature",
+    "get_voltage",
+    "kilo_init",
+    "kilo_irhigh",
+    "kilo_irlow",
+    "kilo_message_rx",
+    "kilo_message_tx",
+    "kilo_message_tx_success",
+    "kilo_start",
+    "kilo_straight_left",
+    "kilo_straight_right",
+    "kilo_ticks",
+    "kilo_turn_left",
+    "kilo_turn_right",
+    "kilo_tx_period",
+    "kilo_uid",
+    "message_crc",
+    "message_rx_dummy",
+    "message_send",
+    "message_tx_dummy",
+    "message_tx_success_dummy",
+    "rand_hard",
+    "rand_seed",
+    "rand_soft",
+    "rx_busy",
+    "rx_byteindex",
+    "rx_bytevalue",
+    "rx_dist",
+    "rx_leadingbit",
+    "rx_leadingbyte",
+    "rx_msg",
+    "set_color",
+    "set_motors",
+    "spinup_motors",
+    "tx_clock",
+    "tx_increment",
+    "tx_mask",
+    "wdt_init",
+];
+
+/// The archive's defined symbols, checked.
+pub struct ArchiveCheck {
+    /// Defined symbols listed (`avr-nm --defined-only`).
+    pub symbols: usize,
+    /// `__vector_*` or kilolib names among them.
+    pub forbidden: Vec<String>,
+}
+
+/// Lists the symbols `lib` defines and picks out interrupt vectors and kilolib's names.
+pub fn check_archive(lib: &Path) -> Result<ArchiveCheck, Failure> {
+    let out = Command::new("avr-nm")
+        .arg("--defined-only")
+        .arg(lib)
+        .output()
+        .map_err(|e| other(format!("avr-nm: {e}")))?;
+    if !out.status.success() {
+        return Err(other(format!("avr-nm failed on {}", lib.display())));
+    }
+    let text = String::from_utf8_lossy(&out.stdout);
+    let names: Vec<&str> = text
+        .lines()
+        .filter_map(|l| {
+            let mut parts = l.split_whitespace();
+            let (_addr, _kind, name) = (parts.next()?, parts.next()?, parts.next()?);
+            Some(name)
+        })
+        .collect();
+    let forbidden = names
+        .iter()
+        .filter(|n| n.starts_with("__vector_") || KILOLIB_NAMES.contains(n))
+        .map(|n| n.to_string())
+        .collect();
+    Ok(ArchiveCheck {
+        symbols: names.len(),
+        forbidden,
+    })
+}
+
+/// The stand-in, built as kilolib builds itself: `<dir>/build/kilolib.a`.
+pub struct Standin {
+    /// The folder that plays kilolib's (its header is the stand-in's).
+    pub include: PathBuf,
+    /// The archive.
+    pub archive: PathBuf,
+    /// text, data, bss of its blank.c program (must be [`KILOLIB_BLANK`]).
+    pub blank: (u64, u64, u64),
+}
+
+fn run_avr(cmd: &mut Command, what: &str) -> Result<(), Failure> {
+    let out = cmd.output().map_err(|e| other(format!("{what}: {e}")))?;
+    if out.status.success() {
+        Ok(())
+    } else {
+        Err(other(format!(
+            "{what} failed:\n{}{}",
+            String::from_utf8_lossy(&out.stdout),
+            String::from_utf8_lossy(&out.stderr)
+        )))
+    }
+}
+
+/// Compiles the stand-in into an archive and measures its blank program.
+pub fn build_standin(art: &Artifacts) -> Result<Standin, Failure> {
+    let src = kilopolicy_dir().join("standin");
+    let dir = art.dir.join("kilolib-standin");
+    std::fs::create_dir_all(&dir).map_err(|e| other(format!("{}: {e}", dir.display())))?;
+    let object = dir.join("kilolib_standin.o");
+    let archive = dir.join("kilolib.a");
+    run_avr(
+        Command::new("avr-gcc")
+            .args(KILOLIB_CFLAGS)
+            .arg("-c")
+            .arg(src.join("kilolib_standin.c"))
+            .arg("-o")
+            .arg(&object),
+        "compiling the kilolib stand-in",
+    )?;
+    let _ = std::fs::remove_file(&archive);
+    run_avr(
+        Command::new("avr-ar").arg("rcs").arg(&archive).arg(&object),
+        "avr-ar",
+    )?;
+    let blank = dir.join("blank.elf");
+    run_avr(
+        Command::new("avr-gcc")
+            .args(KILOLIB_CFLAGS)
+            .arg(format!("-I{}", src.display()))
+            .arg(src.join("blank.c"))
+            .arg(&archive)
+            .arg("-o")
+            .arg(&blank),
+        "linking the stand-in's blank program",
+    )?;
+    Ok(Standin {
+        include: src,
+        blank: sizes(&blank)?,
+        archive,
+    })
+}
+
+/// True when `test/vector_clash.c` (a program defining kilolib's Timer0 vector) fails to
+/// link against the stand-in because of that vector, as it does against kilolib.
+pub fn standin_refuses_vector_clash(art: &Artifacts, standin: &Standin) -> Result<bool, Failure> {
+    let elf = art.dir.join("kilolib-standin/vector_clash.elf");
+    let out = Command::new("avr-gcc")
+        .args(["-mmcu=atmega328p", "-Os"])
+        .arg(format!("-I{}", standin.include.display()))
+        .arg(kilopolicy_dir().join("test/vector_clash.c"))
+        .arg(&standin.archive)
+        .arg("-o")
+        .arg(&elf)
+        .output()
+        .map_err(|e| other(format!("avr-gcc: {e}")))?;
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    Ok(!out.status.success() && stderr.contains("multiple definition of `__vector_14'"))
+}
+
+/// One build of the example.
 pub struct Example {
     /// Its ELF.
     pub elf: PathBuf,
@@ -15,13 +196,42 @@ pub struct Example {
     pub flash: u64,
     /// data + bss.
     pub ram_static: u64,
-    /// text + data of the variant that reads the policy region (`-DKP_POLICY_IN_REGION`):
-    /// with kilolib it must end below the region at 0x4800.
-    pub region_variant_flash: u64,
 }
 
-/// Writes `policy.h` (the default test policy) into `target/robot/kilolib-example/`.
-fn policy_header_dir(art: &Artifacts) -> Result<PathBuf, Failure> {
+/// Runs the example's `build.sh` against the stand-in with `policy.h` from `policy_dir`.
+pub fn build_example(
+    art: &Artifacts,
+    standin: &Standin,
+    policy_dir: &Path,
+    name: &str,
+    cflags: &str,
+) -> Result<Example, Failure> {
+    let out_dir = art.dir.join("kilolib-example");
+    std::fs::create_dir_all(&out_dir).map_err(|e| other(format!("{}: {e}", out_dir.display())))?;
+    let script = kilopolicy_dir().join("example/build.sh");
+    run_avr(
+        Command::new("sh")
+            .arg(&script)
+            .env("KILOLIB", &standin.include)
+            .env("KILOLIB_A", &standin.archive)
+            .env("KILOPOLICY", &art.dir)
+            .env("POLICY", policy_dir)
+            .env("OUT", &out_dir)
+            .env("NAME", name)
+            .env("CFLAGS", format!("-Werror {cflags}")),
+        &format!("{} ({name})", script.display()),
+    )?;
+    let elf = out_dir.join(format!("{name}.elf"));
+    let (text, data, bss) = sizes(&elf)?;
+    Ok(Example {
+        elf,
+        flash: text + data,
+        ram_static: data + bss,
+    })
+}
+
+/// Writes `policy.h` for the default test policy into `target/robot/kilolib-example/`.
+pub fn default_policy_header(art: &Artifacts) -> Result<PathBuf, Failure> {
     let dir = art.dir.join("kilolib-example");
     std::fs::create_dir_all(&dir).map_err(|e| other(format!("{}: {e}", dir.display())))?;
     let image = std::fs::read(&art.default_policy)
@@ -37,84 +247,68 @@ fn policy_header_dir(art: &Artifacts) -> Result<PathBuf, Failure> {
     Ok(dir)
 }
 
-/// Compiles and links C `sources` with the library into `elf`.
-fn link_c(
-    art: &Artifacts,
-    sources: &[PathBuf],
-    includes: &[PathBuf],
-    defines: &[&str],
-    elf: &Path,
-) -> Result<(), Failure> {
-    let out = Command::new("avr-gcc")
-        .args([
-            "-mmcu=atmega328p",
-            "-Os",
-            "-DF_CPU=8000000",
-            "-Wall",
-            "-Werror",
-        ])
-        .args(defines)
-        .args(includes.iter().map(|i| format!("-I{}", i.display())))
-        .args(sources)
-        // libgcc's and avr-libc's small routines before the Rust library's generic ones.
-        .args(KILOPOLICY_LINK_FLAGS)
-        .arg(&art.kilopolicy_lib)
-        .args(["-Wl,--gc-sections", "-o"])
-        .arg(elf)
-        .output()
-        .map_err(|e| other(format!("avr-gcc: {e}")))?;
-    if out.status.success() {
-        Ok(())
-    } else {
-        Err(other(format!(
-            "linking {} failed:\n{}",
-            elf.display(),
-            String::from_utf8_lossy(&out.stderr)
-        )))
-    }
+/// A shipped policy (`policies/<name>.kpol` and its exported `policies/<name>.h`).
+pub struct ShippedPolicy {
+    /// Its name.
+    pub name: String,
+    /// Image bytes.
+    pub bytes: u64,
+    /// Its C header, copied as `policy.h` into a folder of its own.
+    pub header_dir: PathBuf,
 }
 
-/// Links the example against the kilolib stand-in and measures it.
-pub fn link_example(art: &Artifacts) -> Result<Example, Failure> {
-    let dir = policy_header_dir(art)?;
-    let src = kilopolicy_dir();
-    let elf = dir.join("policy_bot.elf");
-    let sources = [
-        src.join("example/policy_bot.c"),
-        src.join("standin/kilolib_standin.c"),
-    ];
-    let includes = [src.join("standin"), src.join("include"), dir.clone()];
-    link_c(art, &sources, &includes, &[], &elf)?;
-    let region_elf = dir.join("policy_bot_region.elf");
-    link_c(
-        art,
-        &sources,
-        &includes,
-        &["-DKP_POLICY_IN_REGION"],
-        &region_elf,
-    )?;
-    let (text, data, bss) = sizes(&elf)?;
-    let (rt, rd, _) = sizes(&region_elf)?;
-    Ok(Example {
-        elf,
-        flash: text + data,
-        ram_static: data + bss,
-        region_variant_flash: rt + rd,
-    })
+/// Every shipped policy that has an exported header, largest image first.
+pub fn shipped_policies(art: &Artifacts) -> Result<Vec<ShippedPolicy>, Failure> {
+    let dir = root().join("policies");
+    let entries = std::fs::read_dir(&dir).map_err(|e| other(format!("{}: {e}", dir.display())))?;
+    let mut found = Vec::new();
+    for entry in entries.flatten() {
+        let path = entry.path();
+        if path.extension().and_then(|e| e.to_str()) != Some("kpol") {
+            continue;
+        }
+        let Some(name) = path.file_stem().and_then(|s| s.to_str()) else {
+            continue;
+        };
+        let header = path.with_extension("h");
+        if !header.exists() {
+            continue;
+        }
+        let bytes = std::fs::metadata(&path)
+            .map_err(|e| other(format!("{}: {e}", path.display())))?
+            .len();
+        let header_dir = art.dir.join("kilolib-example/shipped").join(name);
+        std::fs::create_dir_all(&header_dir)
+            .map_err(|e| other(format!("{}: {e}", header_dir.display())))?;
+        std::fs::copy(&header, header_dir.join("policy.h"))
+            .map_err(|e| other(format!("{}: {e}", header.display())))?;
+        found.push(ShippedPolicy {
+            name: name.to_string(),
+            bytes,
+            header_dir,
+        });
+    }
+    found.sort_by(|a, b| b.bytes.cmp(&a.bytes).then(a.name.cmp(&b.name)));
+    Ok(found)
 }
 
 /// Links `test/abi_test.c` (the C ABI's behaviour, checked on the simulated chip) and runs it
 /// in simavr; returns its `key=value` output, which ends with `abi_test=PASS` or `FAIL`.
 pub fn run_abi_test(art: &Artifacts) -> Result<String, Failure> {
-    let dir = policy_header_dir(art)?;
+    let dir = default_policy_header(art)?;
     let src = kilopolicy_dir();
     let elf = dir.join("abi_test.elf");
-    link_c(
-        art,
-        &[src.join("test/abi_test.c")],
-        &[src.join("include"), dir],
-        &[],
-        &elf,
+    run_avr(
+        Command::new("avr-gcc")
+            .args(["-mmcu=atmega328p", "-Os", "-mrelax", "-DF_CPU=8000000"])
+            .args(["-Wall", "-Werror"])
+            .arg(format!("-I{}", src.join("include").display()))
+            .arg(format!("-I{}", dir.display()))
+            .arg(src.join("test/abi_test.c"))
+            .arg(&art.kilopolicy_lib)
+            .args(["-Wl,--gc-sections", "-o"])
+            .arg(&elf),
+        "linking the C ABI test",
     )?;
     simavr(&elf)
 }

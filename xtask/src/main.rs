@@ -84,7 +84,7 @@ pub(crate) fn root() -> PathBuf {
 }
 
 pub(crate) fn check_tools() -> Result<(), Failure> {
-    let missing: Vec<&str> = ["avr-gcc", "simavr", "avr-size", "avr-nm"]
+    let missing: Vec<&str> = ["avr-gcc", "simavr", "avr-size", "avr-nm", "avr-ar"]
         .into_iter()
         .filter(|tool| {
             Command::new(tool)
@@ -273,4 +273,16 @@ pub(crate) fn panic_symbols(elf: &Path) -> Result<Vec<String>, Failure> {
         .filter(|l| l.to_ascii_lowercase().contains("panic"))
         .map(|l| l.split_whitespace().last().unwrap_or("").to_string())
         .collect())
+}
+
+/// True when `elf` defines `symbol` (`avr-nm --defined-only`).
+pub(crate) fn defines_symbol(elf: &Path, symbol: &str) -> Result<bool, Failure> {
+    let out = Command::new("avr-nm")
+        .arg("--defined-only")
+        .arg(elf)
+        .output()
+        .map_err(|e| other(format!("avr-nm: {e}")))?;
+    Ok(String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .any(|l| l.split_whitespace().last() == Some(symbol)))
 }

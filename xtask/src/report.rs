@@ -7,9 +7,15 @@
 //!   "about 20 KB" exists to leave kilolib its 7 KB, and the program that shares flash with
 //!   kilolib is the C example below, so that is where the budget is checked. The standalone
 //!   firmware owns the whole 28 KB; what it must respect is the region boundary.
-//! - `kilolib_example_flash_bytes` (the C example + libkilopolicy.a + a default-size policy
-//!   compiled in, linked against the kilolib stand-in) ≤ 21504, leaving 7 KB for kilolib
-//!   below the bootloader at 0x7000;
+//! - `libkilopolicy.a` defines no interrupt vector (`__vector_*`) and none of kilolib's names
+//!   (`avr-nm`; `kilopolicy_archive_symbols` counts what was checked), and the ELFs that need
+//!   a vector define it (the robot's Timer0 tick, the bench's and kernel's Timer1 counter);
+//! - the kilolib link-test stand-in is kilolib's size (its blank program: 7,042 B text, 12 B
+//!   data, 98 B bss, as kilolib's) and refuses a program defining kilolib's Timer0 vector;
+//! - the C example (built by its `build.sh` against the stand-in, so kilolib's footprint is
+//!   in the figure) fits below the bootloader at 0x7000 with every shipped policy, and leaves
+//!   at least 2 KB there (`KILOLIB_ROOM_BUDGET`) with every shipped graph-task policy (the
+//!   default firmware size); its policy-region variant ends below the region at 0x4800;
 //! - `ram_static_bytes + stack_peak_bytes` ≤ 1024;
 //! - no symbol containing "panic" in any ELF;
 //! - the kernel self-test passed and the bench reported its figures;
@@ -22,12 +28,18 @@
 //! activation and the rest of the step excluded (they are in `step_cycles`).
 
 use crate::artifacts::avr_build;
-use crate::kilolib::{link_example, run_abi_test};
-use crate::{fields, number, panic_symbols, simavr, sizes, Failure};
+use crate::kilolib::{
+    build_example, build_standin, check_archive, default_policy_header, run_abi_test,
+    shipped_policies, standin_refuses_vector_clash, KILOLIB_BLANK,
+};
+use crate::{defines_symbol, fields, number, panic_symbols, simavr, sizes, Failure};
 use serde_json::{json, Map, Value};
 
 const CODE_BUDGET: u64 = policy_format::KILOBOT_POLICY_ADDR as u64;
-const KILOLIB_FLASH_BUDGET: u64 = 21504;
+/// kilolib's bootloader starts here: a kilolib program's text and data end below it.
+const BOOTLOADER_ADDR: u64 = 0x7000;
+/// Flash a kilolib program with a graph-task policy leaves free below the bootloader.
+const KILOLIB_ROOM_BUDGET: u64 = 2048;
 const RAM_BUDGET: u64 = 1024;
 const STEP_CYCLES_BUDGET: u64 = 200_000;
 const CYCLES_PER_MAC_BUDGET: f64 = 12.0;
@@ -40,7 +52,57 @@ pub fn avr_report(json: bool) -> Result<bool, Failure> {
     let kernel_text = simavr(kernel)?;
     let kernel_out = fields(&kernel_text);
     let bench_out = fields(&simavr(bench)?);
-    let example = link_example(&art)?;
+    let archive = check_archive(&art.kilopolicy_lib)?;
+    eprintln!(
+        "libkilopolicy.a: {} defined symbols checked, {} interrupt vectors or kilolib names{}",
+        archive.symbols,
+        archive.forbidden.len(),
+        if archive.forbidden.is_empty() {
+            String::new()
+        } else {
+            format!(": {}", archive.forbidden.join(", "))
+        }
+    );
+    let mut missing_vectors = Vec::new();
+    for (elf, vector) in [
+        (robot, "__vector_14"),
+        (bench, "__vector_13"),
+        (kernel, "__vector_13"),
+    ] {
+        if !defines_symbol(elf, vector)? {
+            missing_vectors.push(format!("{} lacks {vector}", elf.display()));
+        }
+    }
+    let standin = build_standin(&art)?;
+    let clash_refused = standin_refuses_vector_clash(&art, &standin)?;
+    let default_dir = default_policy_header(&art)?;
+    let example = build_example(&art, &standin, &default_dir, "policy_bot", "")?;
+    let region = build_example(
+        &art,
+        &standin,
+        &default_dir,
+        "policy_bot_region",
+        "-DKP_POLICY_IN_REGION",
+    )?;
+    let mut shipped = Vec::new();
+    for p in shipped_policies(&art)? {
+        let built = build_example(
+            &art,
+            &standin,
+            &p.header_dir,
+            &format!("policy_bot_{}", p.name),
+            "",
+        )?;
+        let graph = std::fs::read(root_policy(&p.name))
+            .ok()
+            .and_then(|b| {
+                policy_format::PolicyView::parse(b.as_slice())
+                    .ok()
+                    .map(|v| v.meta().task == policy_format::TaskKind::Graph)
+            })
+            .unwrap_or(false);
+        shipped.push((p, built.flash, graph));
+    }
     let abi = fields(&run_abi_test(&art)?);
     let abi_test = abi.get("abi_test").cloned();
     let mut panics = Vec::new();
@@ -70,11 +132,52 @@ pub fn avr_report(json: bool) -> Result<bool, Failure> {
             "code {code} B overlaps the policy region at {CODE_BUDGET:#x}"
         ));
     }
-    if example.flash > KILOLIB_FLASH_BUDGET {
+    if !archive.forbidden.is_empty() {
         broken.push(format!(
-            "kilolib example {} B > {KILOLIB_FLASH_BUDGET} B",
+            "libkilopolicy.a defines {}",
+            archive.forbidden.join(", ")
+        ));
+    }
+    broken.extend(missing_vectors);
+    if standin.blank != KILOLIB_BLANK {
+        broken.push(format!(
+            "the kilolib stand-in's blank program is {:?} B (text, data, bss), kilolib's {:?}: \
+             adjust the pads in robot-avr/kilopolicy/standin/kilolib_standin.c",
+            standin.blank, KILOLIB_BLANK
+        ));
+    }
+    if !clash_refused {
+        broken.push(
+            "the kilolib stand-in linked test/vector_clash.c (kilolib refuses it)".to_string(),
+        );
+    }
+    if example.flash > BOOTLOADER_ADDR {
+        broken.push(format!(
+            "kilolib example {} B does not fit below the bootloader at {BOOTLOADER_ADDR:#x}",
             example.flash
         ));
+    }
+    if region.flash > CODE_BUDGET {
+        broken.push(format!(
+            "kilolib example reading the policy region is {} B, past the region at {CODE_BUDGET:#x}",
+            region.flash
+        ));
+    }
+    for (p, flash, graph) in &shipped {
+        let room = BOOTLOADER_ADDR.saturating_sub(*flash);
+        if *flash > BOOTLOADER_ADDR {
+            broken.push(format!(
+                "kilolib example with policies/{}.kpol is {flash} B, past the bootloader at \
+                 {BOOTLOADER_ADDR:#x}",
+                p.name
+            ));
+        } else if *graph && room < KILOLIB_ROOM_BUDGET {
+            broken.push(format!(
+                "kilolib example with policies/{}.kpol leaves {room} B below {BOOTLOADER_ADDR:#x} \
+                 (< {KILOLIB_ROOM_BUDGET} B)",
+                p.name
+            ));
+        }
     }
     match stack_peak {
         Some(s) if ram_static + s > RAM_BUDGET => broken.push(format!(
@@ -140,7 +243,19 @@ pub fn avr_report(json: bool) -> Result<bool, Failure> {
         "flash_bytes": flash,
         "kilolib_example_flash_bytes": example.flash,
         "kilolib_example_ram_static_bytes": example.ram_static,
-        "kilolib_example_region_variant_bytes": example.region_variant_flash,
+        "kilolib_example_region_variant_bytes": region.flash,
+        "kilolib_example_headroom_bytes": BOOTLOADER_ADDR.saturating_sub(example.flash),
+        "kilolib_shipped_policies": shipped.iter().map(|(p, flash, graph)| json!({
+            "policy": p.name,
+            "policy_bytes": p.bytes,
+            "flash_bytes": flash,
+            "headroom_bytes": BOOTLOADER_ADDR.saturating_sub(*flash),
+            "graph_task": graph,
+        })).collect::<Vec<_>>(),
+        "kilolib_standin_blank": [standin.blank.0, standin.blank.1, standin.blank.2],
+        "kilolib_standin_refuses_vector_clash": clash_refused,
+        "kilopolicy_archive_symbols": archive.symbols,
+        "kilopolicy_archive_forbidden": archive.forbidden,
         "ram_static_bytes": ram_static,
         "stack_peak_bytes": stack_peak,
         "stack_peak_boot_bytes": number(&bench_out, "stack_peak_boot"),
@@ -194,11 +309,19 @@ fn print_table(report: &Value) {
         ),
         (
             "kilolib_example_flash_bytes",
-            format!("C example + lib + policy, budget {KILOLIB_FLASH_BUDGET}"),
+            "C example + lib + policy + modelled kilolib".to_string(),
+        ),
+        (
+            "kilolib_example_headroom_bytes",
+            format!("below {BOOTLOADER_ADDR:#x}"),
         ),
         (
             "kilolib_example_region_variant_bytes",
-            "reads 0x4800; with kilolib must end below it".to_string(),
+            "reads 0x4800: must end below it".to_string(),
+        ),
+        (
+            "kilopolicy_archive_symbols",
+            "checked: no vector, no kilolib name".to_string(),
         ),
         (
             "ram_static_bytes",
@@ -223,4 +346,8 @@ fn print_table(report: &Value) {
     for (key, note) in rows {
         println!("{key:<28} {:>12}  {note}", show(&report[key]));
     }
+}
+
+fn root_policy(name: &str) -> std::path::PathBuf {
+    crate::root().join("policies").join(format!("{name}.kpol"))
 }

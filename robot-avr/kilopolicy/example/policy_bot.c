@@ -1,29 +1,28 @@
 /*
  * policy_bot.c: a kilolib bot that runs an exported swarm policy.
  *
- * Build (with kilolib, https://github.com/acornejo/kilolib, built as build/kilolib.a):
- *   host-trainer export --checkpoint runs/.../best.safetensors --out policy.kpol --c-header
- *   cargo xtask avr-build            # writes target/robot/libkilopolicy.a
- *   avr-gcc -mmcu=atmega328p -Os -DF_CPU=8000000 -I$KILOLIB -I../include -I. \
- *       policy_bot.c $KILOLIB/build/kilolib.a ../../../target/robot/libkilopolicy.a \
- *       -Wl,--gc-sections -o policy_bot.elf
- *   avr-objcopy -O ihex -R .eeprom policy_bot.elf policy_bot.hex   # flash with KiloGUI
+ * Build with build.sh beside this file (the one build line; it says what it needs):
+ *   cargo xtask avr-build && KILOLIB=$HOME/kilolib ./build.sh   # then flash policy_bot.hex
  *
- * Without -DKP_POLICY_IN_REGION the policy is compiled in from policy.h; with it, the bot
+ * Without CFLAGS=-DKP_POLICY_IN_REGION the policy is compiled in from policy.h; with it, the bot
  * reads the image flashed separately at KP_POLICY_REGION_ADDR (policy.hex), so one bot
  * binary runs any policy.
  */
 #include <kilolib.h>
 #include <avr/interrupt.h>
 #include <stddef.h>
+#include <string.h>
 #include "kilopolicy.h"
 #ifndef KP_POLICY_IN_REGION
 #include "policy.h"
 #endif
 
-/* message_rx runs in kilolib's receive interrupt: queue there, hand over in loop(). */
-#define RX_QUEUE 4
-static volatile struct {
+/* message_rx runs in kilolib's receive interrupt: queue there, hand over in loop(). A slot is
+ * written only while it is outside [rx_tail, rx_head), so copying it needs no masking; the
+ * barriers keep the copy before the index update that publishes (or frees) it. */
+#define RX_QUEUE 4 /* a power of two */
+#define BARRIER() __asm__ __volatile__("" ::: "memory")
+static struct {
     kp_message_t msg;
     uint8_t distance_mm;
 } rx_queue[RX_QUEUE];
@@ -33,14 +32,13 @@ static message_t tx_message;
 static volatile uint8_t tx_ready;
 
 static void on_message(message_t *msg, distance_measurement_t *d) {
-    uint8_t next = (uint8_t)((rx_head + 1) % RX_QUEUE);
+    uint8_t head = rx_head;
+    uint8_t next = (uint8_t)((head + 1) & (RX_QUEUE - 1));
     if (next == rx_tail)
         return; /* full: drop, as a busy channel would */
-    const uint8_t *src = (const uint8_t *)msg;
-    volatile uint8_t *dst = (volatile uint8_t *)&rx_queue[rx_head].msg;
-    for (uint8_t i = 0; i < sizeof(kp_message_t); i++)
-        dst[i] = src[i];
-    rx_queue[rx_head].distance_mm = estimate_distance(d);
+    memcpy(&rx_queue[head].msg, msg, sizeof(kp_message_t));
+    rx_queue[head].distance_mm = estimate_distance(d);
+    BARRIER();
     rx_head = next;
 }
 
@@ -66,15 +64,12 @@ static void setup(void) {
 }
 
 static void loop(void) {
-    while (rx_tail != rx_head) {
-        kp_message_t msg;
-        const volatile uint8_t *src = (const volatile uint8_t *)&rx_queue[rx_tail].msg;
-        uint8_t *dst = (uint8_t *)&msg;
-        for (uint8_t i = 0; i < sizeof msg; i++)
-            dst[i] = src[i];
-        uint16_t distance = rx_queue[rx_tail].distance_mm;
-        rx_tail = (uint8_t)((rx_tail + 1) % RX_QUEUE);
-        kp_message_rx(&msg, distance);
+    uint8_t tail;
+    while ((tail = rx_tail) != rx_head) {
+        BARRIER();
+        kp_message_rx(&rx_queue[tail].msg, rx_queue[tail].distance_mm);
+        BARRIER();
+        rx_tail = (uint8_t)((tail + 1) & (RX_QUEUE - 1));
     }
     kp_output_t out;
     kp_step(kilo_ticks, &out);

@@ -1,7 +1,9 @@
 /*
  * kilopolicy.h: the swarm policy firmware core as a C library for kilolib programs.
  *
- * Link libkilopolicy.a (built by `cargo xtask avr-build`, ATmega328P) into a kilolib bot.
+ * Link libkilopolicy.a (built by `cargo xtask avr-build`, ATmega328P) into a kilolib bot
+ * (example/build.sh is the build line), or libkilopolicy_host.a (crate kilopolicy-host,
+ * `cargo build --release -p kilopolicy-host`) into a host program such as a Kilombo bot.
  * kilolib keeps the hardware (IR, motors, LED, timers); the library keeps the policy: it
  * validates a policy image in program memory, tracks neighbours from received messages,
  * builds the distance histogram and history, runs the int8 network and plans motor phases.
@@ -10,12 +12,15 @@
  * message_rx runs inside kilolib's receive interrupt, so queue the message there and hand it
  * to kp_message_rx() from loop(). See example/policy_bot.c.
  *
- * Footprint: about 11 KB flash for the library, 545 B of RAM for its state plus about
- * 270 B of stack during a control step (`cargo xtask avr-report` measures both).
+ * Footprint on the AVR: about 10.3 KB flash for the library, 545 B of RAM for its state plus
+ * about 270 B of stack during a control step; with kilolib and a default-size graph policy
+ * the example leaves about 2.1 KB below the bootloader (`cargo xtask avr-report` measures
+ * all of it). The library defines no interrupt vector and none of kilolib's names.
  */
 #ifndef KILOPOLICY_H
 #define KILOPOLICY_H
 
+#include <stddef.h>
 #include <stdint.h>
 
 #ifdef __cplusplus
@@ -68,8 +73,10 @@ enum {
  * exporter's --c-header) and starts the controller. Returns KP_RUNNING or a fault code. */
 uint8_t kp_init(const uint8_t *image, uint16_t len, const kp_config_t *config);
 
+#if defined(__AVR__)
 /* As kp_init, for the image flashed at KP_POLICY_REGION_ADDR (the exporter's --hex). */
 uint8_t kp_init_from_region(const kp_config_t *config);
+#endif
 
 /* KP_RUNNING, or the fault code. */
 uint8_t kp_status(void);
@@ -83,6 +90,36 @@ void kp_step(uint32_t kilo_ticks, kp_output_t *out);
 
 /* Copies the message to transmit, CRC filled (kilolib's message_crc is not needed). */
 void kp_message_tx(kp_message_t *out);
+
+#if !defined(__AVR__)
+/*
+ * Many robots in one process (Kilombo, ARGoS): the same calls with the robot's state in a
+ * kp_robot_t that the program owns (Kilombo: a field of USERDATA) and passes to each call.
+ * Robots share nothing. The image passed to kp_robot_init is read in place, so it must
+ * outlive the robot. The AVR library has only the single-robot calls above: one static
+ * robot, whose fixed address keeps its code small.
+ */
+#define KP_ROBOT_SIZE 1024u
+typedef struct {
+    union {
+        uint8_t bytes[KP_ROBOT_SIZE];
+        uint64_t align_u64;
+        void *align_ptr;
+    } state;
+} kp_robot_t;
+
+/* Bytes of state the library uses: at most sizeof(kp_robot_t). */
+size_t kp_robot_size(void);
+
+/* kp_init for `robot` (any contents before the call). Returns KP_RUNNING or a fault code;
+ * 0xFF for a NULL robot. */
+uint8_t kp_robot_init(kp_robot_t *robot, const uint8_t *image, uint16_t len,
+                      const kp_config_t *config);
+uint8_t kp_robot_status(const kp_robot_t *robot);
+uint8_t kp_robot_message_rx(kp_robot_t *robot, const kp_message_t *msg, uint16_t distance_mm);
+void kp_robot_step(kp_robot_t *robot, uint32_t kilo_ticks, kp_output_t *out);
+void kp_robot_message_tx(const kp_robot_t *robot, kp_message_t *out);
+#endif
 
 #ifdef __cplusplus
 }

@@ -1,11 +1,11 @@
 /*
  * LINK-TEST STAND-IN for kilolib's public header. Not kilolib.
  *
- * CI cannot download kilolib, so it compiles example/policy_bot.c against this file, which
- * declares the part of kilolib's API the example uses with kilolib's own names and types
- * (kilolib.h, message.h), and links it with kilolib_standin.c, whose definitions do nothing.
- * That proves the example and libkilopolicy.a compile, link and fit; it runs nothing. Build
- * real bots against the real kilolib (see example/policy_bot.c).
+ * CI cannot download kilolib, so it builds example/policy_bot.c (with example/build.sh)
+ * against this file, which declares the part of kilolib's API the example uses with
+ * kilolib's own names and types (kilolib.h, message.h), and links it with
+ * kilolib_standin.c: a model of kilolib for the link, not for running (see there). Build
+ * real bots against the real kilolib (KILOLIB=... example/build.sh).
  */
 #ifndef KILOLIB_STANDIN_H
 #define KILOLIB_STANDIN_H
@@ -43,6 +43,7 @@ extern message_tx_success_t kilo_message_tx_success;
 void kilo_init(void);
 void kilo_start(void (*setup)(void), void (*loop)(void));
 uint8_t estimate_distance(const distance_measurement_t *d);
+void delay(uint16_t ms);
 void set_motors(uint8_t left, uint8_t right);
 void spinup_motors(void);
 void set_color(uint8_t color);

@@ -5,6 +5,7 @@
 //! The kernel's own check and timing are in the `kernel` binary (both do not fit one image).
 #![no_std]
 #![no_main]
+#![feature(abi_avr_interrupt)]
 
 use core::ptr::{addr_of, addr_of_mut};
 use firmware::message::{KiloMessage, Payload};
@@ -12,6 +13,8 @@ use firmware::{ControllerConfig, Hal, Led, Status, WeightStore};
 use policy_format::ImageStore;
 use robot_avr::progmem::Progmem;
 use robot_avr::{cycles, reg, stack, uart, KiloController};
+
+robot_avr::cycle_counter_vector!();
 
 robot_avr::progmem!(static IMAGE = robot_avr::DEFAULT_IMAGE;);
 

@@ -4,8 +4,11 @@
 //! `kernel n=... cycles=...` for single dot products of a few lengths.
 #![no_std]
 #![no_main]
+#![feature(abi_avr_interrupt)]
 
 use robot_avr::{cycles, dot, reg, stack, uart};
+
+robot_avr::cycle_counter_vector!();
 
 robot_avr::progmem!(static IMAGE = robot_avr::DEFAULT_IMAGE;);
 

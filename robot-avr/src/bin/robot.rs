@@ -5,6 +5,7 @@
 //! blinks of the fault code).
 #![no_std]
 #![no_main]
+#![feature(abi_avr_interrupt)]
 
 use core::ptr::addr_of_mut;
 use firmware::motion::MotionConfig;
@@ -12,6 +13,8 @@ use firmware::ControllerConfig;
 use robot_avr::kilobot::{self, KiloHal, RxSlot};
 use robot_avr::progmem::Progmem;
 use robot_avr::{reg, KiloController};
+
+robot_avr::kilobot_tick_vector!();
 
 // The controller lives in .bss, not in main's frame: AVR reaches stack slots past 63 bytes
 // only through long pointer arithmetic, and a by-value controller was copied several times
