@@ -98,6 +98,17 @@ pub unsafe extern "C" fn kp_robot_status(robot: *const HostController) -> u8 {
     unsafe { robot.as_ref() }.map_or(0xFF, api::status)
 }
 
+/// `uint8_t kp_robot_neighbours(const kp_robot_t *robot)`: neighbours the robot knows
+/// (what the simulator shows; a Kilobot has no call for it, it shows its LED).
+///
+/// # Safety
+/// As [`kp_robot_status`].
+#[no_mangle]
+pub unsafe extern "C" fn kp_robot_neighbours(robot: *const HostController) -> u8 {
+    // SAFETY: the caller's contract above.
+    unsafe { robot.as_ref() }.map_or(0, api::neighbours)
+}
+
 /// `uint8_t kp_robot_message_rx(kp_robot_t *robot, const kp_message_t *msg,
 /// uint16_t distance_mm)`: a message the robot received; 1 when it was a valid neighbour
 /// message, 0 when ignored.
@@ -173,6 +184,13 @@ pub unsafe extern "C" fn kp_init(image: *const u8, len: u16, config: *const KpCo
 pub extern "C" fn kp_status() -> u8 {
     // SAFETY: the static robot is always a valid controller.
     unsafe { kp_robot_status(robot()) }
+}
+
+/// `uint8_t kp_neighbours(void)`: [`kp_robot_neighbours`] of the static robot.
+#[no_mangle]
+pub extern "C" fn kp_neighbours() -> u8 {
+    // SAFETY: the static robot is always a valid controller.
+    unsafe { kp_robot_neighbours(robot()) }
 }
 
 /// `uint8_t kp_message_rx(const kp_message_t *msg, uint16_t distance_mm)`.

@@ -89,8 +89,13 @@ pub fn check_archive(lib: &Path) -> Result<ArchiveCheck, Failure> {
     if !out.status.success() {
         return Err(other(format!("avr-nm failed on {}", lib.display())));
     }
-    let text = String::from_utf8_lossy(&out.stdout);
-    let names: Vec<&str> = text
+    Ok(forbidden_symbols(&String::from_utf8_lossy(&out.stdout)))
+}
+
+/// The defined symbols in `avr-nm --defined-only` output, and the interrupt vectors and
+/// kilolib names among them.
+fn forbidden_symbols(nm_output: &str) -> ArchiveCheck {
+    let names: Vec<&str> = nm_output
         .lines()
         .filter_map(|l| {
             let mut parts = l.split_whitespace();
@@ -103,10 +108,10 @@ pub fn check_archive(lib: &Path) -> Result<ArchiveCheck, Failure> {
         .filter(|n| n.starts_with("__vector_") || KILOLIB_NAMES.contains(n))
         .map(|n| n.to_string())
         .collect();
-    Ok(ArchiveCheck {
+    ArchiveCheck {
         symbols: names.len(),
         forbidden,
-    })
+    }
 }
 
 /// The stand-in, built as kilolib builds itself: `<dir>/build/kilolib.a`.
@@ -311,4 +316,26 @@ pub fn run_abi_test(art: &Artifacts) -> Result<String, Failure> {
         "linking the C ABI test",
     )?;
     simavr(&elf)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::forbidden_symbols;
+
+    #[test]
+    fn vectors_and_kilolib_names_are_caught_and_others_counted() {
+        let nm = "\nkilopolicy-1.o:\n00000000 T kp_step\n00000000 T __vector_14\n\
+                  00000000 B kilo_ticks\n00000000 t _RNvNtCs1_9robot_avr7kilobot5TICKS\n\
+                  00000000 W memcpy\n";
+        let check = forbidden_symbols(nm);
+        assert_eq!(check.symbols, 5);
+        assert_eq!(check.forbidden, vec!["__vector_14", "kilo_ticks"]);
+    }
+
+    #[test]
+    fn a_clean_archive_passes() {
+        let check = forbidden_symbols("x.o:\n00000000 T kp_init\n00000010 T kp_status\n");
+        assert_eq!(check.symbols, 2);
+        assert!(check.forbidden.is_empty());
+    }
 }

@@ -344,7 +344,7 @@ fn print_table(report: &Value) {
         ("bench_elf", String::new()),
     ];
     for (key, note) in rows {
-        println!("{key:<28} {:>12}  {note}", show(&report[key]));
+        println!("{key:<36} {:>12}  {note}", show(&report[key]));
     }
 }
 

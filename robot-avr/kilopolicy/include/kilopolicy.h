@@ -81,6 +81,9 @@ uint8_t kp_init_from_region(const kp_config_t *config);
 /* KP_RUNNING, or the fault code. */
 uint8_t kp_status(void);
 
+/* Neighbours the robot currently knows (debugging output; the robot shows them on its LED). */
+uint8_t kp_neighbours(void);
+
 /* A received message and estimate_distance()'s result in mm. Returns 1 when it was a valid
  * neighbour message, 0 when ignored (bad CRC, another message type, our own, NULL). */
 uint8_t kp_message_rx(const kp_message_t *msg, uint16_t distance_mm);
@@ -116,6 +119,8 @@ size_t kp_robot_size(void);
 uint8_t kp_robot_init(kp_robot_t *robot, const uint8_t *image, uint16_t len,
                       const kp_config_t *config);
 uint8_t kp_robot_status(const kp_robot_t *robot);
+/* kp_neighbours for `robot` (for a simulator's display). */
+uint8_t kp_robot_neighbours(const kp_robot_t *robot);
 uint8_t kp_robot_message_rx(kp_robot_t *robot, const kp_message_t *msg, uint16_t distance_mm);
 void kp_robot_step(kp_robot_t *robot, uint32_t kilo_ticks, kp_output_t *out);
 void kp_robot_message_tx(const kp_robot_t *robot, kp_message_t *out);

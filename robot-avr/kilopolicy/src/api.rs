@@ -76,6 +76,15 @@ pub fn status<S: WeightStore, const N: usize, const H: usize, const W: usize>(
     }
 }
 
+/// `kp_robot_neighbours`: neighbours in the table (at most `N`), as the last control step
+/// left it plus those heard since.
+#[inline(always)]
+pub fn neighbours<S: WeightStore, const N: usize, const H: usize, const W: usize>(
+    c: &Controller<S, N, H, W>,
+) -> u8 {
+    c.neighbours().iter().count() as u8
+}
+
 /// `kp_init`: configures `c` and validates `image` into it (its result is [`status`]).
 #[inline(always)]
 pub fn init<S: WeightStore, const N: usize, const H: usize, const W: usize>(

@@ -77,6 +77,13 @@ pub extern "C" fn kp_status() -> u8 {
     api::status(controller())
 }
 
+/// `uint8_t kp_neighbours(void)`: neighbours the robot currently knows (for debugging
+/// output; the robot itself shows them on its LED).
+#[no_mangle]
+pub extern "C" fn kp_neighbours() -> u8 {
+    api::neighbours(controller())
+}
+
 /// `uint8_t kp_message_rx(const kp_message_t *msg, uint16_t distance_mm)`: a received
 /// message (`message_t`, 12 bytes) and `estimate_distance()`'s result. Returns 1 when it
 /// was a valid neighbour message, 0 when ignored (bad CRC, other type, our own, NULL).

@@ -77,6 +77,7 @@ int main(void) {
     other.data[0] = 9;
     other.crc = crc_of(&other);
     check("rx_neighbour", kp_message_rx(&other, 50), 1);
+    check("neighbours", kp_neighbours(), 1);
     check("rx_own", kp_message_rx(&own, 50), 0);
     kp_message_t corrupt = other;
     corrupt.data[3] ^= 1;
