@@ -71,8 +71,13 @@ static void loop(void) {
         BARRIER();
         rx_tail = (uint8_t)((tail + 1) & (RX_QUEUE - 1));
     }
+    /* kilo_ticks is 4 bytes the Timer0 interrupt updates: read it with interrupts masked, or
+     * a tick landing mid-read gives a time far off. */
+    cli();
+    uint32_t now = kilo_ticks;
+    sei();
     kp_output_t out;
-    kp_step(kilo_ticks, &out);
+    kp_step(now, &out);
     set_motors(out.left, out.right);
     set_color(out.color);
     if (out.message_changed) {

@@ -21,8 +21,8 @@
  * Checked by hand against the real kilolib (acornejo/kilolib at b95fdaf, `make` with
  * Debian's avr-gcc 5.4.0): its blank.c is 7,042 / 12 / 98 B as above, and
  * example/policy_bot.c with policies/graph-6-robot.h, built by example/build.sh, is
- * 26,386 B text + 158 B data with kilolib and 26,384 B + 158 B with this stand-in (with
- * policies/localization.h: 27,346 + 158 and 27,344 + 158); test/vector_clash.c fails
+ * 26,390 B text + 158 B data with kilolib and 26,388 B + 158 B with this stand-in (with
+ * policies/localization.h: 27,350 + 158 and 27,348 + 158); test/vector_clash.c fails
  * against both with "multiple definition of `__vector_14'".
  */
 #include <avr/interrupt.h>
