@@ -2,15 +2,16 @@
  * policy_bot.c: a Kilombo bot that runs an exported swarm policy, every simulated robot with
  * its own state (kp_robot_t in Kilombo's USERDATA) through libkilopolicy_host.a.
  *
- * Build (Kilombo installed: kilombo.h and libsim/libheadless under /usr/local), from this
- * folder, with policy.h from `host-trainer export ... --c-header` (or policies/<name>.h):
- *   cargo build --release -p kilopolicy-host            # target/release/libkilopolicy_host.a
+ * Build (Kilombo installed: kilombo.h and libheadless/libsim under /usr/local; with GCC 10 or
+ * later configure Kilombo with -DCMAKE_C_FLAGS=-fcommon), from this folder, with policy.h
+ * from `host-trainer export ... --c-header` or a shipped one:
+ *   cargo build --release -p kilopolicy-host     # target/release/libkilopolicy_host.a
  *   cp ../../../policies/graph-6-robot.h policy.h
  *   gcc -std=c99 -O2 -I/usr/local/include -I../include -I. policy_bot.c \
- *       ../../../target/release/libkilopolicy_host.a -lsim -lSDL -ljansson -lm -lpthread -ldl \
+ *       ../../../target/release/libkilopolicy_host.a -lheadless -ljansson -lm -lpthread -ldl \
  *       -o policy_bot
- *   ./policy_bot                 # reads kilombo.json; -lheadless instead of -lsim -lSDL
- *                                # for a run without a window
+ *   ./policy_bot                                 # reads kilombo.json, writes simstates.json
+ * For the window, link -lsim -lSDL instead of -lheadless and set "GUI" : 1 in kilombo.json.
  *
  * What Kilombo shows: the bot-info string (id, fault, neighbours, colour, motors) and, in the
  * JSON state file, {"fault", "neighbours", "color", "left", "right"} per robot.
