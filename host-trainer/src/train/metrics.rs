@@ -228,6 +228,27 @@ mod tests {
         assert_eq!(spread_at(Task::Localization, &report)["500"].max, 0.0);
     }
 
+    /// Checkpoints and `metrics.jsonl` keep evaluations as JSON: what is read back must be the
+    /// figure that was written, bit for bit (these values once read back one or two ulps off).
+    #[test]
+    fn an_evaluation_reads_back_from_json_bit_for_bit() {
+        for x in [11.945541734807193, 11.994882096623769, 3.9969452490089075] {
+            let summary = EvalSummary {
+                episodes: 3,
+                mean_return: x,
+                std_return: x / 3.0,
+                edges_per_step_at: Some(BTreeMap::from([("50".to_string(), x)])),
+                mean_edges_last_100: Some(x),
+                localized_fraction_at: None,
+                localized_fraction_at_end: None,
+            };
+            let json = serde_json::to_string(&summary).unwrap();
+            let back: EvalSummary = serde_json::from_str(&json).unwrap();
+            assert_eq!(back.mean_return.to_bits(), x.to_bits(), "{json}");
+            assert_eq!(back, summary);
+        }
+    }
+
     #[test]
     fn graph_summary_reads_the_right_steps() {
         let edges: Vec<u32> = (0..=500).map(|t| (t / 100) as u32).collect();
