@@ -229,7 +229,7 @@ mod tests {
     }
 
     /// Checkpoints and `metrics.jsonl` keep evaluations as JSON: what is read back must be the
-    /// figure that was written, bit for bit (these values once read back one or two ulps off).
+    /// figure that was written, bit for bit (the default parser read each of these one ulp low).
     #[test]
     fn an_evaluation_reads_back_from_json_bit_for_bit() {
         for x in [11.945541734807193, 11.994882096623769, 3.9969452490089075] {
