@@ -170,15 +170,25 @@ fn fixture_path() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(FIXTURE)
 }
 
+fn render(runs: &[serde_json::Value]) -> String {
+    serde_json::to_string_pretty(runs).unwrap() + "\n"
+}
+
 #[test]
 fn fresh_runs_match_the_recorded_runs_bit_for_bit() {
-    let text = std::fs::read_to_string(fixture_path()).expect("the recorded fixture");
-    let recorded: Vec<serde_json::Value> = serde_json::from_str(&text).unwrap();
-    let cases = cases();
-    assert_eq!(recorded.len(), cases.len(), "one recording per case");
-    for (case, want) in cases.iter().zip(&recorded) {
-        let got = run_case(case);
-        assert_eq!(&got, want, "case {} differs from its recording", case.name);
+    // Compared as text: every float is written with the digits that round-trip its bits.
+    let recorded = std::fs::read_to_string(fixture_path()).expect("the recorded fixture");
+    let fresh: Vec<serde_json::Value> = cases().iter().map(run_case).collect();
+    if render(&fresh) != recorded {
+        let want: Vec<serde_json::Value> = serde_json::from_str(&recorded).unwrap();
+        for (got, want) in fresh.iter().zip(&want) {
+            let (g, w) = (
+                render(std::slice::from_ref(got)),
+                render(std::slice::from_ref(want)),
+            );
+            assert_eq!(g, w, "case {} differs from its recording", got["case"]);
+        }
+        panic!("the fresh runs differ from the recording (case count or formatting)");
     }
 }
 
@@ -186,6 +196,5 @@ fn fresh_runs_match_the_recorded_runs_bit_for_bit() {
 #[ignore = "re-records the fixture"]
 fn record() {
     let all: Vec<serde_json::Value> = cases().iter().map(run_case).collect();
-    let text = serde_json::to_string_pretty(&all).unwrap();
-    std::fs::write(fixture_path(), text + "\n").unwrap();
+    std::fs::write(fixture_path(), render(&all)).unwrap();
 }

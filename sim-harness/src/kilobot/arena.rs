@@ -3,7 +3,7 @@
 //!
 //! Positions are in mm with the origin at the arena's corner (`0..side` on both axes).
 
-use super::config::{Boundary, CollisionConfig};
+use super::config::Boundary;
 use crate::rng::{unit_f32, WorldRng};
 use nalgebra::Vector2;
 
@@ -94,71 +94,5 @@ impl Arena {
         let x = lo + span * unit_f32(rng) as f64;
         let y = lo + span * unit_f32(rng) as f64;
         Point::new(x, y)
-    }
-
-    /// Largest pairwise overlap of discs of `diameter`, mm (0 when none overlap).
-    pub fn max_overlap(&self, bodies: &[Body], diameter: f64) -> f64 {
-        let mut worst: f64 = 0.0;
-        for (i, a) in bodies.iter().enumerate() {
-            for b in &bodies[i + 1..] {
-                worst = worst.max(diameter - self.distance(a.pos, b.pos));
-            }
-        }
-        worst
-    }
-
-    /// Pushes overlapping discs of `diameter` apart and confines them, sweep after sweep, until
-    /// no pair overlaps by more than `cfg.tolerance_mm` or `cfg.iterations` sweeps are done.
-    ///
-    /// Each sweep visits pairs in index order (deterministic) and separates an overlapping pair
-    /// along the line between the centres: half each, or all of it for the movable one when the
-    /// other is fixed. Coincident centres separate along a direction fixed by their indices.
-    pub fn resolve(&self, bodies: &mut [Body], diameter: f64, cfg: &CollisionConfig) -> Resolution {
-        let radius = diameter / 2.0;
-        let mut sweeps = 0;
-        while sweeps < cfg.iterations {
-            sweeps += 1;
-            let mut worst: f64 = 0.0;
-            for i in 0..bodies.len() {
-                for j in i + 1..bodies.len() {
-                    let (a, b) = (bodies[i], bodies[j]);
-                    if a.fixed && b.fixed {
-                        continue;
-                    }
-                    let d = self.delta(a.pos, b.pos);
-                    let dist = d.norm();
-                    let overlap = diameter - dist;
-                    if overlap <= 0.0 {
-                        continue;
-                    }
-                    worst = worst.max(overlap);
-                    let dir = if dist > 1e-9 {
-                        d / dist
-                    } else {
-                        // Golden-angle direction from the pair's indices: deterministic.
-                        let angle = (i as f64 + 2.0 * j as f64) * 2.399_963_229_728_653;
-                        Point::new(angle.cos(), angle.sin())
-                    };
-                    let (share_a, share_b) = match (a.fixed, b.fixed) {
-                        (true, _) => (0.0, 1.0),
-                        (_, true) => (1.0, 0.0),
-                        _ => (0.5, 0.5),
-                    };
-                    bodies[i].pos -= dir * (overlap * share_a);
-                    bodies[j].pos += dir * (overlap * share_b);
-                }
-            }
-            let mut clamped = false;
-            for b in bodies.iter_mut().filter(|b| !b.fixed) {
-                clamped |= self.confine(&mut b.pos, radius);
-            }
-            if worst <= cfg.tolerance_mm && !clamped {
-                break;
-            }
-        }
-        Resolution {
-            sweeps,
-            max_overlap_mm: self.max_overlap(bodies, diameter).max(0.0),
-        }
     }
 }

@@ -9,6 +9,7 @@
 
 use super::arena::{Arena, Point};
 use super::config::{ChannelConfig, BODY_DIAMETER_MM};
+use super::neighbors::{AllPairs, Candidates};
 use crate::rng::{normal_f32, unit_f32, RngCore, WorldRng};
 use firmware::message::{KiloMessage, MESSAGE_LEN};
 use serde::Serialize;
@@ -199,12 +200,27 @@ impl Channel {
 
     /// Runs tick `now`: contention among due emitters, then delivery of each successful
     /// broadcast to the receivers in range. `deliver` hands a reception to its receiver and
-    /// returns whether the receiver accepted it.
+    /// returns whether the receiver accepted it. Considers every pair of nodes; the world uses
+    /// [`tick_among`](Self::tick_among) with its spatial index.
     pub fn tick(
         &mut self,
         now: u32,
         arena: &Arena,
         nodes: &[Node],
+        deliver: impl FnMut(&Reception) -> bool,
+    ) {
+        self.tick_among(now, arena, nodes, &AllPairs::new(nodes.len()), deliver)
+    }
+
+    /// [`tick`](Self::tick) visiting only `candidates` (which must hold every node within
+    /// `range_mm` of each node, ascending): the same draws in the same order, so the same
+    /// outcome as all pairs.
+    pub fn tick_among(
+        &mut self,
+        now: u32,
+        arena: &Arena,
+        nodes: &[Node],
+        candidates: &impl Candidates,
         mut deliver: impl FnMut(&Reception) -> bool,
     ) {
         let n = nodes.len().min(self.next_tx.len());
@@ -216,9 +232,13 @@ impl Channel {
             if !self.attempting[i] {
                 continue;
             }
-            let k = (0..n)
+            let near = candidates.of(i);
+            let k = near
+                .iter()
+                .map(|&j| j as usize)
                 .filter(|&j| {
                     j != i
+                        && j < n
                         && self.attempting[j]
                         && arena.distance(nodes[i].pos, nodes[j].pos) <= range
                 })
@@ -239,46 +259,57 @@ impl Channel {
             self.stats.sent_by_contenders[bucket] += 1;
             self.log(ChannelEventKind::Sent, i, None, 0, false);
             self.next_tx[i] = now + self.config.tx_period_ticks.max(1);
-            for j in 0..n {
-                if j == i || !nodes[j].receives {
+            for &j in near {
+                let j = j as usize;
+                if j == i || j >= n || !nodes[j].receives {
                     continue;
                 }
                 let d = arena.distance(nodes[i].pos, nodes[j].pos);
                 if d > range {
                     continue;
                 }
-                self.stats.receptions += 1;
-                if self.draw(self.config.loss_probability) {
-                    self.stats.lost += 1;
-                    self.log(ChannelEventKind::Lost, i, Some(j), 0, false);
-                    continue;
-                }
-                let distance_mm = self.estimate(j, d);
-                let mut message = nodes[i].message;
-                let corrupted = self.draw(self.config.corruption_probability);
-                if corrupted {
-                    let bit = (self.rng.next_u32() % (MESSAGE_LEN as u32 * 8)) as usize;
-                    message.0[bit / 8] ^= 1 << (bit % 8);
-                    self.stats.corrupted += 1;
-                }
-                let rx = Reception {
-                    from: i,
-                    to: j,
-                    message,
-                    distance_mm,
-                    true_distance_mm: d,
-                    corrupted,
-                };
-                let kind = if deliver(&rx) {
-                    self.stats.delivered += 1;
-                    ChannelEventKind::Delivered
-                } else {
-                    self.stats.rejected += 1;
-                    ChannelEventKind::Rejected
-                };
-                self.log(kind, i, Some(j), distance_mm, corrupted);
+                self.receive(i, j, d, nodes[i].message, &mut deliver);
             }
         }
+    }
+
+    fn receive(
+        &mut self,
+        i: usize,
+        j: usize,
+        d: f64,
+        mut message: KiloMessage,
+        deliver: &mut impl FnMut(&Reception) -> bool,
+    ) {
+        self.stats.receptions += 1;
+        if self.draw(self.config.loss_probability) {
+            self.stats.lost += 1;
+            self.log(ChannelEventKind::Lost, i, Some(j), 0, false);
+            return;
+        }
+        let distance_mm = self.estimate(j, d);
+        let corrupted = self.draw(self.config.corruption_probability);
+        if corrupted {
+            let bit = (self.rng.next_u32() % (MESSAGE_LEN as u32 * 8)) as usize;
+            message.0[bit / 8] ^= 1 << (bit % 8);
+            self.stats.corrupted += 1;
+        }
+        let rx = Reception {
+            from: i,
+            to: j,
+            message,
+            distance_mm,
+            true_distance_mm: d,
+            corrupted,
+        };
+        let kind = if deliver(&rx) {
+            self.stats.delivered += 1;
+            ChannelEventKind::Delivered
+        } else {
+            self.stats.rejected += 1;
+            ChannelEventKind::Rejected
+        };
+        self.log(kind, i, Some(j), distance_mm, corrupted);
     }
 
     /// True with probability `p` (no draw when `p` is 0 or 1, so an ideal channel does not

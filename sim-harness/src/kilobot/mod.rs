@@ -26,12 +26,15 @@ pub mod arena;
 #[cfg(feature = "avr")]
 pub mod avr;
 pub mod channel;
+pub mod collide;
 pub mod config;
 pub mod eval;
 pub mod external;
 pub mod hal;
 pub mod image;
+pub mod layout;
 pub mod motion;
+pub mod neighbors;
 pub mod world;
 
 pub use actor::FloatActor;

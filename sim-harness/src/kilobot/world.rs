@@ -14,16 +14,15 @@ use super::channel::{Channel, ChannelStats, Node};
 use super::config::{KilobotConfig, Units, BEACON_ID, BODY_DIAMETER_MM, BODY_RADIUS_MM};
 use super::external::{ExternalFirmware, ExternalStats, Externals};
 use super::hal::{SharedImage, SimFirmware, SimHal};
+pub use super::layout::{random_layout, Layout, WorldError};
 use super::motion::{MotorState, Pose, RobotTraits};
-use crate::rng::{stream, unit_f32, WorldRng};
+use super::neighbors::Neighbors;
+use crate::rng::{stream, WorldRng};
 use firmware::message::{KiloMessage, Payload, FLAG_TARGET_BEACON};
 use firmware::{ControllerConfig, MotorCommand};
 use policy_format::{ObservationSpec, PolicyView, TaskKind};
 
-/// Tries per body when placing a swarm at random.
-const PLACEMENT_TRIES: usize = 20_000;
-/// Generator streams of a world (robots add their index).
-const STREAM_PLACEMENT: u64 = 1;
+/// Generator streams of a world (robots add their index; placement is stream 1).
 const STREAM_CHANNEL: u64 = 2;
 const STREAM_TRAITS: u64 = 3;
 const STREAM_MOTION: u64 = 1_000;
@@ -56,43 +55,6 @@ pub struct Beacon {
     pub message: KiloMessage,
 }
 
-/// Where things start.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Layout {
-    /// Robot poses.
-    pub robots: Vec<Pose>,
-    /// Beacon position (localization).
-    pub beacon: Option<Point>,
-}
-
-/// Why a world could not be built.
-#[derive(Debug, Clone, PartialEq)]
-pub enum WorldError {
-    /// No robots asked for.
-    NoRobots,
-    /// Random placement failed: the arena is too small for the swarm.
-    ArenaTooSmall {
-        /// Robots asked for.
-        robots: usize,
-        /// Arena side, mm.
-        side_mm: f64,
-    },
-}
-
-impl core::fmt::Display for WorldError {
-    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
-        match self {
-            WorldError::NoRobots => write!(f, "a world needs at least one robot"),
-            WorldError::ArenaTooSmall { robots, side_mm } => write!(
-                f,
-                "cannot place {robots} robots without overlap in a {side_mm:.0} mm arena"
-            ),
-        }
-    }
-}
-
-impl std::error::Error for WorldError {}
-
 /// The world.
 pub struct World {
     config: KilobotConfig,
@@ -104,13 +66,18 @@ pub struct World {
     beacon: Option<Beacon>,
     channel: Channel,
     now: u32,
-    touching: Vec<bool>,
+    /// Body pairs `(i, j)`, `i < j`, in contact after the last tick, ascending.
+    touching: Vec<(u32, u32)>,
+    touching_next: Vec<(u32, u32)>,
     collisions: u64,
     wall_contacts: u64,
     max_overlap_mm: f64,
     localized: Vec<bool>,
     nodes: Vec<Node>,
     bodies: Vec<Body>,
+    /// Robots, then the beacon: who is near whom (the channel, collisions, contacts, edges).
+    neighbors: Neighbors,
+    points: Vec<Point>,
     externals: Externals,
     float_actor: Option<FloatActor>,
 }
@@ -206,16 +173,20 @@ impl World {
             beacon,
             channel: Channel::new(config.channel, emitters, stream(seed, STREAM_CHANNEL)),
             now: 0,
-            touching: vec![false; bodies * bodies],
+            touching: Vec::with_capacity(bodies),
+            touching_next: Vec::with_capacity(bodies),
             collisions: 0,
             wall_contacts: 0,
             max_overlap_mm: 0.0,
             nodes: Vec::with_capacity(emitters),
             bodies: Vec::with_capacity(bodies),
+            neighbors: Neighbors::new(neighbor_reach(config, &units), NEIGHBOR_SKIN_MM),
+            points: Vec::with_capacity(emitters),
             externals: Externals::new(layout.robots.len()),
             float_actor: None,
         };
         world.sync_bodies();
+        world.refresh_neighbors();
         world.update_truth();
         world.update_contacts(false);
         Ok(world)
@@ -244,15 +215,18 @@ impl World {
                 receives: false,
             });
         }
+        self.refresh_neighbors();
         let robots = &mut self.robots;
         let externals = &mut self.externals;
-        self.channel.tick(now, &self.arena, &nodes, |rx| {
-            let accepted = robots
-                .get_mut(rx.to)
-                .is_some_and(|r| r.firmware.on_message(&rx.message, rx.distance_mm));
-            externals.record_rx(rx.to, rx.message, rx.distance_mm, accepted);
-            accepted
-        });
+        let near = &self.neighbors;
+        self.channel
+            .tick_among(now, &self.arena, &nodes, near, |rx| {
+                let accepted = robots
+                    .get_mut(rx.to)
+                    .is_some_and(|r| r.firmware.on_message(&rx.message, rx.distance_mm));
+                externals.record_rx(rx.to, rx.message, rx.distance_mm, accepted);
+                accepted
+            });
         self.nodes = nodes;
         for (i, r) in self.robots.iter_mut().enumerate() {
             r.firmware.hal.now = now;
@@ -278,10 +252,14 @@ impl World {
             model.step(&r.traits, &mut r.motors, &mut r.pose, duties, &mut r.rng);
         }
         self.sync_bodies();
+        self.refresh_neighbors();
         let mut bodies = core::mem::take(&mut self.bodies);
-        let res = self
-            .arena
-            .resolve(&mut bodies, BODY_DIAMETER_MM, &self.config.collision);
+        let res = self.arena.resolve_among(
+            &mut bodies,
+            BODY_DIAMETER_MM,
+            &self.config.collision,
+            &mut self.neighbors,
+        );
         self.max_overlap_mm = self.max_overlap_mm.max(res.max_overlap_mm);
         for (r, b) in self.robots.iter_mut().zip(&bodies) {
             r.pose.pos = b.pos;
@@ -307,21 +285,34 @@ impl World {
         }
     }
 
+    /// Points the neighbour index covers: robots, then the beacon.
+    fn refresh_neighbors(&mut self) {
+        self.points.clear();
+        self.points.extend(self.robots.iter().map(|r| r.pose.pos));
+        self.points.extend(self.beacon.map(|b| b.pos));
+        self.neighbors.refresh(&self.arena, &self.points);
+    }
+
     fn update_contacts(&mut self, count: bool) {
         let n = self.bodies.len();
         let reach = BODY_DIAMETER_MM + self.config.collision.contact_margin_mm;
+        let mut next = core::mem::take(&mut self.touching_next);
+        next.clear();
         for i in 0..n {
-            for j in i + 1..n {
-                let touching = self.arena.distance(self.bodies[i].pos, self.bodies[j].pos) < reach;
-                let slot = i * n + j;
-                if let Some(was) = self.touching.get_mut(slot) {
-                    if touching && !*was && count {
-                        self.collisions += 1;
-                    }
-                    *was = touching;
+            for &j in self.neighbors.of(i) {
+                let j = j as usize;
+                if j > i
+                    && j < n
+                    && self.arena.distance(self.bodies[i].pos, self.bodies[j].pos) < reach
+                {
+                    next.push((i as u32, j as u32));
                 }
             }
         }
+        if count {
+            self.collisions += count_new(&self.touching, &next);
+        }
+        self.touching_next = core::mem::replace(&mut self.touching, next);
         let margin = self.config.collision.contact_margin_mm;
         for r in &mut self.robots {
             let on = self.arena.touches_wall(r.pose.pos, BODY_RADIUS_MM, margin);
@@ -425,9 +416,27 @@ impl World {
     pub fn edges(&self) -> usize {
         let (lo, hi) = EDGE_BAND_UNITS;
         let n = self.robots.len();
+        let in_band = |&(i, j): &(usize, usize)| (lo..=hi).contains(&self.distance_units(i, j));
+        let positions: Vec<Point> = self.robots.iter().map(|r| r.pose.pos).collect();
+        let indexed = self.neighbors.anchors().len() >= n
+            && self.neighbors.valid_for(&self.arena, &positions)
+            && self.neighbors.reach() >= self.units.to_mm(hi) + 1.0;
+        if !indexed {
+            // Robots moved by hand since the last tick: count over all pairs.
+            return (0..n)
+                .flat_map(|i| (i + 1..n).map(move |j| (i, j)))
+                .filter(in_band)
+                .count();
+        }
         (0..n)
-            .flat_map(|i| (i + 1..n).map(move |j| (i, j)))
-            .filter(|&(i, j)| (lo..=hi).contains(&self.distance_units(i, j)))
+            .flat_map(|i| {
+                self.neighbors
+                    .of(i)
+                    .iter()
+                    .map(move |&j| (i, j as usize))
+                    .filter(move |&(i, j)| j > i && j < n)
+            })
+            .filter(in_band)
             .count()
     }
 
@@ -491,44 +500,27 @@ impl World {
     }
 }
 
-/// Random non-overlapping start: the beacon first (localization), then each robot by
-/// rejection sampling; headings uniform.
-pub fn random_layout(
-    arena: &Arena,
-    task: TaskKind,
-    agents: usize,
-    config: &KilobotConfig,
-    seed: u64,
-) -> Result<Layout, WorldError> {
-    if agents == 0 {
-        return Err(WorldError::NoRobots);
+/// Extra distance the neighbour index lists beyond its reach, mm: with bodies at 1 cm/s the
+/// index is rebuilt every 15 ticks or so.
+const NEIGHBOR_SKIN_MM: f64 = 10.0;
+
+/// The farthest any pairwise rule of the world looks, mm: the IR range, the contact distance,
+/// and the paper's edge band (with a millimetre to spare for rounding in the unit bridge).
+fn neighbor_reach(config: &KilobotConfig, units: &Units) -> f64 {
+    let contact = BODY_DIAMETER_MM + config.collision.contact_margin_mm.max(0.0);
+    let edge = units.to_mm(EDGE_BAND_UNITS.1) + 1.0;
+    config.channel.range_mm.max(contact).max(edge)
+}
+
+/// Pairs of `next` not in `previous` (both ascending).
+fn count_new(previous: &[(u32, u32)], next: &[(u32, u32)]) -> u64 {
+    let mut old = previous.iter().peekable();
+    let mut new = 0;
+    for pair in next {
+        while old.next_if(|p| *p < pair).is_some() {}
+        if old.peek() != Some(&pair) {
+            new += 1;
+        }
     }
-    let mut rng = stream(seed, STREAM_PLACEMENT);
-    let too_small = WorldError::ArenaTooSmall {
-        robots: agents,
-        side_mm: arena.side_mm,
-    };
-    let beacon = match task {
-        TaskKind::Localization => Some(arena.random_point(BODY_RADIUS_MM, &mut rng)),
-        TaskKind::Graph => None,
-    };
-    let mut placed: Vec<Point> = beacon
-        .filter(|_| config.beacon.is_body)
-        .into_iter()
-        .collect();
-    let mut robots = Vec::with_capacity(agents);
-    for _ in 0..agents {
-        let pos = (0..PLACEMENT_TRIES)
-            .map(|_| arena.random_point(BODY_RADIUS_MM, &mut rng))
-            .find(|p| {
-                placed
-                    .iter()
-                    .all(|q| arena.distance(*p, *q) >= BODY_DIAMETER_MM)
-            })
-            .ok_or(too_small.clone())?;
-        placed.push(pos);
-        let heading = (unit_f32(&mut rng) as f64 * 2.0 - 1.0) * core::f64::consts::PI;
-        robots.push(Pose { pos, heading });
-    }
-    Ok(Layout { robots, beacon })
+    new
 }

@@ -1,0 +1,248 @@
+//! The spatial index that keeps the Kilobot world linear in its robot count: a uniform grid
+//! that builds, for every node, the ascending list of nodes near it (a Verlet list).
+//!
+//! A list built with `reach` and `skin` holds every pair within `reach + skin` at build time.
+//! While no node has moved more than `skin / 2` since (measured with the arena's own metric),
+//! every pair now within `reach` is still listed, so the channel, the collision sweep, contact
+//! tracking and edge counting can visit the listed pairs instead of all pairs, in the same
+//! ascending index order as before, and draw and compute exactly what they did. The world
+//! rebuilds the list whenever a node has drifted too far ([`Neighbors::refresh`]); at the
+//! Kilobot's 1 cm/s that is every 15 ticks or so with the default 10 mm skin.
+
+use super::arena::{Arena, Point};
+use super::config::Boundary;
+
+/// A uniform grid over the arena: cells at least `cell_mm` wide, so that two points within
+/// `cell_mm` of each other sit in the same or adjacent cells (wrapping on a torus).
+#[derive(Debug, Clone, Default)]
+pub struct PointGrid {
+    cells_per_side: usize,
+    width: f64,
+    torus: bool,
+    side: f64,
+    cells: Vec<Vec<u32>>,
+}
+
+impl PointGrid {
+    /// An empty grid for `arena` with cells at least `cell_mm` wide, and at most about
+    /// `4 × expected` cells (a sparse swarm in a huge arena does not allocate a huge grid).
+    pub fn new(arena: &Arena, cell_mm: f64, expected: usize) -> Self {
+        let side = arena.side_mm.max(1e-9);
+        let limit = ((4 * expected.max(1)) as f64).sqrt().ceil().max(1.0);
+        let torus = arena.boundary == Boundary::Torus;
+        let by_size = if torus {
+            (side / cell_mm).floor()
+        } else {
+            (side / cell_mm).ceil()
+        };
+        let cells_per_side = by_size.clamp(1.0, limit) as usize;
+        let width = (side / cells_per_side as f64).max(cell_mm);
+        PointGrid {
+            cells_per_side,
+            width,
+            torus,
+            side,
+            cells: vec![Vec::new(); cells_per_side * cells_per_side],
+        }
+    }
+
+    fn axis(&self, v: f64) -> usize {
+        let v = if self.torus {
+            v.rem_euclid(self.side)
+        } else {
+            v
+        };
+        let c = (v / self.width).floor();
+        if c.is_nan() || c < 0.0 {
+            0
+        } else {
+            (c as usize).min(self.cells_per_side - 1)
+        }
+    }
+
+    fn cell_of(&self, p: Point) -> (usize, usize) {
+        (self.axis(p.x), self.axis(p.y))
+    }
+
+    /// Empties every cell.
+    pub fn clear(&mut self) {
+        self.cells.iter_mut().for_each(Vec::clear);
+    }
+
+    /// Files point `index` at `p`.
+    pub fn insert(&mut self, index: u32, p: Point) {
+        let (cx, cy) = self.cell_of(p);
+        self.cells[cy * self.cells_per_side + cx].push(index);
+    }
+
+    /// Calls `visit` with every point filed in the cells around `p` (each cell once): a
+    /// superset of the points within the cell width of `p`, cell by cell, each cell in filing
+    /// order.
+    pub fn around(&self, p: Point, mut visit: impl FnMut(u32)) {
+        let n = self.cells_per_side as isize;
+        let (cx, cy) = self.cell_of(p);
+        let axis = |c: usize| -> ([isize; 3], usize) {
+            let c = c as isize;
+            if n <= 3 && self.torus {
+                ([0, 1, 2], n as usize)
+            } else {
+                ([c - 1, c, c + 1], 3)
+            }
+        };
+        let (xs, nx) = axis(cx);
+        let (ys, ny) = axis(cy);
+        for &y in &ys[..ny] {
+            for &x in &xs[..nx] {
+                let (x, y) = if self.torus {
+                    (x.rem_euclid(n), y.rem_euclid(n))
+                } else if x < 0 || y < 0 || x >= n || y >= n {
+                    continue;
+                } else {
+                    (x, y)
+                };
+                self.cells[(y * n + x) as usize]
+                    .iter()
+                    .for_each(|&i| visit(i));
+            }
+        }
+    }
+}
+
+/// Every node's ascending list of the nodes within `reach + skin` at the last build.
+#[derive(Debug, Clone)]
+pub struct Neighbors {
+    reach: f64,
+    skin: f64,
+    anchors: Vec<Point>,
+    start: Vec<u32>,
+    list: Vec<u32>,
+    grid: PointGrid,
+    builds: u64,
+}
+
+impl Neighbors {
+    /// An empty index (built on the first [`refresh`](Self::refresh)) guaranteeing every pair
+    /// within `reach` mm while no node has drifted `skin / 2` mm.
+    pub fn new(reach: f64, skin: f64) -> Self {
+        Neighbors {
+            reach,
+            skin,
+            anchors: Vec::new(),
+            start: vec![0],
+            list: Vec::new(),
+            grid: PointGrid::default(),
+            builds: 0,
+        }
+    }
+
+    /// The distance within which every pair is listed, mm.
+    pub fn reach(&self) -> f64 {
+        self.reach
+    }
+
+    /// Where the last build saw each node.
+    pub fn anchors(&self) -> &[Point] {
+        &self.anchors
+    }
+
+    /// Builds done so far.
+    pub fn builds(&self) -> u64 {
+        self.builds
+    }
+
+    /// Whether node `i` at `pos` has drifted too far from where the last build saw it (or was
+    /// not there at all).
+    pub fn drifted(&self, arena: &Arena, i: usize, pos: Point) -> bool {
+        // A hair under half the skin, so rounding in the distances cannot break the guarantee.
+        let limit = self.skin * 0.5 - 1e-6;
+        self.anchors
+            .get(i)
+            .is_none_or(|a| arena.delta(*a, pos).norm_squared() > limit * limit)
+    }
+
+    /// Whether the lists still hold every pair within `reach` for the nodes at `points`.
+    pub fn valid_for(&self, arena: &Arena, points: &[Point]) -> bool {
+        points.len() == self.anchors.len()
+            && points
+                .iter()
+                .enumerate()
+                .all(|(i, p)| !self.drifted(arena, i, *p))
+    }
+
+    /// Rebuilds if any node of `points` drifted (or their number changed); true if it did.
+    pub fn refresh(&mut self, arena: &Arena, points: &[Point]) -> bool {
+        if self.valid_for(arena, points) {
+            return false;
+        }
+        self.rebuild(arena, points);
+        true
+    }
+
+    /// Builds the lists for the nodes at `points`.
+    pub fn rebuild(&mut self, arena: &Arena, points: &[Point]) {
+        let radius = self.reach + self.skin;
+        let cell = radius + 1.0;
+        if self.builds == 0 || self.anchors.len() != points.len() {
+            self.grid = PointGrid::new(arena, cell, points.len());
+        }
+        self.grid.clear();
+        for (i, p) in points.iter().enumerate() {
+            self.grid.insert(i as u32, *p);
+        }
+        self.anchors.clear();
+        self.anchors.extend_from_slice(points);
+        self.start.clear();
+        self.list.clear();
+        self.start.push(0);
+        for (i, p) in points.iter().enumerate() {
+            let from = self.list.len();
+            let list = &mut self.list;
+            self.grid.around(*p, |j| {
+                if j as usize != i && arena.distance(*p, points[j as usize]) <= radius {
+                    list.push(j);
+                }
+            });
+            self.list[from..].sort_unstable();
+            self.start.push(self.list.len() as u32);
+        }
+        self.builds += 1;
+    }
+
+    /// Node `i`'s neighbours at the last build, ascending (empty for an unknown node).
+    pub fn of(&self, i: usize) -> &[u32] {
+        match (self.start.get(i), self.start.get(i + 1)) {
+            (Some(&a), Some(&b)) => &self.list[a as usize..b as usize],
+            _ => &[],
+        }
+    }
+}
+
+/// Which nodes a node must consider: the listed neighbours, or (no index) every node.
+pub trait Candidates {
+    /// Candidates of node `i`, ascending; may include `i` itself and nodes past the caller's
+    /// range, which the caller skips.
+    fn of(&self, i: usize) -> &[u32];
+}
+
+impl Candidates for Neighbors {
+    fn of(&self, i: usize) -> &[u32] {
+        Neighbors::of(self, i)
+    }
+}
+
+/// Every node is a candidate of every node: the all-pairs reference.
+#[derive(Debug, Clone)]
+pub struct AllPairs(Vec<u32>);
+
+impl AllPairs {
+    /// Candidates for `n` nodes.
+    pub fn new(n: usize) -> Self {
+        AllPairs((0..n as u32).collect())
+    }
+}
+
+impl Candidates for AllPairs {
+    fn of(&self, _i: usize) -> &[u32] {
+        &self.0
+    }
+}
