@@ -39,6 +39,9 @@ enum Command {
     RandomImage(RandomImageArgs),
     /// Render one episode as PNG frames and an animated GIF (the paper's Figures 2 and 3).
     Render(render_cmd::RenderArgs),
+    /// Measure how fast the Kilobot world runs a swarm: real-time factor, robot-ticks per
+    /// second, firmware / channel / physics time, per robot and thread count.
+    Bench(bench_cmd::BenchArgs),
 }
 
 #[derive(Clone, Copy, Debug, ValueEnum)]
@@ -349,6 +352,7 @@ fn random_image(args: &RandomImageArgs) -> Result<(), Failure> {
     Ok(())
 }
 
+mod bench_cmd;
 mod render_cmd;
 mod run_eval;
 use run_eval::evaluate;
@@ -389,6 +393,7 @@ fn main() -> ExitCode {
         Command::Check(args) => check(args),
         Command::RandomImage(args) => random_image(args),
         Command::Render(args) => render_cmd::render(args),
+        Command::Bench(args) => bench_cmd::bench(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

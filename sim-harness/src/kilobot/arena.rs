@@ -59,8 +59,16 @@ impl Arena {
     pub fn confine(&self, p: &mut Point, radius: f64) -> bool {
         match self.boundary {
             Boundary::Torus => {
-                p.x = p.x.rem_euclid(self.side_mm);
-                p.y = p.y.rem_euclid(self.side_mm);
+                // `rem_euclid` leaves a coordinate in `[0, side)` as it is; skip its `fmod`.
+                let wrap = |v: f64| {
+                    if (0.0..self.side_mm).contains(&v) {
+                        v
+                    } else {
+                        v.rem_euclid(self.side_mm)
+                    }
+                };
+                p.x = wrap(p.x);
+                p.y = wrap(p.y);
                 false
             }
             Boundary::Walls => {

@@ -26,16 +26,14 @@ impl Arena {
         worst
     }
 
-    /// [`max_overlap`](Self::max_overlap) over the pairs `index` lists (its reach at least
+    /// [`max_overlap`](Self::max_overlap) over the pairs `index` lists (its close reach at least
     /// `diameter`, valid for `bodies`): the same value, since only listed pairs can overlap.
     pub fn max_overlap_among(&self, bodies: &[Body], diameter: f64, index: &Neighbors) -> f64 {
         let mut worst: f64 = 0.0;
-        for (i, a) in bodies.iter().enumerate() {
-            for &j in index.of(i) {
-                let j = j as usize;
-                if j > i && j < bodies.len() {
-                    worst = worst.max(diameter - self.distance(a.pos, bodies[j].pos));
-                }
+        for &(i, j) in index.close_pairs() {
+            let (i, j) = (i as usize, j as usize);
+            if j < bodies.len() {
+                worst = worst.max(diameter - self.distance(bodies[i].pos, bodies[j].pos));
             }
         }
         worst
@@ -54,8 +52,8 @@ impl Arena {
         self.resolve_among(bodies, diameter, cfg, &mut index)
     }
 
-    /// [`resolve`](Self::resolve) over the pairs `index` lists. The index's reach must be at
-    /// least `diameter` and it must be valid for `bodies` on entry (its nodes past the bodies,
+    /// [`resolve`](Self::resolve) over the pairs `index` lists. The index's close reach must
+    /// be at least `diameter` and it must be valid for `bodies` on entry (its nodes past the bodies,
     /// if any, are taken to stay put); it is kept valid on exit.
     pub fn resolve_among(
         &self,
@@ -71,45 +69,43 @@ impl Arena {
         while sweeps < cfg.iterations {
             sweeps += 1;
             let mut worst: f64 = 0.0;
-            for i in 0..n {
-                let mut k = 0;
-                while let Some(&j) = index.of(i).get(k) {
-                    k += 1;
-                    let j = j as usize;
-                    if j <= i || j >= n {
-                        continue;
-                    }
-                    let (a, b) = (bodies[i], bodies[j]);
-                    if a.fixed && b.fixed {
-                        continue;
-                    }
-                    let d = self.delta(a.pos, b.pos);
-                    let dist = d.norm();
-                    let overlap = diameter - dist;
-                    if overlap <= 0.0 {
-                        continue;
-                    }
-                    worst = worst.max(overlap);
-                    let dir = if dist > 1e-9 {
-                        d / dist
-                    } else {
-                        // Golden-angle direction from the pair's indices: deterministic.
-                        let angle = (i as f64 + 2.0 * j as f64) * 2.399_963_229_728_653;
-                        Point::new(angle.cos(), angle.sin())
-                    };
-                    let (share_a, share_b) = match (a.fixed, b.fixed) {
-                        (true, _) => (0.0, 1.0),
-                        (_, true) => (1.0, 0.0),
-                        _ => (0.5, 0.5),
-                    };
-                    bodies[i].pos -= dir * (overlap * share_a);
-                    bodies[j].pos += dir * (overlap * share_b);
-                    if index.drifted(self, i, bodies[i].pos)
-                        || index.drifted(self, j, bodies[j].pos)
-                    {
-                        rebuild(self, index, bodies, &mut scratch);
-                        k = index.of(i).partition_point(|&x| x as usize <= j);
-                    }
+            let mut p = 0;
+            while let Some(&(i, j)) = index.close_pairs().get(p) {
+                p += 1;
+                let (i, j) = (i as usize, j as usize);
+                if j >= n {
+                    continue;
+                }
+                let (a, b) = (bodies[i], bodies[j]);
+                if a.fixed && b.fixed {
+                    continue;
+                }
+                let d = self.delta(a.pos, b.pos);
+                let dist = d.norm();
+                let overlap = diameter - dist;
+                if overlap <= 0.0 {
+                    continue;
+                }
+                worst = worst.max(overlap);
+                let dir = if dist > 1e-9 {
+                    d / dist
+                } else {
+                    // Golden-angle direction from the pair's indices: deterministic.
+                    let angle = (i as f64 + 2.0 * j as f64) * 2.399_963_229_728_653;
+                    Point::new(angle.cos(), angle.sin())
+                };
+                let (share_a, share_b) = match (a.fixed, b.fixed) {
+                    (true, _) => (0.0, 1.0),
+                    (_, true) => (1.0, 0.0),
+                    _ => (0.5, 0.5),
+                };
+                bodies[i].pos -= dir * (overlap * share_a);
+                bodies[j].pos += dir * (overlap * share_b);
+                if index.drifted(self, i, bodies[i].pos) || index.drifted(self, j, bodies[j].pos) {
+                    rebuild(self, index, bodies, &mut scratch);
+                    p = index
+                        .close_pairs()
+                        .partition_point(|&(a, b)| (a as usize, b as usize) <= (i, j));
                 }
             }
             let mut clamped = false;

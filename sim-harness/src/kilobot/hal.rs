@@ -56,9 +56,34 @@ impl ImageStore for SharedImage {
 
 impl WeightStore for SharedImage {
     fn dot_i8(&self, offset: usize, x: &[i8]) -> i32 {
-        // The firmware's own slice kernel.
-        self.bytes().dot_i8(offset, x)
+        let w = self.bytes().get(offset..offset + x.len()).unwrap_or(&[]);
+        dot_i8_lanes(w, x)
     }
+}
+
+/// `Σ w[k] · x[k]` (weights as `i8`), over the shorter of the two: the firmware's slice kernel
+/// (`<&[u8] as WeightStore>::dot_i8`), written so the compiler vectorises it on any x86-64.
+/// Each product fits an `i16` (at most 128 · 128), which SSE2 multiplies and pairs into `i32`
+/// lanes; integer addition in any order gives the same sum, so the result is bit for bit the
+/// firmware's (`tests/kilobot_dot.rs` checks it).
+pub fn dot_i8_lanes(w: &[u8], x: &[i8]) -> i32 {
+    const LANES: usize = 16;
+    let n = w.len().min(x.len());
+    let (w, x) = (&w[..n], &x[..n]);
+    let mut acc = [0i32; LANES];
+    let (wc, xc) = (w.chunks_exact(LANES), x.chunks_exact(LANES));
+    let (wt, xt) = (wc.remainder(), xc.remainder());
+    for (a, b) in wc.zip(xc) {
+        for k in 0..LANES {
+            let p = (a[k] as i8 as i16).wrapping_mul(b[k] as i16);
+            acc[k] = acc[k].wrapping_add(p as i32);
+        }
+    }
+    let mut sum = acc.iter().fold(0i32, |s, &v| s.wrapping_add(v));
+    for (&a, &b) in wt.iter().zip(xt) {
+        sum = sum.wrapping_add((a as i8 as i32) * (b as i32));
+    }
+    sum
 }
 
 /// One robot's simulated hardware: the clock the world sets, the motor duties and LED the

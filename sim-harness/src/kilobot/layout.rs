@@ -103,3 +103,72 @@ pub fn random_layout(
     }
     Ok(Layout { robots, beacon })
 }
+
+/// Robots per 350 mm × 350 mm in the paper's swarms (8 robots in the 20 u arena).
+pub const PAPER_DENSITY: f64 = 8.0;
+
+/// The arena side (mm) that holds `robots` at `per_square` robots per 350 mm × 350 mm.
+pub fn side_for_density(robots: usize, per_square: f64) -> f64 {
+    350.0 * (robots as f64 / per_square.max(1e-9)).sqrt()
+}
+
+/// A hexagonal block as labs place swarms: rows `spacing_mm` apart centre to centre (33 mm
+/// is touching), alternate rows offset by half a spacing, as square as the count allows,
+/// centred in the arena; headings uniform from `seed`. Localization's beacon sits at the
+/// arena's centre-left, clear of the block where the arena allows.
+pub fn hex_layout(
+    arena: &Arena,
+    task: TaskKind,
+    robots: usize,
+    spacing_mm: f64,
+    seed: u64,
+) -> Result<Layout, WorldError> {
+    if robots == 0 {
+        return Err(WorldError::NoRobots);
+    }
+    let too_small = WorldError::ArenaTooSmall {
+        robots,
+        side_mm: arena.side_mm,
+    };
+    if !(spacing_mm >= BODY_DIAMETER_MM) {
+        return Err(too_small);
+    }
+    let row_pitch = spacing_mm * 3f64.sqrt() / 2.0;
+    let cols = ((robots as f64 * 3f64.sqrt() / 2.0).sqrt().ceil() as usize).max(1);
+    let rows = robots.div_ceil(cols);
+    let width = (cols as f64 - 1.0 + if rows > 1 { 0.5 } else { 0.0 }) * spacing_mm;
+    let height = (rows as f64 - 1.0) * row_pitch;
+    let origin = Point::new(
+        (arena.side_mm - width) / 2.0,
+        (arena.side_mm - height) / 2.0,
+    );
+    let mut rng = stream(seed, STREAM_PLACEMENT);
+    let mut poses = Vec::with_capacity(robots);
+    for k in 0..robots {
+        let (row, col) = (k / cols, k % cols);
+        let shift = if row % 2 == 1 { spacing_mm / 2.0 } else { 0.0 };
+        let pos = origin + Point::new(col as f64 * spacing_mm + shift, row as f64 * row_pitch);
+        if !inside(arena, pos) {
+            return Err(too_small);
+        }
+        let heading = (unit_f32(&mut rng) as f64 * 2.0 - 1.0) * core::f64::consts::PI;
+        poses.push(Pose { pos, heading });
+    }
+    let beacon = (task == TaskKind::Localization)
+        .then(|| Point::new((origin.x / 2.0).max(BODY_RADIUS_MM), arena.side_mm / 2.0));
+    Ok(Layout {
+        robots: poses,
+        beacon,
+    })
+}
+
+/// Whether a body centred at `p` lies inside the arena (walls: fully; torus: its centre in
+/// `0..side`).
+pub fn inside(arena: &Arena, p: Point) -> bool {
+    let side = arena.side_mm;
+    let (lo, hi) = match arena.boundary {
+        super::config::Boundary::Walls => (BODY_RADIUS_MM - 1e-9, side - BODY_RADIUS_MM + 1e-9),
+        super::config::Boundary::Torus => (0.0, side),
+    };
+    p.x.is_finite() && p.y.is_finite() && p.x >= lo && p.y >= lo && p.x <= hi && p.y <= hi
+}

@@ -33,8 +33,11 @@ pub mod external;
 pub mod hal;
 pub mod image;
 pub mod layout;
+pub mod layout_csv;
 pub mod motion;
 pub mod neighbors;
+mod pairs;
+mod threads;
 pub mod world;
 
 pub use actor::FloatActor;
@@ -51,5 +54,7 @@ pub use eval::{
 pub use external::{ExternalFirmware, ExternalOutput, ExternalStats, Mismatch};
 pub use hal::{SharedImage, SimController, SimFirmware, SimHal};
 pub use image::random_policy_image;
+pub use layout::{hex_layout, side_for_density, PAPER_DENSITY};
+pub use layout_csv::{read_layout_csv, LayoutFileError};
 pub use motion::{Pose, RobotTraits};
-pub use world::{Layout, SimRobot, World, WorldError};
+pub use world::{Layout, SimRobot, StepTimes, World, WorldError};

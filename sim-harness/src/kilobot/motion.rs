@@ -166,7 +166,15 @@ impl MotorModel {
 /// An angle wrapped into `(-π, π]`.
 pub fn wrap_angle(a: f64) -> f64 {
     use core::f64::consts::{PI, TAU};
-    let w = (a + PI).rem_euclid(TAU) - PI;
+    let x = a + PI;
+    // `rem_euclid` returns `x` itself for `x` in `[0, τ)` (the usual case: a small turn);
+    // skipping its `fmod` there gives the same bits.
+    let r = if (0.0..TAU).contains(&x) {
+        x
+    } else {
+        x.rem_euclid(TAU)
+    };
+    let w = r - PI;
     if w <= -PI {
         w + TAU
     } else {

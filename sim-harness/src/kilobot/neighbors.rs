@@ -108,14 +108,18 @@ impl PointGrid {
     }
 }
 
-/// Every node's ascending list of the nodes within `reach + skin` at the last build.
+/// Every node's ascending list of the nodes within `reach + skin` at the last build, and
+/// (for collisions and contacts, which look much closer) the ascending list of the pairs
+/// within `close_reach + skin`.
 #[derive(Debug, Clone)]
 pub struct Neighbors {
     reach: f64,
+    close_reach: f64,
     skin: f64,
     anchors: Vec<Point>,
     start: Vec<u32>,
     list: Vec<u32>,
+    close_pairs: Vec<(u32, u32)>,
     grid: PointGrid,
     builds: u64,
 }
@@ -126,13 +130,22 @@ impl Neighbors {
     pub fn new(reach: f64, skin: f64) -> Self {
         Neighbors {
             reach,
+            close_reach: reach,
             skin,
             anchors: Vec::new(),
             start: vec![0],
             list: Vec::new(),
+            close_pairs: Vec::new(),
             grid: PointGrid::default(),
             builds: 0,
         }
+    }
+
+    /// The index with close lists guaranteeing the pairs within `close_reach` (at most
+    /// `reach`).
+    pub fn with_close_reach(mut self, close_reach: f64) -> Self {
+        self.close_reach = close_reach.min(self.reach);
+        self
     }
 
     /// The distance within which every pair is listed, mm.
@@ -194,6 +207,8 @@ impl Neighbors {
         self.start.clear();
         self.list.clear();
         self.start.push(0);
+        self.close_pairs.clear();
+        let close = self.close_reach + self.skin;
         for (i, p) in points.iter().enumerate() {
             let from = self.list.len();
             let list = &mut self.list;
@@ -204,6 +219,11 @@ impl Neighbors {
             });
             self.list[from..].sort_unstable();
             self.start.push(self.list.len() as u32);
+            for &j in &self.list[from..] {
+                if j as usize > i && arena.distance(*p, points[j as usize]) <= close {
+                    self.close_pairs.push((i as u32, j));
+                }
+            }
         }
         self.builds += 1;
     }
@@ -214,6 +234,19 @@ impl Neighbors {
             (Some(&a), Some(&b)) => &self.list[a as usize..b as usize],
             _ => &[],
         }
+    }
+}
+
+impl Neighbors {
+    /// The pairs `(i, j)`, `i < j`, within `close_reach + skin` at the last build, in
+    /// ascending `(i, j)` order.
+    pub fn close_pairs(&self) -> &[(u32, u32)] {
+        &self.close_pairs
+    }
+
+    /// The distance within which every later pair is in the close lists, mm.
+    pub fn close_reach(&self) -> f64 {
+        self.close_reach
     }
 }
 

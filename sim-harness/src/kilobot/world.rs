@@ -11,17 +11,24 @@
 use super::actor::FloatActor;
 use super::arena::{Arena, Body, Point};
 use super::channel::{Channel, ChannelStats, Node};
-use super::config::{KilobotConfig, Units, BEACON_ID, BODY_DIAMETER_MM, BODY_RADIUS_MM};
+use super::config::{KilobotConfig, Units, BEACON_ID, BODY_DIAMETER_MM};
 use super::external::{ExternalFirmware, ExternalStats, Externals};
 use super::hal::{SharedImage, SimFirmware, SimHal};
 pub use super::layout::{random_layout, Layout, WorldError};
 use super::motion::{MotorState, Pose, RobotTraits};
 use super::neighbors::Neighbors;
+use super::pairs::{neighbor_reach, NEIGHBOR_SKIN_MM};
+pub use super::threads::StepTimes;
 use crate::rng::{stream, WorldRng};
 use firmware::message::{KiloMessage, Payload, FLAG_TARGET_BEACON};
 use firmware::{ControllerConfig, MotorCommand};
 use policy_format::{ObservationSpec, PolicyView, TaskKind};
+use rayon::prelude::*;
+use std::sync::Arc;
+use std::time::Instant;
 
+/// Fewest robots a thread takes at a time (smaller shares cost more to hand out than to run).
+const PAR_MIN_ROBOTS: usize = 64;
 /// Generator streams of a world (robots add their index; placement is stream 1).
 const STREAM_CHANNEL: u64 = 2;
 const STREAM_TRAITS: u64 = 3;
@@ -43,7 +50,7 @@ pub struct SimRobot {
     pub command: MotorCommand,
     motors: MotorState,
     rng: WorldRng,
-    on_wall: bool,
+    pub(super) on_wall: bool,
 }
 
 /// The localization target: a fixed emitter of `FLAG_TARGET_BEACON` messages.
@@ -57,29 +64,32 @@ pub struct Beacon {
 
 /// The world.
 pub struct World {
-    config: KilobotConfig,
-    task: TaskKind,
-    units: Units,
-    obs: ObservationSpec,
-    arena: Arena,
-    robots: Vec<SimRobot>,
-    beacon: Option<Beacon>,
-    channel: Channel,
-    now: u32,
+    pub(super) config: KilobotConfig,
+    pub(super) task: TaskKind,
+    pub(super) units: Units,
+    pub(super) obs: ObservationSpec,
+    pub(super) arena: Arena,
+    pub(super) robots: Vec<SimRobot>,
+    pub(super) beacon: Option<Beacon>,
+    pub(super) channel: Channel,
+    pub(super) now: u32,
     /// Body pairs `(i, j)`, `i < j`, in contact after the last tick, ascending.
-    touching: Vec<(u32, u32)>,
-    touching_next: Vec<(u32, u32)>,
-    collisions: u64,
-    wall_contacts: u64,
-    max_overlap_mm: f64,
-    localized: Vec<bool>,
-    nodes: Vec<Node>,
-    bodies: Vec<Body>,
+    pub(super) touching: Vec<(u32, u32)>,
+    pub(super) touching_next: Vec<(u32, u32)>,
+    pub(super) collisions: u64,
+    pub(super) wall_contacts: u64,
+    pub(super) max_overlap_mm: f64,
+    pub(super) localized: Vec<bool>,
+    pub(super) nodes: Vec<Node>,
+    pub(super) bodies: Vec<Body>,
     /// Robots, then the beacon: who is near whom (the channel, collisions, contacts, edges).
-    neighbors: Neighbors,
-    points: Vec<Point>,
-    externals: Externals,
-    float_actor: Option<FloatActor>,
+    pub(super) neighbors: Neighbors,
+    pub(super) points: Vec<Point>,
+    pub(super) externals: Externals,
+    pub(super) float_actor: Option<FloatActor>,
+    /// Threads over robots for the firmware and motor steps (`None`: this thread).
+    pub(super) pool: Option<Arc<rayon::ThreadPool>>,
+    pub(super) step_times: Option<StepTimes>,
 }
 
 /// The observation spec of an image, or the paper's when the image does not parse (a faulted
@@ -180,10 +190,13 @@ impl World {
             max_overlap_mm: 0.0,
             nodes: Vec::with_capacity(emitters),
             bodies: Vec::with_capacity(bodies),
-            neighbors: Neighbors::new(neighbor_reach(config, &units), NEIGHBOR_SKIN_MM),
+            neighbors: Neighbors::new(neighbor_reach(config, &units), NEIGHBOR_SKIN_MM)
+                .with_close_reach(BODY_DIAMETER_MM + config.collision.contact_margin_mm.max(0.0)),
             points: Vec::with_capacity(emitters),
             externals: Externals::new(layout.robots.len()),
             float_actor: None,
+            pool: None,
+            step_times: None,
         };
         world.sync_bodies();
         world.refresh_neighbors();
@@ -200,6 +213,7 @@ impl World {
 
     /// Channel and firmware for the current tick (the world does not move).
     pub fn step_firmware(&mut self) {
+        let started = self.step_times.map(|_| Instant::now());
         let now = self.now;
         let mut nodes = core::mem::take(&mut self.nodes);
         nodes.clear();
@@ -228,6 +242,20 @@ impl World {
                 accepted
             });
         self.nodes = nodes;
+        let channel_done = started.map(|_| Instant::now());
+        if let Some(pool) = self.pool.as_ref().filter(|_| self.runs_plain_firmware()) {
+            pool.install(|| {
+                self.robots
+                    .par_iter_mut()
+                    .with_min_len(PAR_MIN_ROBOTS)
+                    .for_each(|r| {
+                        r.firmware.hal.now = now;
+                        r.command = r.firmware.tick();
+                    })
+            });
+            self.add_times(started, channel_done, true);
+            return;
+        }
         for (i, r) in self.robots.iter_mut().enumerate() {
             r.firmware.hal.now = now;
             r.command = match &mut self.float_actor {
@@ -242,14 +270,25 @@ impl World {
                     (cmd.left, cmd.right, cmd.led, outgoing);
             }
         }
+        self.add_times(started, channel_done, true);
     }
 
     /// Motion, collisions and ground truth for the current tick; then the clock advances.
     pub fn step_physics(&mut self) {
+        let started = self.step_times.map(|_| Instant::now());
         let model = self.config.motors;
-        for r in &mut self.robots {
+        let step = |r: &mut SimRobot| {
             let duties = (r.firmware.hal.left, r.firmware.hal.right);
             model.step(&r.traits, &mut r.motors, &mut r.pose, duties, &mut r.rng);
+        };
+        match &self.pool {
+            Some(pool) => pool.install(|| {
+                self.robots
+                    .par_iter_mut()
+                    .with_min_len(PAR_MIN_ROBOTS)
+                    .for_each(step)
+            }),
+            None => self.robots.iter_mut().for_each(step),
         }
         self.sync_bodies();
         self.refresh_neighbors();
@@ -268,6 +307,7 @@ impl World {
         self.update_contacts(true);
         self.update_truth();
         self.now = self.now.wrapping_add(1);
+        self.add_times(started, started, false);
     }
 
     /// Copies the robots' (and the beacon body's) positions into the collision bodies.
@@ -282,52 +322,6 @@ impl World {
                 pos: b.pos,
                 fixed: true,
             });
-        }
-    }
-
-    /// Points the neighbour index covers: robots, then the beacon.
-    fn refresh_neighbors(&mut self) {
-        self.points.clear();
-        self.points.extend(self.robots.iter().map(|r| r.pose.pos));
-        self.points.extend(self.beacon.map(|b| b.pos));
-        self.neighbors.refresh(&self.arena, &self.points);
-    }
-
-    fn update_contacts(&mut self, count: bool) {
-        let n = self.bodies.len();
-        let reach = BODY_DIAMETER_MM + self.config.collision.contact_margin_mm;
-        let mut next = core::mem::take(&mut self.touching_next);
-        next.clear();
-        for i in 0..n {
-            for &j in self.neighbors.of(i) {
-                let j = j as usize;
-                if j > i
-                    && j < n
-                    && self.arena.distance(self.bodies[i].pos, self.bodies[j].pos) < reach
-                {
-                    next.push((i as u32, j as u32));
-                }
-            }
-        }
-        if count {
-            self.collisions += count_new(&self.touching, &next);
-        }
-        self.touching_next = core::mem::replace(&mut self.touching, next);
-        let margin = self.config.collision.contact_margin_mm;
-        for r in &mut self.robots {
-            let on = self.arena.touches_wall(r.pose.pos, BODY_RADIUS_MM, margin);
-            if on && !r.on_wall && count {
-                self.wall_contacts += 1;
-            }
-            r.on_wall = on;
-        }
-    }
-
-    fn update_truth(&mut self) {
-        let Some(b) = self.beacon else { return };
-        let radius = self.comm_radius_mm();
-        for (l, r) in self.localized.iter_mut().zip(&self.robots) {
-            *l |= self.arena.distance(r.pose.pos, b.pos) <= radius;
         }
     }
 
@@ -412,34 +406,6 @@ impl World {
         self.units.to_units(self.arena.distance(a, b))
     }
 
-    /// The paper's edge count: robot pairs at a distance in [`EDGE_BAND_UNITS`].
-    pub fn edges(&self) -> usize {
-        let (lo, hi) = EDGE_BAND_UNITS;
-        let n = self.robots.len();
-        let in_band = |&(i, j): &(usize, usize)| (lo..=hi).contains(&self.distance_units(i, j));
-        let positions: Vec<Point> = self.robots.iter().map(|r| r.pose.pos).collect();
-        let indexed = self.neighbors.anchors().len() >= n
-            && self.neighbors.valid_for(&self.arena, &positions)
-            && self.neighbors.reach() >= self.units.to_mm(hi) + 1.0;
-        if !indexed {
-            // Robots moved by hand since the last tick: count over all pairs.
-            return (0..n)
-                .flat_map(|i| (i + 1..n).map(move |j| (i, j)))
-                .filter(in_band)
-                .count();
-        }
-        (0..n)
-            .flat_map(|i| {
-                self.neighbors
-                    .of(i)
-                    .iter()
-                    .map(move |&j| (i, j as usize))
-                    .filter(move |&(i, j)| j > i && j < n)
-            })
-            .filter(in_band)
-            .count()
-    }
-
     /// The paper's localization bits (latched once the target was within the comm radius).
     pub fn localized_truth(&self) -> &[bool] {
         &self.localized
@@ -498,29 +464,4 @@ impl World {
             .filter(|r| r.firmware.controller.localized())
             .count()
     }
-}
-
-/// Extra distance the neighbour index lists beyond its reach, mm: with bodies at 1 cm/s the
-/// index is rebuilt every 15 ticks or so.
-const NEIGHBOR_SKIN_MM: f64 = 10.0;
-
-/// The farthest any pairwise rule of the world looks, mm: the IR range, the contact distance,
-/// and the paper's edge band (with a millimetre to spare for rounding in the unit bridge).
-fn neighbor_reach(config: &KilobotConfig, units: &Units) -> f64 {
-    let contact = BODY_DIAMETER_MM + config.collision.contact_margin_mm.max(0.0);
-    let edge = units.to_mm(EDGE_BAND_UNITS.1) + 1.0;
-    config.channel.range_mm.max(contact).max(edge)
-}
-
-/// Pairs of `next` not in `previous` (both ascending).
-fn count_new(previous: &[(u32, u32)], next: &[(u32, u32)]) -> u64 {
-    let mut old = previous.iter().peekable();
-    let mut new = 0;
-    for pair in next {
-        while old.next_if(|p| *p < pair).is_some() {}
-        if old.peek() != Some(&pair) {
-            new += 1;
-        }
-    }
-    new
 }
