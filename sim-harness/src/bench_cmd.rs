@@ -94,6 +94,7 @@ struct BenchRow {
     firmware_s: f64,
     channel_s: f64,
     physics_s: f64,
+    neighbor_builds: u64,
     #[serde(skip_serializing_if = "Option::is_none")]
     avr: Option<serde_json::Value>,
 }
@@ -196,6 +197,7 @@ fn bench_row(
         firmware_s: times.firmware_s,
         channel_s: times.channel_s,
         physics_s: times.physics_s,
+        neighbor_builds: world.neighbor_builds(),
         avr: avr::report(avr, wall_s, &world)?,
     })
 }

@@ -10,6 +10,8 @@
 use super::arena::{Arena, Body, Point, Resolution};
 use super::config::CollisionConfig;
 use super::neighbors::Neighbors;
+use std::cmp::Reverse;
+use std::collections::BinaryHeap;
 
 /// Extra distance the collision index lists beyond the body diameter, mm.
 const COLLISION_SKIN_MM: f64 = 10.0;
@@ -63,60 +65,35 @@ impl Arena {
         index: &mut Neighbors,
     ) -> Resolution {
         let radius = diameter / 2.0;
-        let n = bodies.len();
-        let mut scratch = Vec::new();
+        let mut sweep = Sweep {
+            moved_at: vec![0; bodies.len()],
+            queue: BinaryHeap::new(),
+            queued: Vec::new(),
+            generation: 0,
+            scratch: Vec::new(),
+        };
         let mut sweeps = 0;
         while sweeps < cfg.iterations {
             sweeps += 1;
-            let mut worst: f64 = 0.0;
-            let mut p = 0;
-            while let Some(&(i, j)) = index.close_pairs().get(p) {
-                p += 1;
-                let (i, j) = (i as usize, j as usize);
-                if j >= n {
-                    continue;
-                }
-                let (a, b) = (bodies[i], bodies[j]);
-                if a.fixed && b.fixed {
-                    continue;
-                }
-                let d = self.delta(a.pos, b.pos);
-                let dist = d.norm();
-                let overlap = diameter - dist;
-                if overlap <= 0.0 {
-                    continue;
-                }
-                worst = worst.max(overlap);
-                let dir = if dist > 1e-9 {
-                    d / dist
-                } else {
-                    // Golden-angle direction from the pair's indices: deterministic.
-                    let angle = (i as f64 + 2.0 * j as f64) * 2.399_963_229_728_653;
-                    Point::new(angle.cos(), angle.sin())
-                };
-                let (share_a, share_b) = match (a.fixed, b.fixed) {
-                    (true, _) => (0.0, 1.0),
-                    (_, true) => (1.0, 0.0),
-                    _ => (0.5, 0.5),
-                };
-                bodies[i].pos -= dir * (overlap * share_a);
-                bodies[j].pos += dir * (overlap * share_b);
-                if index.drifted(self, i, bodies[i].pos) || index.drifted(self, j, bodies[j].pos) {
-                    rebuild(self, index, bodies, &mut scratch);
-                    p = index
-                        .close_pairs()
-                        .partition_point(|&(a, b)| (a as usize, b as usize) <= (i, j));
-                }
-            }
+            let worst = sweep.run(self, bodies, diameter, index, sweeps);
             let mut clamped = false;
             let mut drifted = false;
-            for (i, b) in bodies.iter_mut().enumerate().filter(|(_, b)| !b.fixed) {
+            for (i, b) in bodies.iter_mut().enumerate() {
+                // A body that did not move this sweep was confined at the end of the last.
+                if b.fixed || (sweeps > 1 && sweep.moved_at[i] != sweeps) {
+                    continue;
+                }
                 let before = b.pos;
-                clamped |= self.confine(&mut b.pos, radius);
-                drifted |= b.pos != before && index.drifted(self, i, b.pos);
+                if self.confine(&mut b.pos, radius) {
+                    clamped = true;
+                }
+                if b.pos != before {
+                    sweep.moved_at[i] = sweeps;
+                    drifted |= index.drifted(self, i, b.pos);
+                }
             }
             if drifted {
-                rebuild(self, index, bodies, &mut scratch);
+                rebuild(self, index, bodies, &mut sweep.scratch);
             }
             if worst <= cfg.tolerance_mm && !clamped {
                 break;
@@ -126,6 +103,132 @@ impl Arena {
             sweeps,
             max_overlap_mm: self.max_overlap_among(bodies, diameter, index).max(0.0),
         }
+    }
+}
+
+/// One resolution's bookkeeping. Sweep 1 visits every close pair; a later sweep visits only
+/// the pairs with a body that moved since the last sweep began (a pair whose bodies stayed put
+/// since it was last found apart is still apart, and the all-pairs sweep would skip it), in
+/// the same ascending order, so both compute the same bits while the later sweeps cost only
+/// what is still moving.
+struct Sweep {
+    /// The sweep in which each body last moved (0: not yet).
+    moved_at: Vec<u32>,
+    queue: BinaryHeap<Reverse<u32>>,
+    /// Per pair position, the generation it was last queued in.
+    queued: Vec<u32>,
+    generation: u32,
+    scratch: Vec<Point>,
+}
+
+impl Sweep {
+    /// Queues the pairs at positions `from..` of every body that moved in sweep `since` or
+    /// later (a fresh generation: after a rebuild the positions are new).
+    fn seed(&mut self, index: &Neighbors, from: usize, since: u32) {
+        self.generation += 1;
+        self.queue.clear();
+        self.queued.clear();
+        self.queued.resize(index.close_pairs().len(), 0);
+        for b in 0..self.moved_at.len() {
+            if self.moved_at[b] >= since {
+                self.enqueue(index, b, from);
+            }
+        }
+    }
+
+    fn enqueue(&mut self, index: &Neighbors, body: usize, from: usize) {
+        let pairs = index.close_pairs_of(body);
+        let start = pairs.partition_point(|&p| (p as usize) < from);
+        for &p in &pairs[start..] {
+            if self.queued[p as usize] != self.generation {
+                self.queued[p as usize] = self.generation;
+                self.queue.push(Reverse(p));
+            }
+        }
+    }
+
+    /// Sweep number `sweep`; returns the largest overlap it met.
+    fn run(
+        &mut self,
+        arena: &Arena,
+        bodies: &mut [Body],
+        diameter: f64,
+        index: &mut Neighbors,
+        sweep: u32,
+    ) -> f64 {
+        let n = bodies.len();
+        let all = sweep == 1;
+        if !all {
+            self.seed(index, 0, sweep - 1);
+        }
+        let mut next_all = 0usize;
+        let mut worst: f64 = 0.0;
+        loop {
+            let p = if all {
+                next_all += 1;
+                next_all - 1
+            } else {
+                match self.queue.pop() {
+                    Some(Reverse(p)) => p as usize,
+                    None => break,
+                }
+            };
+            let Some(&(i, j)) = index.close_pairs().get(p) else {
+                break;
+            };
+            let (i, j) = (i as usize, j as usize);
+            if j >= n {
+                continue;
+            }
+            let (a, b) = (bodies[i], bodies[j]);
+            if a.fixed && b.fixed {
+                continue;
+            }
+            let d = arena.delta(a.pos, b.pos);
+            let dist = d.norm();
+            let overlap = diameter - dist;
+            if overlap <= 0.0 {
+                continue;
+            }
+            worst = worst.max(overlap);
+            let dir = if dist > 1e-9 {
+                d / dist
+            } else {
+                // Golden-angle direction from the pair's indices: deterministic.
+                let angle = (i as f64 + 2.0 * j as f64) * 2.399_963_229_728_653;
+                Point::new(angle.cos(), angle.sin())
+            };
+            let (share_a, share_b) = match (a.fixed, b.fixed) {
+                (true, _) => (0.0, 1.0),
+                (_, true) => (1.0, 0.0),
+                _ => (0.5, 0.5),
+            };
+            bodies[i].pos -= dir * (overlap * share_a);
+            bodies[j].pos += dir * (overlap * share_b);
+            for k in [i, j] {
+                if bodies[k].pos != [a, b][(k == j) as usize].pos {
+                    self.moved_at[k] = sweep;
+                }
+            }
+            if index.drifted(arena, i, bodies[i].pos) || index.drifted(arena, j, bodies[j].pos) {
+                rebuild(arena, index, bodies, &mut self.scratch);
+                let from = index
+                    .close_pairs()
+                    .partition_point(|&(a, b)| (a as usize, b as usize) <= (i, j));
+                if all {
+                    next_all = from;
+                } else {
+                    self.seed(index, from, sweep - 1);
+                }
+            } else if !all {
+                for k in [i, j] {
+                    if self.moved_at[k] == sweep {
+                        self.enqueue(index, k, p + 1);
+                    }
+                }
+            }
+        }
+        worst
     }
 }
 

@@ -21,6 +21,9 @@ pub struct PointGrid {
     torus: bool,
     side: f64,
     cells: Vec<Vec<u32>>,
+    packed_start: Vec<u32>,
+    packed: Vec<u32>,
+    cell_ids: Vec<u32>,
 }
 
 impl PointGrid {
@@ -43,6 +46,9 @@ impl PointGrid {
             torus,
             side,
             cells: vec![Vec::new(); cells_per_side * cells_per_side],
+            packed_start: Vec::new(),
+            packed: Vec::new(),
+            cell_ids: Vec::new(),
         }
     }
 
@@ -64,6 +70,42 @@ impl PointGrid {
         (self.axis(p.x), self.axis(p.y))
     }
 
+    /// Files all of `points` at once (indices in order), packed cell by cell into one array:
+    /// what [`around_packed`](Self::around_packed) reads. Replaces what was filed.
+    pub fn pack(&mut self, points: &[Point]) {
+        let cells = self.cells_per_side * self.cells_per_side;
+        self.packed_start.clear();
+        self.packed_start.resize(cells + 1, 0);
+        self.cell_ids.clear();
+        for p in points {
+            let (cx, cy) = self.cell_of(*p);
+            let c = cy * self.cells_per_side + cx;
+            self.cell_ids.push(c as u32);
+            self.packed_start[c + 1] += 1;
+        }
+        for c in 0..cells {
+            self.packed_start[c + 1] += self.packed_start[c];
+        }
+        self.packed.clear();
+        self.packed.resize(points.len(), 0);
+        let mut fill = self.packed_start.clone();
+        for (i, &c) in self.cell_ids.iter().enumerate() {
+            let slot = &mut fill[c as usize];
+            self.packed[*slot as usize] = i as u32;
+            *slot += 1;
+        }
+    }
+
+    /// [`around`](Self::around) over what [`pack`](Self::pack) filed.
+    pub fn around_packed(&self, p: Point, mut visit: impl FnMut(u32)) {
+        self.cells_around(p, |c| {
+            let (a, b) = (self.packed_start[c], self.packed_start[c + 1]);
+            self.packed[a as usize..b as usize]
+                .iter()
+                .for_each(|&i| visit(i));
+        });
+    }
+
     /// Empties every cell.
     pub fn clear(&mut self) {
         self.cells.iter_mut().for_each(Vec::clear);
@@ -79,6 +121,11 @@ impl PointGrid {
     /// superset of the points within the cell width of `p`, cell by cell, each cell in filing
     /// order.
     pub fn around(&self, p: Point, mut visit: impl FnMut(u32)) {
+        self.cells_around(p, |c| self.cells[c].iter().for_each(|&i| visit(i)));
+    }
+
+    /// Calls `visit` with each cell index around `p` once.
+    fn cells_around(&self, p: Point, mut visit: impl FnMut(usize)) {
         let n = self.cells_per_side as isize;
         let (cx, cy) = self.cell_of(p);
         let axis = |c: usize| -> ([isize; 3], usize) {
@@ -100,9 +147,7 @@ impl PointGrid {
                 } else {
                     (x, y)
                 };
-                self.cells[(y * n + x) as usize]
-                    .iter()
-                    .for_each(|&i| visit(i));
+                visit((y * n + x) as usize);
             }
         }
     }
@@ -120,6 +165,8 @@ pub struct Neighbors {
     start: Vec<u32>,
     list: Vec<u32>,
     close_pairs: Vec<(u32, u32)>,
+    incident_start: Vec<u32>,
+    incident: Vec<u32>,
     grid: PointGrid,
     builds: u64,
 }
@@ -136,6 +183,8 @@ impl Neighbors {
             start: vec![0],
             list: Vec::new(),
             close_pairs: Vec::new(),
+            incident_start: vec![0],
+            incident: Vec::new(),
             grid: PointGrid::default(),
             builds: 0,
         }
@@ -198,10 +247,7 @@ impl Neighbors {
         if self.builds == 0 || self.anchors.len() != points.len() {
             self.grid = PointGrid::new(arena, cell, points.len());
         }
-        self.grid.clear();
-        for (i, p) in points.iter().enumerate() {
-            self.grid.insert(i as u32, *p);
-        }
+        self.grid.pack(points);
         self.anchors.clear();
         self.anchors.extend_from_slice(points);
         self.start.clear();
@@ -212,7 +258,7 @@ impl Neighbors {
         for (i, p) in points.iter().enumerate() {
             let from = self.list.len();
             let list = &mut self.list;
-            self.grid.around(*p, |j| {
+            self.grid.around_packed(*p, |j| {
                 if j as usize != i && arena.distance(*p, points[j as usize]) <= radius {
                     list.push(j);
                 }
@@ -225,6 +271,7 @@ impl Neighbors {
                 }
             }
         }
+        self.index_incidence(points.len());
         self.builds += 1;
     }
 
@@ -238,6 +285,38 @@ impl Neighbors {
 }
 
 impl Neighbors {
+    /// For each node, the positions in [`close_pairs`](Self::close_pairs) of the pairs it is
+    /// in, ascending (filled in pair order, so each node's run comes out sorted).
+    fn index_incidence(&mut self, nodes: usize) {
+        self.incident_start.clear();
+        self.incident_start.resize(nodes + 1, 0);
+        for &(i, j) in &self.close_pairs {
+            self.incident_start[i as usize + 1] += 1;
+            self.incident_start[j as usize + 1] += 1;
+        }
+        for k in 0..nodes {
+            self.incident_start[k + 1] += self.incident_start[k];
+        }
+        self.incident.clear();
+        self.incident.resize(self.close_pairs.len() * 2, 0);
+        let mut fill = self.incident_start.clone();
+        for (p, &(i, j)) in self.close_pairs.iter().enumerate() {
+            for end in [i, j] {
+                let slot = &mut fill[end as usize];
+                self.incident[*slot as usize] = p as u32;
+                *slot += 1;
+            }
+        }
+    }
+
+    /// Positions in [`close_pairs`](Self::close_pairs) of the pairs node `i` is in, ascending.
+    pub fn close_pairs_of(&self, i: usize) -> &[u32] {
+        match (self.incident_start.get(i), self.incident_start.get(i + 1)) {
+            (Some(&a), Some(&b)) => &self.incident[a as usize..b as usize],
+            _ => &[],
+        }
+    }
+
     /// The pairs `(i, j)`, `i < j`, within `close_reach + skin` at the last build, in
     /// ascending `(i, j)` order.
     pub fn close_pairs(&self) -> &[(u32, u32)] {

@@ -69,4 +69,10 @@ impl World {
     pub fn step_times(&self) -> Option<StepTimes> {
         self.step_times
     }
+
+    /// Times the neighbour index was rebuilt so far (it is rebuilt when a body drifted half
+    /// its skin since the last build).
+    pub fn neighbor_builds(&self) -> u64 {
+        self.neighbors.builds()
+    }
 }

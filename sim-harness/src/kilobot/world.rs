@@ -40,8 +40,10 @@ pub const EDGE_BAND_UNITS: (f64, f64) = (1.5, 3.0);
 
 /// One simulated robot: the unchanged firmware over its HAL, plus its body.
 pub struct SimRobot {
-    /// Firmware and HAL.
-    pub firmware: SimFirmware,
+    /// Firmware and HAL, boxed: the firmware's buffers are kilobytes, and keeping them out of
+    /// line keeps the bodies the physics sweeps over packed together (a 10,000-robot world
+    /// would otherwise miss the cache and TLB on every robot of every pass).
+    pub firmware: Box<SimFirmware>,
     /// Body pose.
     pub pose: Pose,
     /// Motor differences from the nominal robot.
@@ -147,7 +149,7 @@ impl World {
                     ..config.controller
                 };
                 let hal = SimHal::new(stream(seed, STREAM_HAL + i as u64));
-                let firmware = SimFirmware::new(hal, image.clone(), controller);
+                let firmware = Box::new(SimFirmware::new(hal, image.clone(), controller));
                 let stored = config.controller.motion.calibration;
                 SimRobot {
                     firmware,
