@@ -130,7 +130,7 @@ pub fn hex_layout(
         robots,
         side_mm: arena.side_mm,
     };
-    if !(spacing_mm >= BODY_DIAMETER_MM) {
+    if spacing_mm.is_nan() || spacing_mm < BODY_DIAMETER_MM {
         return Err(too_small);
     }
     let row_pitch = spacing_mm * 3f64.sqrt() / 2.0;
