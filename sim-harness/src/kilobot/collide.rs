@@ -67,6 +67,8 @@ impl Arena {
         let radius = diameter / 2.0;
         let mut sweep = Sweep {
             moved_at: vec![0; bodies.len()],
+            moved_before: Vec::new(),
+            moved_now: Vec::new(),
             queue: BinaryHeap::new(),
             queued: Vec::new(),
             generation: 0,
@@ -78,9 +80,16 @@ impl Arena {
             let worst = sweep.run(self, bodies, diameter, index, sweeps);
             let mut clamped = false;
             let mut drifted = false;
-            for (i, b) in bodies.iter_mut().enumerate() {
-                // A body that did not move this sweep was confined at the end of the last.
-                if b.fixed || (sweeps > 1 && sweep.moved_at[i] != sweeps) {
+            // A body that did not move this sweep was confined at the end of the last one
+            // (confining is idempotent), so after the first sweep only movers need it.
+            let confine: Vec<u32> = if sweeps == 1 {
+                (0..bodies.len() as u32).collect()
+            } else {
+                sweep.moved_now.clone()
+            };
+            for i in confine.into_iter().map(|i| i as usize) {
+                let b = &mut bodies[i];
+                if b.fixed {
                     continue;
                 }
                 let before = b.pos;
@@ -88,10 +97,11 @@ impl Arena {
                     clamped = true;
                 }
                 if b.pos != before {
-                    sweep.moved_at[i] = sweeps;
+                    sweep.mark(i, sweeps);
                     drifted |= index.drifted(self, i, b.pos);
                 }
             }
+            sweep.moved_before = core::mem::take(&mut sweep.moved_now);
             if drifted {
                 rebuild(self, index, bodies, &mut sweep.scratch);
             }
@@ -114,6 +124,9 @@ impl Arena {
 struct Sweep {
     /// The sweep in which each body last moved (0: not yet).
     moved_at: Vec<u32>,
+    /// Bodies that moved in the previous sweep, and in this one so far.
+    moved_before: Vec<u32>,
+    moved_now: Vec<u32>,
     queue: BinaryHeap<Reverse<u32>>,
     /// Per pair position, the generation it was last queued in.
     queued: Vec<u32>,
@@ -129,10 +142,24 @@ impl Sweep {
         self.queue.clear();
         self.queued.clear();
         self.queued.resize(index.close_pairs().len(), 0);
-        for b in 0..self.moved_at.len() {
-            if self.moved_at[b] >= since {
-                self.enqueue(index, b, from);
+        let movers: Vec<u32> = self
+            .moved_before
+            .iter()
+            .chain(&self.moved_now)
+            .copied()
+            .collect();
+        for b in movers {
+            if self.moved_at[b as usize] >= since {
+                self.enqueue(index, b as usize, from);
             }
+        }
+    }
+
+    /// Notes that `body` moved in sweep `sweep`.
+    fn mark(&mut self, body: usize, sweep: u32) {
+        if self.moved_at[body] != sweep {
+            self.moved_at[body] = sweep;
+            self.moved_now.push(body as u32);
         }
     }
 
@@ -207,7 +234,7 @@ impl Sweep {
             bodies[j].pos += dir * (overlap * share_b);
             for k in [i, j] {
                 if bodies[k].pos != [a, b][(k == j) as usize].pos {
-                    self.moved_at[k] = sweep;
+                    self.mark(k, sweep);
                 }
             }
             if index.drifted(arena, i, bodies[i].pos) || index.drifted(arena, j, bodies[j].pos) {
