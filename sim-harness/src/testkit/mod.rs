@@ -111,6 +111,7 @@
 
 pub mod gate;
 pub mod junit;
+mod layouts;
 pub mod replica;
 pub mod report;
 pub mod scenario;

@@ -16,6 +16,7 @@ use super::report::{RobotTrace, RunReport, ScenarioSummary, StepRow, Stop, Trace
 use super::trace::TraceWriter;
 use crate::kilobot::eval::{check_image, drive_episode, finish_episode, tick_cap, EpisodeObserver};
 use crate::kilobot::world::{image_obs, random_layout};
+use crate::kilobot::{hex_layout, BODY_DIAMETER_MM};
 use crate::kilobot::{
     Arena, Boundary, ChannelConfig, EpisodeReport, EvalError, ExternalFirmware, KilobotConfig,
     Layout, MotorModel, Point, Pose, SharedImage, Units, World,
@@ -96,13 +97,15 @@ impl From<EvalError> for ScenarioError {
 /// 6 robots at a seeded random layout, seed 0, every tick sampled into the traces.
 #[derive(Debug, Clone)]
 pub struct Scenario {
-    task: TaskKind,
+    pub(super) task: TaskKind,
     image: Option<Result<Vec<u8>, FormatError>>,
-    config: KilobotConfig,
-    robots: usize,
-    poses: Option<Vec<Pose>>,
-    beacon: Option<Point>,
-    seed: u64,
+    pub(super) config: KilobotConfig,
+    pub(super) robots: usize,
+    pub(super) poses: Option<Vec<Pose>>,
+    /// A hexagonal block of this spacing (mm) instead of the random layout.
+    pub(super) hex_spacing: Option<f64>,
+    pub(super) beacon: Option<Point>,
+    pub(super) seed: u64,
     sample_every: u32,
     trace: Option<PathBuf>,
     externals: Vec<(usize, ExternalSource)>,
@@ -117,6 +120,7 @@ impl Scenario {
             config: KilobotConfig::default(),
             robots: 6,
             poses: None,
+            hex_spacing: None,
             beacon: None,
             seed: 0,
             sample_every: 1,
@@ -165,6 +169,7 @@ impl Scenario {
     pub fn robots(mut self, n: usize) -> Self {
         self.robots = n;
         self.poses = None;
+        self.hex_spacing = None;
         self
     }
 
@@ -315,6 +320,10 @@ impl Scenario {
             side_mm: config.arena.side_for(self.task, &units),
         };
         let mut layout = match &self.poses {
+            None if self.hex_spacing.is_some() => {
+                let spacing = self.hex_spacing.unwrap_or(BODY_DIAMETER_MM);
+                hex_layout(&arena, self.task, self.robots, spacing, self.seed)?
+            }
             None => random_layout(&arena, self.task, self.robots, config, self.seed)?,
             Some(poses) => Layout {
                 robots: poses.clone(),
