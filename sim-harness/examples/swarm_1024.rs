@@ -11,10 +11,16 @@ use std::time::Instant;
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut args = std::env::args().skip(1);
     let policy = args.next().unwrap_or_else(|| {
-        concat!(env!("CARGO_MANIFEST_DIR"), "/../policies/graph-6-robot.kpol").into()
+        concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../policies/graph-6-robot.kpol"
+        )
+        .into()
     });
     let seconds: f64 = match args.next() {
-        Some(s) => s.parse().map_err(|_| format!("`{s}` is not a number of seconds"))?,
+        Some(s) => s
+            .parse()
+            .map_err(|_| format!("`{s}` is not a number of seconds"))?,
         None => 60.0,
     };
     let ticks = (seconds * sim_harness::kilobot::TICKS_PER_SECOND).round() as u32;
