@@ -3,12 +3,13 @@
 //! loss, corruption and noisy distance estimates.
 //!
 //! This module owns the realism side of the harness: the world ([`world`]), its pieces
-//! ([`arena`] geometry and collisions, [`motion`] motor model, [`channel`] IR channel, [`hal`]
-//! simulated hardware), its settings and units ([`config`]), and firmware-in-the-loop
-//! evaluation with the paper's reward ([`eval`], entry point [`evaluate`]), and the float
-//! reference that can stand in for the int8 network ([`actor`]). It must not
-//! re-implement robot logic: histograms, history, inference and motor schedules are the
-//! firmware's, run as they run on a robot.
+//! ([`arena`] geometry, [`collide`] collisions, [`motion`] motor model, [`channel`] IR
+//! channel, [`hal`] simulated hardware), the spatial index that keeps every pairwise rule
+//! linear in the robot count ([`neighbors`]), start layouts ([`layout`], [`layout_csv`]), its
+//! settings and units ([`config`]), and firmware-in-the-loop evaluation with the paper's
+//! reward ([`eval`], entry point [`evaluate`]), and the float reference that can stand in for
+//! the int8 network ([`actor`]). It must not re-implement robot logic: histograms, history,
+//! inference and motor schedules are the firmware's, run as they run on a robot.
 //!
 //! # Time and units
 //! The world advances in kilo_ticks (31 per second). One paper control step is one firmware
@@ -18,8 +19,11 @@
 //!
 //! # Determinism
 //! Everything random is drawn from `crate::rng` streams derived from one seed (placement,
-//! channel, motor traits, per-robot motion noise, per-robot `rand_hard`), in index order, on
-//! one thread: the same seed gives bit-identical results.
+//! channel, motor traits, per-robot motion noise, per-robot `rand_hard`), in index order: the
+//! same seed gives bit-identical results. The neighbour index changes which pairs are looked
+//! at, never the order or the draws (`tests/kilobot_recorded.rs` holds runs recorded before it
+//! existed). `World::set_threads` runs the robots' firmware and motor steps on threads; each
+//! touches only its own robot, so any thread count gives the same bits.
 
 pub mod actor;
 pub mod arena;
@@ -29,6 +33,7 @@ pub mod channel;
 pub mod collide;
 pub mod config;
 pub mod eval;
+mod eval_report;
 pub mod external;
 pub mod hal;
 pub mod image;
