@@ -90,6 +90,9 @@ struct BenchRow {
     wall_s: f64,
     cpu_s: f64,
     real_time_factor: f64,
+    /// Simulated seconds per CPU second of the process (one thread: one core's speed, on a
+    /// machine other work shares).
+    cpu_real_time_factor: f64,
     robot_ticks_per_s: f64,
     firmware_s: f64,
     channel_s: f64,
@@ -193,6 +196,7 @@ fn bench_row(
         wall_s,
         cpu_s,
         real_time_factor: simulated_s / wall_s,
+        cpu_real_time_factor: simulated_s / cpu_s.max(1e-12),
         robot_ticks_per_s: world.robots().len() as f64 * ticks as f64 / wall_s,
         firmware_s: times.firmware_s,
         channel_s: times.channel_s,
@@ -215,13 +219,14 @@ pub(crate) fn bench(args: &BenchArgs) -> Result<(), Failure> {
     let mut rows = Vec::new();
     if !args.json {
         println!(
-            "{:>7} {:>3} {:>8} {:>8} {:>8} {:>9} {:>12} {:>8} {:>8} {:>8}",
+            "{:>7} {:>3} {:>7} {:>8} {:>8} {:>8} {:>10} {:>12} {:>7} {:>7} {:>7}",
             "robots",
             "thr",
             "sim s",
             "wall s",
-            "cpu s",
             "x real",
+            "cpu s",
+            "x real/cpu",
             "robot-tick/s",
             "fw s",
             "chan s",
@@ -233,13 +238,14 @@ pub(crate) fn bench(args: &BenchArgs) -> Result<(), Failure> {
             let row = bench_row(args, &image, n as usize, t)?;
             if !args.json {
                 println!(
-                    "{:>7} {:>3} {:>8.1} {:>8.3} {:>8.3} {:>9.1} {:>12.0} {:>8.3} {:>8.3} {:>8.3}",
+                    "{:>7} {:>3} {:>7.1} {:>8.3} {:>8.1} {:>8.3} {:>10.1} {:>12.0} {:>7.3} {:>7.3} {:>7.3}",
                     row.robots,
                     row.threads,
                     row.simulated_s,
                     row.wall_s,
-                    row.cpu_s,
                     row.real_time_factor,
+                    row.cpu_s,
+                    row.cpu_real_time_factor,
                     row.robot_ticks_per_s,
                     row.firmware_s,
                     row.channel_s,
