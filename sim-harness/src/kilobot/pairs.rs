@@ -1,7 +1,6 @@
 //! The Kilobot world's pairwise rules over its neighbour index ([`super::neighbors`]): body
 //! contacts, the paper's edge count, the localization bit, and keeping the index fresh.
 
-use super::arena::Point;
 use super::config::{KilobotConfig, Units, BODY_DIAMETER_MM, BODY_RADIUS_MM};
 use super::world::{World, EDGE_BAND_UNITS};
 
@@ -52,10 +51,7 @@ impl World {
         let (lo, hi) = EDGE_BAND_UNITS;
         let n = self.robots.len();
         let in_band = |&(i, j): &(usize, usize)| (lo..=hi).contains(&self.distance_units(i, j));
-        let positions: Vec<Point> = self.robots.iter().map(|r| r.pose.pos).collect();
-        let indexed = self.neighbors.anchors().len() >= n
-            && self.neighbors.valid_for(&self.arena, &positions)
-            && self.neighbors.reach() >= self.units.to_mm(hi) + 1.0;
+        let indexed = self.index_fresh && self.neighbors.reach() >= self.units.to_mm(hi) + 1.0;
         if !indexed {
             // Robots moved by hand since the last tick: count over all pairs.
             return (0..n)

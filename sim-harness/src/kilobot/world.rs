@@ -87,6 +87,9 @@ pub struct World {
     /// Robots, then the beacon: who is near whom (the channel, collisions, contacts, edges).
     pub(super) neighbors: Neighbors,
     pub(super) points: Vec<Point>,
+    /// Whether the index is known to hold for the robots where they are (false once
+    /// [`World::robots_mut`] handed them out).
+    pub(super) index_fresh: bool,
     pub(super) externals: Externals,
     pub(super) float_actor: Option<FloatActor>,
     /// Threads over robots for the firmware and motor steps (`None`: this thread).
@@ -195,6 +198,7 @@ impl World {
             neighbors: Neighbors::new(neighbor_reach(config, &units), NEIGHBOR_SKIN_MM)
                 .with_close_reach(BODY_DIAMETER_MM + config.collision.contact_margin_mm.max(0.0)),
             points: Vec::with_capacity(emitters),
+            index_fresh: false,
             externals: Externals::new(layout.robots.len()),
             float_actor: None,
             pool: None,
@@ -202,6 +206,7 @@ impl World {
         };
         world.sync_bodies();
         world.refresh_neighbors();
+        world.index_fresh = true;
         world.update_truth();
         world.update_contacts(false);
         Ok(world)
@@ -231,7 +236,10 @@ impl World {
                 receives: false,
             });
         }
-        self.refresh_neighbors();
+        if !self.index_fresh {
+            self.refresh_neighbors();
+            self.index_fresh = true;
+        }
         let robots = &mut self.robots;
         let externals = &mut self.externals;
         let near = &self.neighbors;
@@ -307,6 +315,7 @@ impl World {
         }
         self.bodies = bodies;
         self.update_contacts(true);
+        self.index_fresh = true;
         self.update_truth();
         self.now = self.now.wrapping_add(1);
         self.add_times(started, started, false);
@@ -364,6 +373,7 @@ impl World {
 
     /// Mutable robots (tests: move bodies, inspect firmware).
     pub fn robots_mut(&mut self) -> &mut [SimRobot] {
+        self.index_fresh = false;
         &mut self.robots
     }
 
