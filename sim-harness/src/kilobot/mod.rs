@@ -3,12 +3,13 @@
 //! loss, corruption and noisy distance estimates.
 //!
 //! This module owns the realism side of the harness: the world ([`world`]), its pieces
-//! ([`arena`] geometry and collisions, [`motion`] motor model, [`channel`] IR channel, [`hal`]
-//! simulated hardware), its settings and units ([`config`]), and firmware-in-the-loop
-//! evaluation with the paper's reward ([`eval`], entry point [`evaluate`]), and the float
-//! reference that can stand in for the int8 network ([`actor`]). It must not
-//! re-implement robot logic: histograms, history, inference and motor schedules are the
-//! firmware's, run as they run on a robot.
+//! ([`arena`] geometry, [`collide`] collisions, [`motion`] motor model, [`channel`] IR
+//! channel, [`hal`] simulated hardware), the spatial index that keeps every pairwise rule
+//! linear in the robot count ([`neighbors`]), start layouts ([`layout`], [`layout_csv`]), its
+//! settings and units ([`config`]), and firmware-in-the-loop evaluation with the paper's
+//! reward ([`eval`], entry point [`evaluate`]), and the float reference that can stand in for
+//! the int8 network ([`actor`]). It must not re-implement robot logic: histograms, history,
+//! inference and motor schedules are the firmware's, run as they run on a robot.
 //!
 //! # Time and units
 //! The world advances in kilo_ticks (31 per second). One paper control step is one firmware
@@ -18,20 +19,30 @@
 //!
 //! # Determinism
 //! Everything random is drawn from `crate::rng` streams derived from one seed (placement,
-//! channel, motor traits, per-robot motion noise, per-robot `rand_hard`), in index order, on
-//! one thread: the same seed gives bit-identical results.
+//! channel, motor traits, per-robot motion noise, per-robot `rand_hard`), in index order: the
+//! same seed gives bit-identical results. The neighbour index changes which pairs are looked
+//! at, never the order or the draws (`tests/kilobot_recorded.rs` holds runs recorded before it
+//! existed). `World::set_threads` runs the robots' firmware and motor steps on threads; each
+//! touches only its own robot, so any thread count gives the same bits.
 
 pub mod actor;
 pub mod arena;
 #[cfg(feature = "avr")]
 pub mod avr;
 pub mod channel;
+pub mod collide;
 pub mod config;
 pub mod eval;
+mod eval_report;
 pub mod external;
 pub mod hal;
 pub mod image;
+pub mod layout;
+pub mod layout_csv;
 pub mod motion;
+pub mod neighbors;
+mod pairs;
+mod threads;
 pub mod world;
 
 pub use actor::FloatActor;
@@ -48,5 +59,7 @@ pub use eval::{
 pub use external::{ExternalFirmware, ExternalOutput, ExternalStats, Mismatch};
 pub use hal::{SharedImage, SimController, SimFirmware, SimHal};
 pub use image::random_policy_image;
+pub use layout::{hex_layout, side_for_density, PAPER_DENSITY};
+pub use layout_csv::{read_layout_csv, LayoutFileError};
 pub use motion::{Pose, RobotTraits};
-pub use world::{Layout, SimRobot, World, WorldError};
+pub use world::{Layout, SimRobot, StepTimes, World, WorldError};

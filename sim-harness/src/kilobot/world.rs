@@ -11,19 +11,25 @@
 use super::actor::FloatActor;
 use super::arena::{Arena, Body, Point};
 use super::channel::{Channel, ChannelStats, Node};
-use super::config::{KilobotConfig, Units, BEACON_ID, BODY_DIAMETER_MM, BODY_RADIUS_MM};
+use super::config::{KilobotConfig, Units, BEACON_ID, BODY_DIAMETER_MM};
 use super::external::{ExternalFirmware, ExternalStats, Externals};
 use super::hal::{SharedImage, SimFirmware, SimHal};
+pub use super::layout::{random_layout, Layout, WorldError};
 use super::motion::{MotorState, Pose, RobotTraits};
-use crate::rng::{stream, unit_f32, WorldRng};
+use super::neighbors::Neighbors;
+use super::pairs::{neighbor_reach, NEIGHBOR_SKIN_MM};
+pub use super::threads::StepTimes;
+use crate::rng::{stream, WorldRng};
 use firmware::message::{KiloMessage, Payload, FLAG_TARGET_BEACON};
 use firmware::{ControllerConfig, MotorCommand};
 use policy_format::{ObservationSpec, PolicyView, TaskKind};
+use rayon::prelude::*;
+use std::sync::Arc;
+use std::time::Instant;
 
-/// Tries per body when placing a swarm at random.
-const PLACEMENT_TRIES: usize = 20_000;
-/// Generator streams of a world (robots add their index).
-const STREAM_PLACEMENT: u64 = 1;
+/// Fewest robots a thread takes at a time (smaller shares cost more to hand out than to run).
+const PAR_MIN_ROBOTS: usize = 64;
+/// Generator streams of a world (robots add their index; placement is stream 1).
 const STREAM_CHANNEL: u64 = 2;
 const STREAM_TRAITS: u64 = 3;
 const STREAM_MOTION: u64 = 1_000;
@@ -34,8 +40,10 @@ pub const EDGE_BAND_UNITS: (f64, f64) = (1.5, 3.0);
 
 /// One simulated robot: the unchanged firmware over its HAL, plus its body.
 pub struct SimRobot {
-    /// Firmware and HAL.
-    pub firmware: SimFirmware,
+    /// Firmware and HAL, boxed: the firmware's buffers are kilobytes, and keeping them out of
+    /// line keeps the bodies the physics sweeps over packed together (a 10,000-robot world
+    /// would otherwise miss the cache and TLB on every robot of every pass).
+    pub firmware: Box<SimFirmware>,
     /// Body pose.
     pub pose: Pose,
     /// Motor differences from the nominal robot.
@@ -44,7 +52,7 @@ pub struct SimRobot {
     pub command: MotorCommand,
     motors: MotorState,
     rng: WorldRng,
-    on_wall: bool,
+    pub(super) on_wall: bool,
 }
 
 /// The localization target: a fixed emitter of `FLAG_TARGET_BEACON` messages.
@@ -56,63 +64,37 @@ pub struct Beacon {
     pub message: KiloMessage,
 }
 
-/// Where things start.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Layout {
-    /// Robot poses.
-    pub robots: Vec<Pose>,
-    /// Beacon position (localization).
-    pub beacon: Option<Point>,
-}
-
-/// Why a world could not be built.
-#[derive(Debug, Clone, PartialEq)]
-pub enum WorldError {
-    /// No robots asked for.
-    NoRobots,
-    /// Random placement failed: the arena is too small for the swarm.
-    ArenaTooSmall {
-        /// Robots asked for.
-        robots: usize,
-        /// Arena side, mm.
-        side_mm: f64,
-    },
-}
-
-impl core::fmt::Display for WorldError {
-    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
-        match self {
-            WorldError::NoRobots => write!(f, "a world needs at least one robot"),
-            WorldError::ArenaTooSmall { robots, side_mm } => write!(
-                f,
-                "cannot place {robots} robots without overlap in a {side_mm:.0} mm arena"
-            ),
-        }
-    }
-}
-
-impl std::error::Error for WorldError {}
-
 /// The world.
 pub struct World {
-    config: KilobotConfig,
-    task: TaskKind,
-    units: Units,
-    obs: ObservationSpec,
-    arena: Arena,
-    robots: Vec<SimRobot>,
-    beacon: Option<Beacon>,
-    channel: Channel,
-    now: u32,
-    touching: Vec<bool>,
-    collisions: u64,
-    wall_contacts: u64,
-    max_overlap_mm: f64,
-    localized: Vec<bool>,
-    nodes: Vec<Node>,
-    bodies: Vec<Body>,
-    externals: Externals,
-    float_actor: Option<FloatActor>,
+    pub(super) config: KilobotConfig,
+    pub(super) task: TaskKind,
+    pub(super) units: Units,
+    pub(super) obs: ObservationSpec,
+    pub(super) arena: Arena,
+    pub(super) robots: Vec<SimRobot>,
+    pub(super) beacon: Option<Beacon>,
+    pub(super) channel: Channel,
+    pub(super) now: u32,
+    /// Body pairs `(i, j)`, `i < j`, in contact after the last tick, ascending.
+    pub(super) touching: Vec<(u32, u32)>,
+    pub(super) touching_next: Vec<(u32, u32)>,
+    pub(super) collisions: u64,
+    pub(super) wall_contacts: u64,
+    pub(super) max_overlap_mm: f64,
+    pub(super) localized: Vec<bool>,
+    pub(super) nodes: Vec<Node>,
+    pub(super) bodies: Vec<Body>,
+    /// Robots, then the beacon: who is near whom (the channel, collisions, contacts, edges).
+    pub(super) neighbors: Neighbors,
+    pub(super) points: Vec<Point>,
+    /// Whether the index is known to hold for the robots where they are (false once
+    /// [`World::robots_mut`] handed them out).
+    pub(super) index_fresh: bool,
+    pub(super) externals: Externals,
+    pub(super) float_actor: Option<FloatActor>,
+    /// Threads over robots for the firmware and motor steps (`None`: this thread).
+    pub(super) pool: Option<Arc<rayon::ThreadPool>>,
+    pub(super) step_times: Option<StepTimes>,
 }
 
 /// The observation spec of an image, or the paper's when the image does not parse (a faulted
@@ -170,7 +152,7 @@ impl World {
                     ..config.controller
                 };
                 let hal = SimHal::new(stream(seed, STREAM_HAL + i as u64));
-                let firmware = SimFirmware::new(hal, image.clone(), controller);
+                let firmware = Box::new(SimFirmware::new(hal, image.clone(), controller));
                 let stored = config.controller.motion.calibration;
                 SimRobot {
                     firmware,
@@ -206,16 +188,25 @@ impl World {
             beacon,
             channel: Channel::new(config.channel, emitters, stream(seed, STREAM_CHANNEL)),
             now: 0,
-            touching: vec![false; bodies * bodies],
+            touching: Vec::with_capacity(bodies),
+            touching_next: Vec::with_capacity(bodies),
             collisions: 0,
             wall_contacts: 0,
             max_overlap_mm: 0.0,
             nodes: Vec::with_capacity(emitters),
             bodies: Vec::with_capacity(bodies),
+            neighbors: Neighbors::new(neighbor_reach(config, &units), NEIGHBOR_SKIN_MM)
+                .with_close_reach(BODY_DIAMETER_MM + config.collision.contact_margin_mm.max(0.0)),
+            points: Vec::with_capacity(emitters),
+            index_fresh: false,
             externals: Externals::new(layout.robots.len()),
             float_actor: None,
+            pool: None,
+            step_times: None,
         };
         world.sync_bodies();
+        world.refresh_neighbors();
+        world.index_fresh = true;
         world.update_truth();
         world.update_contacts(false);
         Ok(world)
@@ -229,6 +220,7 @@ impl World {
 
     /// Channel and firmware for the current tick (the world does not move).
     pub fn step_firmware(&mut self) {
+        let started = self.step_times.map(|_| Instant::now());
         let now = self.now;
         let mut nodes = core::mem::take(&mut self.nodes);
         nodes.clear();
@@ -244,16 +236,36 @@ impl World {
                 receives: false,
             });
         }
+        if !self.index_fresh {
+            self.refresh_neighbors();
+            self.index_fresh = true;
+        }
         let robots = &mut self.robots;
         let externals = &mut self.externals;
-        self.channel.tick(now, &self.arena, &nodes, |rx| {
-            let accepted = robots
-                .get_mut(rx.to)
-                .is_some_and(|r| r.firmware.on_message(&rx.message, rx.distance_mm));
-            externals.record_rx(rx.to, rx.message, rx.distance_mm, accepted);
-            accepted
-        });
+        let near = &self.neighbors;
+        self.channel
+            .tick_among(now, &self.arena, &nodes, near, |rx| {
+                let accepted = robots
+                    .get_mut(rx.to)
+                    .is_some_and(|r| r.firmware.on_message(&rx.message, rx.distance_mm));
+                externals.record_rx(rx.to, rx.message, rx.distance_mm, accepted);
+                accepted
+            });
         self.nodes = nodes;
+        let channel_done = started.map(|_| Instant::now());
+        if let Some(pool) = self.pool.as_ref().filter(|_| self.runs_plain_firmware()) {
+            pool.install(|| {
+                self.robots
+                    .par_iter_mut()
+                    .with_min_len(PAR_MIN_ROBOTS)
+                    .for_each(|r| {
+                        r.firmware.hal.now = now;
+                        r.command = r.firmware.tick();
+                    })
+            });
+            self.add_times(started, channel_done, true);
+            return;
+        }
         for (i, r) in self.robots.iter_mut().enumerate() {
             r.firmware.hal.now = now;
             r.command = match &mut self.float_actor {
@@ -268,28 +280,45 @@ impl World {
                     (cmd.left, cmd.right, cmd.led, outgoing);
             }
         }
+        self.add_times(started, channel_done, true);
     }
 
     /// Motion, collisions and ground truth for the current tick; then the clock advances.
     pub fn step_physics(&mut self) {
+        let started = self.step_times.map(|_| Instant::now());
         let model = self.config.motors;
-        for r in &mut self.robots {
+        let step = |r: &mut SimRobot| {
             let duties = (r.firmware.hal.left, r.firmware.hal.right);
             model.step(&r.traits, &mut r.motors, &mut r.pose, duties, &mut r.rng);
+        };
+        match &self.pool {
+            Some(pool) => pool.install(|| {
+                self.robots
+                    .par_iter_mut()
+                    .with_min_len(PAR_MIN_ROBOTS)
+                    .for_each(step)
+            }),
+            None => self.robots.iter_mut().for_each(step),
         }
         self.sync_bodies();
+        self.refresh_neighbors();
         let mut bodies = core::mem::take(&mut self.bodies);
-        let res = self
-            .arena
-            .resolve(&mut bodies, BODY_DIAMETER_MM, &self.config.collision);
+        let res = self.arena.resolve_among(
+            &mut bodies,
+            BODY_DIAMETER_MM,
+            &self.config.collision,
+            &mut self.neighbors,
+        );
         self.max_overlap_mm = self.max_overlap_mm.max(res.max_overlap_mm);
         for (r, b) in self.robots.iter_mut().zip(&bodies) {
             r.pose.pos = b.pos;
         }
         self.bodies = bodies;
         self.update_contacts(true);
+        self.index_fresh = true;
         self.update_truth();
         self.now = self.now.wrapping_add(1);
+        self.add_times(started, started, false);
     }
 
     /// Copies the robots' (and the beacon body's) positions into the collision bodies.
@@ -304,39 +333,6 @@ impl World {
                 pos: b.pos,
                 fixed: true,
             });
-        }
-    }
-
-    fn update_contacts(&mut self, count: bool) {
-        let n = self.bodies.len();
-        let reach = BODY_DIAMETER_MM + self.config.collision.contact_margin_mm;
-        for i in 0..n {
-            for j in i + 1..n {
-                let touching = self.arena.distance(self.bodies[i].pos, self.bodies[j].pos) < reach;
-                let slot = i * n + j;
-                if let Some(was) = self.touching.get_mut(slot) {
-                    if touching && !*was && count {
-                        self.collisions += 1;
-                    }
-                    *was = touching;
-                }
-            }
-        }
-        let margin = self.config.collision.contact_margin_mm;
-        for r in &mut self.robots {
-            let on = self.arena.touches_wall(r.pose.pos, BODY_RADIUS_MM, margin);
-            if on && !r.on_wall && count {
-                self.wall_contacts += 1;
-            }
-            r.on_wall = on;
-        }
-    }
-
-    fn update_truth(&mut self) {
-        let Some(b) = self.beacon else { return };
-        let radius = self.comm_radius_mm();
-        for (l, r) in self.localized.iter_mut().zip(&self.robots) {
-            *l |= self.arena.distance(r.pose.pos, b.pos) <= radius;
         }
     }
 
@@ -377,6 +373,7 @@ impl World {
 
     /// Mutable robots (tests: move bodies, inspect firmware).
     pub fn robots_mut(&mut self) -> &mut [SimRobot] {
+        self.index_fresh = false;
         &mut self.robots
     }
 
@@ -419,16 +416,6 @@ impl World {
     pub fn distance_units(&self, i: usize, j: usize) -> f64 {
         let (a, b) = (self.robots[i].pose.pos, self.robots[j].pose.pos);
         self.units.to_units(self.arena.distance(a, b))
-    }
-
-    /// The paper's edge count: robot pairs at a distance in [`EDGE_BAND_UNITS`].
-    pub fn edges(&self) -> usize {
-        let (lo, hi) = EDGE_BAND_UNITS;
-        let n = self.robots.len();
-        (0..n)
-            .flat_map(|i| (i + 1..n).map(move |j| (i, j)))
-            .filter(|&(i, j)| (lo..=hi).contains(&self.distance_units(i, j)))
-            .count()
     }
 
     /// The paper's localization bits (latched once the target was within the comm radius).
@@ -489,46 +476,4 @@ impl World {
             .filter(|r| r.firmware.controller.localized())
             .count()
     }
-}
-
-/// Random non-overlapping start: the beacon first (localization), then each robot by
-/// rejection sampling; headings uniform.
-pub fn random_layout(
-    arena: &Arena,
-    task: TaskKind,
-    agents: usize,
-    config: &KilobotConfig,
-    seed: u64,
-) -> Result<Layout, WorldError> {
-    if agents == 0 {
-        return Err(WorldError::NoRobots);
-    }
-    let mut rng = stream(seed, STREAM_PLACEMENT);
-    let too_small = WorldError::ArenaTooSmall {
-        robots: agents,
-        side_mm: arena.side_mm,
-    };
-    let beacon = match task {
-        TaskKind::Localization => Some(arena.random_point(BODY_RADIUS_MM, &mut rng)),
-        TaskKind::Graph => None,
-    };
-    let mut placed: Vec<Point> = beacon
-        .filter(|_| config.beacon.is_body)
-        .into_iter()
-        .collect();
-    let mut robots = Vec::with_capacity(agents);
-    for _ in 0..agents {
-        let pos = (0..PLACEMENT_TRIES)
-            .map(|_| arena.random_point(BODY_RADIUS_MM, &mut rng))
-            .find(|p| {
-                placed
-                    .iter()
-                    .all(|q| arena.distance(*p, *q) >= BODY_DIAMETER_MM)
-            })
-            .ok_or(too_small.clone())?;
-        placed.push(pos);
-        let heading = (unit_f32(&mut rng) as f64 * 2.0 - 1.0) * core::f64::consts::PI;
-        robots.push(Pose { pos, heading });
-    }
-    Ok(Layout { robots, beacon })
 }
