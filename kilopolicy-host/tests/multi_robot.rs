@@ -44,9 +44,28 @@ fn profile_dir() -> PathBuf {
         .to_path_buf()
 }
 
-fn compile_c(dir: &Path) -> PathBuf {
-    let lib = profile_dir().join("libkilopolicy_host.a");
+/// The static library cargo built beside this test. `cargo build` copies it to
+/// `target/<profile>/libkilopolicy_host.a`; `cargo test` leaves it only in `deps/` under its
+/// hashed name, so the newest of those is the one built with this test.
+fn static_library() -> PathBuf {
+    let dir = profile_dir();
+    let deps = dir.join("deps");
+    let hashed = std::fs::read_dir(&deps)
+        .unwrap_or_else(|e| panic!("{}: {e}", deps.display()))
+        .filter_map(|entry| entry.ok().map(|e| e.path()))
+        .filter(|p| {
+            p.file_name()
+                .and_then(|n| n.to_str())
+                .is_some_and(|n| n.starts_with("libkilopolicy_host-") && n.ends_with(".a"))
+        })
+        .max_by_key(|p| p.metadata().and_then(|m| m.modified()).ok());
+    let lib = hashed.unwrap_or_else(|| dir.join("libkilopolicy_host.a"));
     assert!(lib.exists(), "{} not built", lib.display());
+    lib
+}
+
+fn compile_c(dir: &Path) -> PathBuf {
+    let lib = static_library();
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let bin = dir.join("multi_robot");
     let out = Command::new("cc")
