@@ -9,10 +9,13 @@
 //! the Kilobot world a test tool: a scenario builder with assertion helpers for users' own
 //! tests, the CI gate behind `sim-harness check`, and tick-by-tick traces.
 //!
-//! It must not learn (that is the trainer's) or re-implement robot logic.
+//! It must not learn (that is the trainer's) or re-implement robot logic. The library needs no
+//! command-line or image-encoding crates: rendering ([`render`]) is the `render` feature, the
+//! `sim-harness` binary the `cli` feature (both on by default).
 
 pub mod kilobot;
 pub mod paper;
+#[cfg(feature = "render")]
 pub mod render;
 pub mod rng;
 pub mod testkit;

@@ -80,16 +80,15 @@ fn cases(art: &Artifacts) -> Result<Vec<Case>, Failure> {
     let graph = default_policy_image(TaskKind::Graph)?;
     let firmware_hex = std::fs::read_to_string(&art.robot_hex)
         .map_err(|e| other(format!("{}: {e}", art.robot_hex.display())))?;
-    let hex_error = |e: host_trainer::export::hex::HexError| other(format!("policy HEX: {e}"));
-    let combined = host_trainer::export::hex::combine(&firmware_hex, &graph).map_err(hex_error)?;
+    let hex_error = |e: policy_files::hex::HexError| other(format!("policy HEX: {e}"));
+    let combined = policy_files::hex::combine(&firmware_hex, &graph).map_err(hex_error)?;
     let mut bad_crc_graph = graph.clone();
     let last = bad_crc_graph.len() - 1;
     bad_crc_graph[last] ^= 0x01;
     let bad_combined =
-        host_trainer::export::hex::combine(&firmware_hex, &bad_crc_graph).map_err(hex_error)?;
+        policy_files::hex::combine(&firmware_hex, &bad_crc_graph).map_err(hex_error)?;
     let localization = default_policy_image(TaskKind::Localization)?;
-    let localization_hex =
-        host_trainer::export::hex::image_hex(&localization).map_err(hex_error)?;
+    let localization_hex = policy_files::hex::image_hex(&localization).map_err(hex_error)?;
     let mut bad_crc = graph.clone();
     let mid = bad_crc.len() / 2;
     bad_crc[mid] ^= 0x10;

@@ -27,13 +27,10 @@ fn policy_header_dir(art: &Artifacts) -> Result<PathBuf, Failure> {
     let image = std::fs::read(&art.default_policy)
         .map_err(|e| other(format!("{}: {e}", art.default_policy.display())))?;
     let header = dir.join("policy.h");
-    let summary = host_trainer::export::inspect::summarize(&image)
+    let summary = policy_files::summary::summarize(&image)
         .map_err(|e| other(format!("{}: {e}", art.default_policy.display())))?;
-    std::fs::write(
-        &header,
-        host_trainer::export::header::c_header(&image, &summary),
-    )
-    .map_err(|e| other(format!("{}: {e}", header.display())))?;
+    std::fs::write(&header, policy_files::header::c_header(&image, &summary))
+        .map_err(|e| other(format!("{}: {e}", header.display())))?;
     Ok(dir)
 }
 

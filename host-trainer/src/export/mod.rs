@@ -26,9 +26,8 @@
 //! `x >= f - (1 - p)|f|`, which is the plain ratio test for positive returns).
 
 pub mod figures;
-pub mod header;
-pub mod hex;
 pub mod inspect;
+pub use policy_files::{header, hex};
 pub mod manifest;
 pub mod report;
 pub mod select;

@@ -2,7 +2,7 @@
 //! the policy in instead of flashing it at the policy region. Off-AVR (`__AVR__` undefined)
 //! `PROGMEM` is defined empty, so the header also compiles in host tools and tests.
 
-use super::inspect::ImageSummary;
+use crate::summary::ImageSummary;
 use std::fmt::Write;
 
 /// Bytes per line of the array.
@@ -72,7 +72,7 @@ pub fn parse_array(header: &str) -> Option<Vec<u8>> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::export::inspect::summarize;
+    use crate::summary::summarize;
     use sim_harness::kilobot::random_policy_image;
 
     #[test]

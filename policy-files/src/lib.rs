@@ -1,0 +1,12 @@
+//! The files a policy image travels in, for every tool that writes or reads them (the
+//! trainer's `export` and `inspect`, the build checks in `xtask`): the image as Intel HEX at
+//! the Kilobot policy region and merged with a firmware's HEX ([`hex`]), as a `PROGMEM` C
+//! header ([`header`]), and its validated summary ([`summary`]).
+//!
+//! This crate owns those file formats. It must not define the image itself (that is
+//! `policy-format`), train or quantize (the trainer), or depend on the trainer or the worlds:
+//! it stays small enough for any tool to link.
+
+pub mod header;
+pub mod hex;
+pub mod summary;
