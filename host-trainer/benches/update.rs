@@ -2,19 +2,14 @@
 //! agents, batch 32, one thread): the same configurations as `bench-update`.
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use host_trainer::bench_update::{GRAPH_HISTORY_DIM, GRAPH_STATE_PER_AGENT};
+use host_trainer::bench_update::bench_config;
 use host_trainer::ddpg::{Batch, DdpgConfig, GuidedDdpg};
 use rand_core::SeedableRng;
 use rand_xoshiro::Xoshiro256PlusPlus;
 use std::hint::black_box;
 
 fn config(actor: &[usize], critic: &[usize]) -> DdpgConfig {
-    let agents = 4;
-    DdpgConfig {
-        actor_hidden: actor.to_vec(),
-        critic_hidden: critic.to_vec(),
-        ..DdpgConfig::paper(agents, GRAPH_STATE_PER_AGENT * agents, GRAPH_HISTORY_DIM)
-    }
+    bench_config(4, actor, critic, 32)
 }
 
 fn bench(c: &mut Criterion) {

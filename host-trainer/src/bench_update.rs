@@ -1,4 +1,4 @@
-//! `bench-update`: updates per second of the guided DDPG step at graph-task sizes.
+//! Updates per second of the guided DDPG step at graph-task sizes.
 //!
 //! Graph task dimensions: one agent's history is η = 10 frames of 23 values (21 histogram bins
 //! and the previous 2-component action), the global state is 6 values per agent (cos/sin of x
@@ -7,9 +7,8 @@
 
 use crate::ddpg::{Batch, DdpgConfig, GuidedDdpg};
 use crate::nn::Compute;
+use crate::train::config::{Preset, Task, TrainConfig};
 use anyhow::Context;
-use clap::Args;
-use indicatif::{ProgressBar, ProgressStyle};
 use rand_core::SeedableRng;
 use rand_xoshiro::Xoshiro256PlusPlus;
 use serde::Serialize;
@@ -23,39 +22,30 @@ pub const GRAPH_STATE_PER_AGENT: usize = 6;
 /// Distinct random batches cycled through, so the timing does not ride on one cache-hot batch.
 const BATCH_POOL: usize = 8;
 
-/// Arguments of `bench-update`.
-#[derive(Debug, Clone, Args)]
-pub struct BenchUpdateArgs {
+/// What to time.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BenchUpdateOptions {
     /// Agents M in the swarm.
-    #[arg(long, default_value_t = 4)]
     pub agents: usize,
     /// Transitions per update.
-    #[arg(long, default_value_t = 32)]
     pub batch: usize,
     /// Actor hidden widths (paper: 1024,512,256,128).
-    #[arg(long, value_delimiter = ',', default_value = "64,32")]
     pub actor: Vec<usize>,
     /// Critic hidden widths (paper: 512,256,128).
-    #[arg(long, value_delimiter = ',', default_value = "256,128")]
     pub critic: Vec<usize>,
     /// Threads for large matrix products (1: everything on the main thread).
-    #[arg(long, default_value_t = 1)]
     pub threads: usize,
     /// Timed updates.
-    #[arg(long, default_value_t = 2000)]
     pub updates: usize,
     /// Untimed updates first (caches, page faults, CPU frequency).
-    #[arg(long, default_value_t = 20)]
     pub warmup: usize,
     /// Seed for networks and batches.
-    #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// Print one JSON object on stdout instead of a line of text.
-    #[arg(long)]
-    pub json: bool,
+    /// Draw a progress bar on stderr ([`crate::progress`]).
+    pub progress: bool,
 }
 
-/// What `bench-update` measured.
+/// What the timing measured.
 #[derive(Debug, Clone, Serialize)]
 pub struct BenchUpdateReport {
     /// Timed updates per wall-clock second.
@@ -84,22 +74,20 @@ pub struct BenchUpdateReport {
     pub critic_params: usize,
 }
 
-/// The learner configuration `bench-update` times.
-pub fn bench_config(args: &BenchUpdateArgs) -> DdpgConfig {
+/// The learner configuration timed: the paper preset's for the graph task with `agents`
+/// agents, with these widths and batch.
+pub fn bench_config(agents: usize, actor: &[usize], critic: &[usize], batch: usize) -> DdpgConfig {
+    let paper = TrainConfig::preset(Preset::Paper, Task::Graph, agents);
     DdpgConfig {
-        actor_hidden: args.actor.clone(),
-        critic_hidden: args.critic.clone(),
-        batch: args.batch,
-        ..DdpgConfig::paper(
-            args.agents,
-            GRAPH_STATE_PER_AGENT * args.agents,
-            GRAPH_HISTORY_DIM,
-        )
+        actor_hidden: actor.to_vec(),
+        critic_hidden: critic.to_vec(),
+        batch,
+        ..paper.ddpg(GRAPH_STATE_PER_AGENT * agents, GRAPH_HISTORY_DIM)
     }
 }
 
-/// Runs the benchmark and prints its report.
-pub fn run(args: &BenchUpdateArgs) -> anyhow::Result<()> {
+/// Times the updates `args` asks for.
+pub fn measure(args: &BenchUpdateOptions) -> anyhow::Result<BenchUpdateReport> {
     anyhow::ensure!(
         args.agents > 0 && args.batch > 0,
         "agents and batch must be positive"
@@ -110,7 +98,7 @@ pub fn run(args: &BenchUpdateArgs) -> anyhow::Result<()> {
             .build_global()
             .context("starting the thread pool")?;
     }
-    let config = bench_config(args);
+    let config = bench_config(args.agents, &args.actor, &args.critic, args.batch);
     let mut learner = GuidedDdpg::new(config.clone(), args.seed);
     learner.set_compute(Compute::with_threads(args.threads));
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(args.seed ^ 0x5eed);
@@ -121,10 +109,11 @@ pub fn run(args: &BenchUpdateArgs) -> anyhow::Result<()> {
     for i in 0..args.warmup {
         learner.update(&batches[i % BATCH_POOL])?;
     }
-    let bar = ProgressBar::new(args.updates as u64).with_style(
-        ProgressStyle::with_template("bench-update {bar:40} {pos}/{len} {per_sec} eta {eta}")
-            .context("progress template")?,
-    );
+    let bar = crate::progress::bar(
+        args.updates as u64,
+        "bench-update {bar:40} {pos}/{len} {per_sec} eta {eta}",
+        args.progress,
+    )?;
     let start = Instant::now();
     for i in 0..args.updates {
         learner.update(&batches[i % BATCH_POOL])?;
@@ -149,23 +138,5 @@ pub fn run(args: &BenchUpdateArgs) -> anyhow::Result<()> {
         actor_params: learner.actor().params().len(),
         critic_params: learner.critic().params().len(),
     };
-    if args.json {
-        println!("{}", serde_json::to_string(&report)?);
-    } else {
-        println!(
-            "{:.1} updates/s ({} updates in {:.3} s; {} agents, batch {}, actor {:?} ({} params), \
-             critic {:?} ({} params), {} thread(s))",
-            report.updates_per_s,
-            report.updates,
-            report.seconds,
-            report.agents,
-            report.batch,
-            report.actor,
-            report.actor_params,
-            report.critic,
-            report.critic_params,
-            report.threads
-        );
-    }
-    Ok(())
+    Ok(report)
 }

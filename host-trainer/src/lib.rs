@@ -1,37 +1,43 @@
 //! The host side of guided swarm DDPG (Hüttenrauch et al., "Guided Deep Reinforcement Learning
-//! for Swarm Systems"): hand-written f32 networks ([`nn`]), the guided DDPG update with a
-//! central critic on the global state and one actor shared by all agents ([`ddpg`]), the frame
-//! replay memory ([`replay`]), the training run with checkpoints, metrics and learning curves
-//! ([`train`]; `train_cmd` adds the robot stage: fine-tuning in the paper world's Kilobot
-//! model), evaluation of checkpoints, policy images and baselines ([`eval_cmd`]), export of
-//! a trained actor as a calibrated int8 image with its HEX, C header, manifest and figures
-//! ([`export`]), the firmware-in-the-loop gate against the float checkpoint ([`fitl_cmd`]),
-//! and the command line ([`cli`]: `train`, `eval`, `export`, `inspect`, `fitl`, `report`,
-//! `sweep`, `bench-update`, `bench-env`).
+//! for Swarm Systems").
+//!
+//! The library, from the bottom up: hand-written f32 networks ([`nn`]); the guided DDPG update
+//! with a central critic on the global state and one actor shared by all agents ([`ddpg`]);
+//! the frame replay memory ([`replay`]); one training run with its config, checkpoints,
+//! metrics and learning curve ([`train`]); evaluation of checkpoints, policy images and
+//! baselines ([`evaluate`]); export of a trained actor as a calibrated int8 image with its
+//! HEX, C header, manifest and measurements ([`export`]); the firmware-in-the-loop comparison
+//! against the float checkpoint ([`firmware_vs_float`]); the paper's evaluation of a folder
+//! of runs as `REPORT.md` ([`runs_report`]); grids of runs ([`sweep`]); the whole `train` job
+//! as one call ([`pipeline::run`]: paper stage → robot stage → selection → export → the run's
+//! report, with progress through a [`pipeline::PipelineObserver`]); timings
+//! ([`bench_update`], [`bench_env`]); and progress on stderr ([`progress`]).
+//!
+//! The command line ([`cli`], one file per subcommand, and `main.rs`) only parses arguments
+//! into the library's request types and prints results; no library module imports it or
+//! the argument parser (`tests/architecture.rs` checks this).
 //!
 //! This crate owns training-time numerics, the training schedule and its files. It must not
-//! define the policy image format (that is `policy-format`), the observation pipeline
-//! (histogram and history live once, in `firmware`), int8 inference (`firmware::inference`), or
-//! the worlds (`sim-harness`); it calls them. Everything here is reproducible from a seed: no
-//! global random state, no thread-count-dependent reductions.
+//! define the policy image format (that is `policy-format`) or the files it ships in
+//! (`policy-files`), the observation pipeline (histogram and history live once, in
+//! `firmware`), int8 inference (`firmware::inference`), or the worlds (`sim-harness`); it calls
+//! them. Everything here is reproducible from a seed: no global random state, no
+//! thread-count-dependent reductions.
 
 pub mod bench_env;
 pub mod bench_update;
 pub mod cli;
 pub mod ddpg;
-pub mod eval_cmd;
+pub mod evaluate;
 pub mod export;
-pub mod export_cmd;
-pub mod fitl_cmd;
-pub mod inspect_cmd;
+pub mod firmware_vs_float;
 pub mod nn;
+pub mod pipeline;
+pub mod progress;
 pub mod replay;
-pub mod report;
-pub mod report_cmd;
+pub mod runs_report;
 pub mod sweep;
-pub mod sweep_cmd;
 pub mod train;
-pub mod train_cmd;
 
 /// An error caused by the user's input (a missing or malformed file, a bad value, wrong
 /// shapes): the command line reports it on one line and exits with status 2.

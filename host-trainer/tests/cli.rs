@@ -1,6 +1,7 @@
 //! The command line end to end: a tiny `train` (which exports its best checkpoint), `eval` of
 //! its checkpoint, of a quantized image of its actor (int8 path) and of the random baseline,
-//! `export` and `inspect`, `bench-env`, `fitl` on a shipped image, and bad input (exit 2).
+//! `export` and `inspect`, `bench-env`, `firmware-vs-float` on a shipped image, progress lines
+//! off a terminal, and bad input (exit 2).
 
 use std::path::Path;
 use std::process::{Command, Output};
@@ -52,6 +53,61 @@ fn tiny_run(dir: &Path) -> serde_json::Value {
     ]))
 }
 
+/// With stderr not a terminal (here a pipe, as in a CI log), progress bars are hidden, so
+/// `train` says one plain line per evaluation and `eval` plain progress lines instead.
+#[test]
+fn long_commands_speak_in_plain_lines_off_a_terminal() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = dir.path().join("tiny.toml");
+    std::fs::write(&cfg, TINY).unwrap();
+    let out = dir.path().join("run");
+    let train = run(&[
+        "train",
+        "--config",
+        cfg.to_str().unwrap(),
+        "--agents",
+        "3",
+        "--out",
+        out.to_str().unwrap(),
+        "--no-export",
+    ]);
+    let err = String::from_utf8_lossy(&train.stderr);
+    assert!(train.status.success(), "{err}");
+    let evaluations: Vec<&str> = err
+        .lines()
+        .filter(|l| l.starts_with("episode ") && l.contains("/4  eval ") && l.contains("(best "))
+        .collect();
+    // Evaluations at episodes 0, 2 and 4 of the paper stage.
+    assert_eq!(evaluations.len(), 3, "{err}");
+    for (line, episode) in evaluations
+        .iter()
+        .zip(["episode 0/4", "episode 2/4", "episode 4/4"])
+    {
+        assert!(line.starts_with(episode), "{line}");
+    }
+    let robot: Vec<&str> = err
+        .lines()
+        .filter(|l| l.starts_with("robot stage: episode ") && l.contains("/2  eval "))
+        .collect();
+    assert!(!robot.is_empty(), "{err}");
+    let checkpoint = out.join("checkpoint.safetensors");
+    let eval = run(&[
+        "eval",
+        "--checkpoint",
+        checkpoint.to_str().unwrap(),
+        "--episodes",
+        "2",
+    ]);
+    let err = String::from_utf8_lossy(&eval.stderr);
+    assert!(eval.status.success(), "{err}");
+    assert!(
+        err.lines()
+            .any(|l| l.starts_with("eval ") && l.contains(" steps [")),
+        "{err}"
+    );
+    assert!(!err.contains('\r') && !err.contains('\u{1b}'), "{err:?}");
+}
+
 #[test]
 fn train_then_eval_float_int8_and_baselines() {
     let dir = tempfile::tempdir().unwrap();
@@ -78,7 +134,7 @@ fn train_then_eval_float_int8_and_baselines() {
     ] {
         assert!(run_dir.join(f).exists(), "{f}");
     }
-    // The robot stage fine-tuned the best checkpoint in the Kilobot model, in its own folder,
+    // The robot stage fine-tuned the best checkpoint in the robot model, in its own folder,
     // and the exported image is its policy.
     let stage = &report["robot_stage"];
     assert_eq!(stage["episodes"], 2, "{stage}");
@@ -86,7 +142,7 @@ fn train_then_eval_float_int8_and_baselines() {
     assert_eq!(stage["run_dir"], robot_dir.to_str().unwrap());
     let robot_cfg = std::fs::read_to_string(robot_dir.join("config.toml")).unwrap();
     assert!(
-        robot_cfg.contains("world = \"kilobot\"") && robot_cfg.contains("init_from"),
+        robot_cfg.contains("world = \"robot-model\"") && robot_cfg.contains("init_from"),
         "{robot_cfg}"
     );
     // It kept candidate checkpoints and exported the one that did best as firmware in the
@@ -126,7 +182,7 @@ fn train_then_eval_float_int8_and_baselines() {
     assert_eq!(report["export"]["image"]["bytes"], kpol_bytes.len());
     // ...and wrote its report: the run's curve, cross-evaluation and the image's robustness.
     let md = run_dir.join("report/REPORT.md");
-    assert_eq!(report["report"], md.to_str().unwrap());
+    assert_eq!(report["run_report"], md.to_str().unwrap());
     let text = std::fs::read_to_string(&md).unwrap();
     assert!(text.contains("Robustness in the Kilobot world"), "{text}");
     assert_eq!(report["export"]["figures"]["agents"], 3);
@@ -179,7 +235,7 @@ fn train_then_eval_float_int8_and_baselines() {
     assert!(e["mean_edges_last_100"].is_number() && e["std_return"].is_number());
 
     // int8: quantize the trained actor and run the image through the firmware inference.
-    let (cfg, actor) = host_trainer::eval_cmd::load_checkpoint_actor(&ckpt).unwrap();
+    let (cfg, actor) = host_trainer::train::checkpoint::load_checkpoint_actor(&ckpt).unwrap();
     let float = actor.to_float_mlp();
     let obs = policy_format::ObservationSpec::paper(cfg.task.kind());
     let inputs: Vec<Vec<f32>> = (0..32)
@@ -353,13 +409,25 @@ fn shipped(name: &str) -> String {
         .into_owned()
 }
 
-/// `fitl` on a shipped image: the manifest leads to its float checkpoint, the JSON holds both
-/// Kilobot-world returns, their ratio and the verdict, and the exit status follows the verdict.
+/// `firmware-vs-float` on a shipped image: the manifest leads to its float checkpoint, the JSON
+/// holds both Kilobot-world returns, their ratio and the verdict, and the exit status follows the verdict.
 #[test]
-fn fitl_gates_the_firmware_against_its_float_checkpoint() {
+fn firmware_vs_float_gates_the_firmware_against_its_float_checkpoint() {
     let policy = shipped("graph-4.kpol");
+    // The command's old name still works.
+    let old = json(&run(&[
+        "fitl",
+        "--policy",
+        &policy,
+        "--episodes",
+        "1",
+        "--max-loss",
+        "100",
+        "--json",
+    ]));
+    assert_eq!(old["pass"], true, "{old}");
     let fitl = |extra: &[&str]| {
-        let mut args = vec!["fitl", "--policy", policy.as_str()];
+        let mut args = vec!["firmware-vs-float", "--policy", policy.as_str()];
         args.extend_from_slice(extra);
         if !extra.contains(&"--episodes") {
             args.extend(["--episodes", "3"]);

@@ -2,7 +2,7 @@
 //!
 //! This crate owns the two worlds robots live in: the paper world ([`paper`]), where the
 //! trainer steps many environments as a batch at training speed (optionally with the
-//! Kilobot's bodies, leg pivots and noise folded in: [`paper::robot`]), and the Kilobot world
+//! Kilobot's bodies, leg pivots and noise folded in: [`paper::robot_model`]), and the Kilobot world
 //! ([`kilobot`]), where every robot is an instance of the firmware controller, unchanged, against
 //! a simulated IR channel and motor model. Both build observations with the firmware crate's
 //! histogram and history code (there is no second implementation here). [`testkit`] makes

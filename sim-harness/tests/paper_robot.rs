@@ -1,4 +1,4 @@
-//! The paper world's robot model (`sim_harness::paper::robot`) through the batch API: bodies
+//! The paper world's robot model (`sim_harness::paper::robot_model`) through the batch API: bodies
 //! never end a step overlapping, a turn pivots on a leg, the model is reproducible, and with
 //! the model off nothing changes.
 

@@ -4,9 +4,9 @@
 //! history that robot's controller actually fed its network.
 
 use firmware::inference::{forward, ActionQ, Scratch};
-use host_trainer::eval_cmd::load_checkpoint_actor;
 use host_trainer::export::inspect::inspect_file;
 use host_trainer::export::{export, ExportOptions};
+use host_trainer::train::checkpoint::load_checkpoint_actor;
 use host_trainer::train::{train, Task, TrainConfig, TrainOptions};
 use policy_format::{PolicyView, TaskKind};
 use sim_harness::kilobot::{evaluate_observed, EpisodeObserver, KilobotConfig, World};

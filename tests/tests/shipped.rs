@@ -6,7 +6,7 @@
 //! when it was shipped (fixed seeds; the floors are those measurements less a margin, not the trainer issue's goals,
 //! which these policies do not all reach: see the README).
 
-use host_trainer::eval_cmd::{evaluate, EvalArgs};
+use host_trainer::evaluate::{evaluate, EvalRequest};
 use policy_format::{PolicyView, TaskKind};
 use std::path::PathBuf;
 
@@ -22,7 +22,7 @@ fn eval(
     agents: usize,
     episodes: usize,
 ) -> host_trainer::train::metrics::EvalSummary {
-    let args = EvalArgs {
+    let args = EvalRequest {
         checkpoint: checkpoint.map(shipped),
         policy: policy.map(shipped),
         baseline: None,
@@ -33,7 +33,7 @@ fn eval(
         world: Default::default(),
         robot_off: Vec::new(),
         float: false,
-        json: true,
+        progress: false,
     };
     evaluate(&args).expect("evaluation").summary
 }
@@ -61,21 +61,21 @@ const KILOBOT_EPISODES: usize = 100;
 
 /// The shipped image `stem` as firmware on every robot of the default Kilobot world, and the
 /// same episodes with its float checkpoint in the int8 network's place (the rest of the
-/// firmware unchanged), as `host-trainer fitl` measures them; asserts the firmware's return is
+/// firmware unchanged), as `host-trainer firmware-vs-float` measures them; asserts the firmware's return is
 /// within 5 % of the float one, either way.
 fn kilobot_firmware_within_5_percent_of_float(
     stem: &str,
     agents: usize,
-) -> host_trainer::export::report::KilobotFigures {
-    use host_trainer::fitl_cmd::{measure, FitlArgs};
-    let args = FitlArgs {
+) -> host_trainer::export::outcome::KilobotFigures {
+    use host_trainer::firmware_vs_float::{measure, FirmwareVsFloatRequest};
+    let args = FirmwareVsFloatRequest {
         policy: shipped(&format!("{stem}.kpol")),
         checkpoint: Some(shipped(&format!("{stem}.safetensors"))),
         agents: Some(agents),
         episodes: KILOBOT_EPISODES,
         seed: 11,
         max_loss: 5.0,
-        json: true,
+        progress: false,
     };
     let r = measure(&args).expect("runs");
     let ratio = r.firmware.mean_return / r.float.mean_return;

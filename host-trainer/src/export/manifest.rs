@@ -4,7 +4,7 @@
 //! when and by which tool it was made.
 
 use super::inspect::ImageSummary;
-use super::report::{ExportFigures, ExportReport};
+use super::outcome::{ExportFigures, ExportOutcome};
 use crate::BadInput;
 use serde::Serialize;
 use sha2::{Digest, Sha256};
@@ -60,7 +60,7 @@ impl Manifest {
     pub fn new(
         image: ImageSummary,
         source: Option<&Path>,
-        report: &ExportReport,
+        report: &ExportOutcome,
     ) -> anyhow::Result<Self> {
         let now = SystemTime::now()
             .duration_since(UNIX_EPOCH)

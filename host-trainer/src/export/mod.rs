@@ -20,16 +20,16 @@
 //! 5. **Files** ([`ExportFiles`]), built in memory first so a refusal (image too large for the
 //!    Kilobot region, firmware overlapping it) writes nothing.
 //!
-//! The goals of the issue are checked and reported as pass/fail ([`report::Goal`]): the int8
+//! The export's goals are checked and reported as pass/fail ([`outcome::Goal`]): the int8
 //! return at least 98 % of the float return in the paper world, and the firmware's return in
 //! the Kilobot world at least 95 % of the float paper-world return ("at least `p` of `f`" is
 //! `x >= f - (1 - p)|f|`, which is the plain ratio test for positive returns).
 
-pub mod figures;
 pub mod inspect;
+pub mod measure;
 pub use policy_files::{header, hex};
 pub mod manifest;
-pub mod report;
+pub mod outcome;
 pub mod select;
 mod table;
 
@@ -47,22 +47,19 @@ use sim_harness::kilobot::{Acting, KilobotConfig};
 use sim_harness::paper::WorldSpec;
 use std::path::{Path, PathBuf};
 
-pub use report::{ExportFigures, ExportReport, Goal};
+pub use outcome::{ExportFigures, ExportOutcome, Goal};
 
 /// Mixed into the seed for the calibration episodes, so they never coincide with the
 /// held-out episodes of the same seed.
 pub const CALIBRATION_SALT: u64 = 0xCA1B_0000_0000_0000;
 /// Default calibration episodes (64 × 500 steps × 4 agents, sampled down to about
-/// [`SAMPLE_HISTORIES`] histories). With 16, the default graph-4 policy's int8/float return
-/// ratio on 500 held-out episodes was 96.9 %; with 4, 99.6 %; with 64, 100.2 %: the ranges'
-/// extremes come from rare histories, and more episodes see them.
+/// [`SAMPLE_HISTORIES`] histories): the activation ranges' extremes come from rare histories,
+/// and more episodes see them.
 pub const DEFAULT_CALIBRATION_EPISODES: usize = 64;
 /// The calibrations a default export tries (episode counts; the best int8 return on the
-/// validation episodes wins). One calibration is a lottery on these policies: the shipped
-/// graph-6 policy's int8/float return was 93.2 % calibrated on 64 episodes, 103.6 % on 16 and
-/// 104.4 % on 256 (500 held-out episodes, paired s.e. 1.2 %), and the same order held on 200
-/// other episodes (94.6 %, 104.5 %, 105.6 %): a property of each quantized network, not of
-/// the evaluation, so choosing on separate episodes carries over to the held-out ones.
+/// validation episodes wins). Which calibration quantizes a policy best is a property of each
+/// quantized network, not of the evaluation episodes, so choosing on separate episodes
+/// carries over to the held-out ones.
 pub const DEFAULT_CALIBRATION_SEARCH: [usize; 3] = [16, 64, 256];
 /// Validation episodes per calibration candidate (int8, paper world).
 pub const DEFAULT_VALIDATION_EPISODES: usize = 100;
@@ -70,9 +67,9 @@ pub const DEFAULT_VALIDATION_EPISODES: usize = 100;
 /// held-out episodes).
 pub const VALIDATION_SALT: u64 = 0x7A11_0000_0000_0000;
 /// Default held-out paper-world episodes (the paper's cross-evaluation count). Returns vary
-/// by about ±35 % between episodes and float and int8 trajectories part ways within an
-/// episode, so with the paper's 50 evaluation episodes the int8/float ratio swings by ±5 %
-/// (the 98 % goal would be inside the noise); with 500 the paired standard error is about 1 %.
+/// widely between episodes and float and int8 trajectories part ways within an episode, so
+/// the paper's 50 evaluation episodes would leave the int8/float ratio too noisy for the
+/// 98 % goal; 500 pair the two returns closely enough to test it.
 /// The firmware preset's export takes a few seconds; the paper preset's int8 path is scalar
 /// on the host and takes many minutes: lower the counts for a quick look.
 pub const DEFAULT_EVAL_EPISODES: usize = 500;
@@ -164,7 +161,7 @@ impl ExportOptions {
 pub const QUICK_RUN_EPISODES: usize = 200;
 
 /// The files of an export, all beside the image: for `--out DIR/policy.kpol` they are
-/// `DIR/policy.kpol`, `policy.report.json` (the [`ExportReport`]), `policy.manifest.json`
+/// `DIR/policy.kpol`, `policy.report.json` (the [`ExportOutcome`]), `policy.manifest.json`
 /// ([`manifest::Manifest`]), and when asked `policy.hex`, `policy.combined.hex`, `policy.h`.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ExportFiles {
@@ -207,9 +204,9 @@ fn sibling(out: &Path, ext: &str) -> PathBuf {
 }
 
 /// The world calibration and both paper-world evaluations use: the paper's task and swarm
-/// with the run's horizon, without the robot model a `world = "kilobot"` run trained with
+/// with the run's horizon, without the robot model a `world = "robot-model"` run trained with
 /// (the export's goals compare against the paper world; the Kilobot world is measured apart).
-pub fn world_spec(cfg: &TrainConfig, agents: usize) -> WorldSpec {
+pub fn export_world(cfg: &TrainConfig, agents: usize) -> WorldSpec {
     WorldSpec {
         robot: sim_harness::paper::RobotModel::NONE,
         ..cfg.world_spec(agents)
@@ -266,7 +263,7 @@ pub fn export(
     actor: &Mlp,
     cfg: &TrainConfig,
     opts: &ExportOptions,
-) -> anyhow::Result<ExportReport> {
+) -> anyhow::Result<ExportOutcome> {
     if opts.calibration_episodes == 0
         || opts.eval_episodes == 0
         || opts.agents == Some(0)
@@ -279,7 +276,7 @@ pub fn export(
         .into());
     }
     let agents = opts.agents.unwrap_or(cfg.agents);
-    let spec = world_spec(cfg, agents);
+    let spec = export_world(cfg, agents);
     spec.validate()?;
     let firmware_hex = match &opts.firmware_hex {
         Some(p) => {
@@ -292,7 +289,7 @@ pub fn export(
         None => None,
     };
     let mut policy = ActorPolicy::new(actor.clone(), input_mask(&spec.obs, cfg.observation));
-    let bars = figures::Bars::new(opts.progress);
+    let bars = measure::Bars::new(opts.progress);
 
     let calibration_seed = opts.seed ^ CALIBRATION_SALT;
     let candidates = match opts.calibration_search.as_slice() {
@@ -303,7 +300,7 @@ pub fn export(
     let mut chosen: Option<(usize, Vec<u8>, usize, f64)> = None;
     let mut search = Vec::new();
     for &n in &candidates {
-        let (_, calib) = figures::float_episodes(
+        let (_, calib) = measure::float_episodes(
             spec,
             &mut policy,
             (n, calibration_seed),
@@ -315,13 +312,13 @@ pub fn export(
         let score = if candidates.len() > 1 {
             let view = PolicyView::parse(bytes.as_slice()).map_err(|e| anyhow::anyhow!("{e}"))?;
             let validation = (opts.validation_episodes, opts.seed ^ VALIDATION_SALT);
-            let r = figures::int8_episodes(
+            let r = measure::int8_episodes(
                 spec,
                 &view,
                 validation,
                 &bars.paper("validate", spec, opts.validation_episodes)?,
             )?;
-            search.push(report::CalibrationTrial {
+            search.push(outcome::CalibrationTrial {
                 calibration_episodes: n,
                 validation_int8_return: r.mean_return(),
             });
@@ -337,20 +334,20 @@ pub fn export(
         chosen.expect("at least one calibration candidate");
     let view = PolicyView::parse(bytes.as_slice()).map_err(|e| anyhow::anyhow!("{e}"))?;
 
-    let (float_report, held_out) = figures::float_episodes(
+    let (float_report, held_out) = measure::float_episodes(
         spec,
         &mut policy,
         (opts.eval_episodes, opts.seed),
         SAMPLE_HISTORIES,
         &bars.paper("float", spec, opts.eval_episodes)?,
     )?;
-    let int8_report = figures::int8_episodes(
+    let int8_report = measure::int8_episodes(
         spec,
         &view,
         (opts.eval_episodes, opts.seed),
         &bars.paper("int8", spec, opts.eval_episodes)?,
     )?;
-    let action_error = figures::action_error(&mut policy, &view, &held_out)?;
+    let action_error = measure::action_error(&mut policy, &view, &held_out)?;
     let kilobot_cfg = kilobot_for(opts.kilobot, &spec)?;
     let kilobot = match opts.kilobot_episodes {
         0 => None,
@@ -358,16 +355,16 @@ pub fn export(
             let steps = kilobot_cfg.episode_steps;
             let run = |acting, what| {
                 let bar = bars.kilobot(what, n, steps)?;
-                figures::kilobot_episodes(&bytes, acting, &kilobot_cfg, spec, (n, opts.seed), &bar)
+                measure::kilobot_episodes(&bytes, acting, &kilobot_cfg, spec, (n, opts.seed), &bar)
             };
             let mut k = run(Acting::Firmware, "kilobot")?;
             let float = run(Acting::Float(&actor.to_float_mlp()), "float kb")?;
             k.float_return = Some((float.mean_return, float.std_return));
-            k.to_float_kilobot = report::ratio(k.mean_return, float.mean_return);
+            k.to_float_kilobot = outcome::ratio(k.mean_return, float.mean_return);
             Some(k)
         }
     };
-    let calibration = report::CalibrationChoice {
+    let calibration = outcome::CalibrationChoice {
         episodes: chosen_episodes,
         seed: calibration_seed,
         histories: calibration_histories,
@@ -385,7 +382,7 @@ pub fn export(
     );
     let files = ExportFiles::for_options(opts);
     let summary = inspect::summarize(&bytes).map_err(|e| anyhow::anyhow!("{e}"))?;
-    let report = ExportReport {
+    let report = ExportOutcome {
         files: files.clone(),
         image: summary.clone(),
         figures,

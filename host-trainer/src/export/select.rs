@@ -2,7 +2,7 @@
 //!
 //! A run with `robot_selection_candidates > 0` keeps the checkpoints of its best evaluations
 //! (`RUN/candidates/`). Its evaluations rank them in the world it trained in; the robot stage
-//! trains in the Kilobot model, which is close to the Kilobot world the firmware runs in but
+//! trains in the robot model, which is close to the Kilobot world the firmware runs in but
 //! not the same (no asynchrony, no IR channel, no walls). So [`select_for_robot`] runs every
 //! candidate the way it will run on the robot: calibrated and quantized as `export` does (one
 //! calibration, [`super::DEFAULT_CALIBRATION_EPISODES`] episodes by default, biases corrected), its
@@ -10,19 +10,19 @@
 //! salted seed (disjoint from the export's held-out and Kilobot episodes, so the export's
 //! figures stay unbiased). The highest mean return wins; the earlier candidate among equals.
 
-use super::figures::{self, Bars};
-use super::{kilobot_for, quantize_actor, world_spec, CALIBRATION_SALT, SAMPLE_HISTORIES};
-use crate::eval_cmd::load_checkpoint_state_actor;
+use super::measure::{self, Bars};
+use super::{export_world, kilobot_for, quantize_actor, CALIBRATION_SALT, SAMPLE_HISTORIES};
+use crate::train::checkpoint::load_checkpoint_state_actor;
 use crate::train::policy::{input_mask, ActorPolicy};
-use indicatif::{ProgressBar, ProgressStyle};
+
 use serde::Serialize;
 use sim_harness::kilobot::{Acting, KilobotConfig};
 use std::path::PathBuf;
 
 /// Mixed into the run's seed for the selection's Kilobot-world episodes.
 pub const SELECTION_SALT: u64 = 0x5E1E_C700_0000_0000;
-/// Kilobot-world episodes per candidate (a candidate's mean return then has a standard error
-/// of about 2 %; the graph-4 robot stage's candidates differ by up to 10 %).
+/// Kilobot-world episodes per candidate: enough that the mean returns tell candidates apart
+/// by more than their standard errors.
 pub const DEFAULT_SELECTION_EPISODES: usize = 100;
 
 /// One candidate of the selection.
@@ -84,24 +84,21 @@ pub fn select_for_robot(
     if candidates.is_empty() {
         return Ok(None);
     }
-    let bar = if progress {
-        ProgressBar::new(candidates.len() as u64)
-    } else {
-        ProgressBar::hidden()
-    };
-    bar.set_style(ProgressStyle::with_template(
+    let bar = crate::progress::bar(
+        candidates.len() as u64,
         "select on the Kilobot world {bar:30} {pos}/{len} candidates [{elapsed_precise}]",
-    )?);
+        progress,
+    )?;
     let quiet = Bars::new(false);
     let selection_seed = seed ^ SELECTION_SALT;
     let mut trials = Vec::with_capacity(candidates.len());
     for (episode, path) in candidates {
         let (state, actor) = load_checkpoint_state_actor(path)?;
         let cfg = &state.config;
-        let spec = world_spec(cfg, cfg.agents);
+        let spec = export_world(cfg, cfg.agents);
         let mut policy = ActorPolicy::new(actor.clone(), input_mask(&spec.obs, cfg.observation));
         let calibration = (calibration_episodes, cfg.seed ^ CALIBRATION_SALT);
-        let (_, histories) = figures::float_episodes(
+        let (_, histories) = measure::float_episodes(
             spec,
             &mut policy,
             calibration,
@@ -110,7 +107,7 @@ pub fn select_for_robot(
         )?;
         let image = quantize_actor(&actor, &spec, &histories, true)?;
         let kilobot = kilobot_for(KilobotConfig::default(), &spec)?;
-        let figures = figures::kilobot_episodes(
+        let figures = measure::kilobot_episodes(
             &image,
             Acting::Firmware,
             &kilobot,

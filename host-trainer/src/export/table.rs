@@ -1,6 +1,6 @@
 //! The export report as a table for people (what `export` and `train` print).
 
-use super::report::{ExportReport, Goal};
+use super::outcome::{ExportOutcome, Goal};
 
 fn pct(r: Option<f64>) -> String {
     r.map_or("n/a".into(), |r| format!("{:.1} %", 100.0 * r))
@@ -14,7 +14,7 @@ fn pass(g: &Goal) -> &'static str {
     }
 }
 
-impl ExportReport {
+impl ExportOutcome {
     /// The report as a table for people.
     pub fn table(&self) -> String {
         let (i, f) = (&self.image, &self.figures);

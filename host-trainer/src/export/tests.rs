@@ -3,7 +3,7 @@
 
 use super::inspect::{inspect_file, summarize, KILOBOT_CAPACITY};
 use super::manifest::sha256_hex;
-use super::{export, header, hex, world_spec, ExportOptions};
+use super::{export, export_world, header, hex, ExportOptions};
 use crate::nn::Mlp;
 use crate::train::config::{Preset, Task, TrainConfig};
 use crate::BadInput;
@@ -18,7 +18,7 @@ fn tiny() -> (TrainConfig, Mlp) {
         actor_hidden: vec![8],
         ..TrainConfig::preset(Preset::Firmware, Task::Graph, 3)
     };
-    let spec = world_spec(&cfg, cfg.agents);
+    let spec = export_world(&cfg, cfg.agents);
     let ddpg = cfg.ddpg(spec.state_dim(), spec.input_len());
     let actor = Mlp::new(
         &ddpg.actor_spec(),
@@ -67,7 +67,7 @@ fn the_calibration_search_keeps_the_best_validated_candidate() {
     let best = f
         .calibration_search
         .iter()
-        .fold(None::<&super::report::CalibrationTrial>, |b, t| match b {
+        .fold(None::<&super::outcome::CalibrationTrial>, |b, t| match b {
             Some(b) if b.validation_int8_return >= t.validation_int8_return => Some(b),
             _ => Some(t),
         })

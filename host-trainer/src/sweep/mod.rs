@@ -40,3 +40,9 @@ mod tests;
 pub use grid::{expand, load, Plan, PlannedRun};
 pub use record::Status;
 pub use runner::{run_all, Outcome, RunResult, RunnerOptions};
+
+/// The default results tree for a grid file: `sweeps/<stem>/`.
+pub fn default_out(config: &std::path::Path) -> std::path::PathBuf {
+    let stem = config.file_stem().map(|s| s.to_string_lossy().into_owned());
+    std::path::Path::new("sweeps").join(stem.unwrap_or_else(|| "sweep".into()))
+}

@@ -276,7 +276,8 @@ pub fn run_all(runs: &[&PlannedRun], opts: &RunnerOptions) -> anyhow::Result<Vec
     let jobs = opts.jobs.max(1).min(queue.len().max(1));
     let share = jobs > 1;
     let mp = MultiProgress::new();
-    let total = mp.add(ProgressBar::new(queue.len() as u64));
+    let queue_len = queue.len();
+    let total = mp.add(ProgressBar::new(queue_len as u64));
     total.set_style(
         ProgressStyle::with_template(
             "sweep {bar:30} {pos}/{len} runs [{elapsed_precise}, ETA {eta_precise}] {msg}",
@@ -296,6 +297,7 @@ pub fn run_all(runs: &[&PlannedRun], opts: &RunnerOptions) -> anyhow::Result<Vec
     let mut queue = queue.into_iter();
     let mut active: Vec<(usize, Active<'_>)> = Vec::new();
     let mut last_read: Option<Instant> = None;
+    let mut last_log = Instant::now();
     loop {
         while active.len() < jobs {
             let Some((slot, before)) = queue.next() else {
@@ -347,6 +349,19 @@ pub fn run_all(runs: &[&PlannedRun], opts: &RunnerOptions) -> anyhow::Result<Vec
             for (_, a) in &active {
                 a.bar.set_message(describe(a));
                 a.bar.tick();
+            }
+        }
+        // Off a terminal the bars are hidden: the log gets the same news as plain lines.
+        if mp.is_hidden() && last_log.elapsed() >= crate::progress::LOG_INTERVAL {
+            last_log = Instant::now();
+            eprintln!(
+                "sweep {}/{} runs finished ({})",
+                total.position(),
+                queue_len,
+                status_msg(failures)
+            );
+            for (_, a) in &active {
+                eprintln!("  run #{} {}: {}", a.run.index, a.run.name, describe(a));
             }
         }
     }

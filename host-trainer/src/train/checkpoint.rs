@@ -269,6 +269,26 @@ pub fn load_actor(bytes: &[u8], actor: &mut Mlp) -> anyhow::Result<()> {
     load_net(&st, "actor", actor)
 }
 
+/// A checkpoint's config and actor.
+pub fn load_checkpoint_actor(path: &Path) -> anyhow::Result<(TrainConfig, Mlp)> {
+    let (state, actor) = load_checkpoint_state_actor(path)?;
+    Ok((state.config, actor))
+}
+
+/// A checkpoint's whole trainer state (config, counters, evaluations) and its actor.
+pub fn load_checkpoint_state_actor(path: &Path) -> anyhow::Result<(TrainState, Mlp)> {
+    let (state, bytes) = read(path)?;
+    let cfg = &state.config;
+    let spec = cfg.world_spec(cfg.agents);
+    let ddpg = cfg.ddpg(spec.state_dim(), spec.input_len());
+    let mut actor = Mlp::new(
+        &ddpg.actor_spec(),
+        &mut <Xoshiro256PlusPlus as rand_core::SeedableRng>::seed_from_u64(0),
+    );
+    load_actor(&bytes, &mut actor)?;
+    Ok((state, actor))
+}
+
 /// Loads only the actor and its target from a checkpoint into `learner`, leaving the critics
 /// fresh: the start of a run on another swarm size (the actor reads one agent's history,
 /// whatever M is; the critic reads all M agents' state and actions).

@@ -180,6 +180,19 @@ pub struct EvalRecord {
     pub noise: f64,
 }
 
+/// The records of a `metrics.jsonl` file (lines that do not parse are an error naming the line).
+pub fn read_jsonl(path: &Path) -> anyhow::Result<Vec<EvalRecord>> {
+    let text = std::fs::read_to_string(path)?;
+    text.lines()
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty())
+        .map(|(i, l)| {
+            serde_json::from_str(l)
+                .map_err(|e| anyhow::anyhow!("{}: line {}: {e}", path.display(), i + 1))
+        })
+        .collect()
+}
+
 /// Rewrites `path` with `records`, one JSON object per line (temp file, then rename).
 pub fn write_jsonl(path: &Path, records: &[EvalRecord]) -> anyhow::Result<()> {
     let tmp = path.with_extension("jsonl.tmp");

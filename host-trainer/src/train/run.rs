@@ -587,7 +587,7 @@ fn evaluate(
 
 /// The uniformly random policy's headline figure on the run's evaluation episodes.
 fn random_baseline(cfg: &TrainConfig, spec: WorldSpec) -> anyhow::Result<f64> {
-    let report = super::super::eval_cmd::random_report(spec, cfg.eval_episodes, cfg.eval_seed)?;
+    let report = super::super::evaluate::random_report(spec, cfg.eval_episodes, cfg.eval_seed)?;
     Ok(EvalSummary::from_report(cfg.task, &report).headline())
 }
 

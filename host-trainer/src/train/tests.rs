@@ -171,7 +171,8 @@ fn a_non_finite_loss_stops_training_and_keeps_the_last_checkpoint() {
     // The checkpoint of episode 0 is intact and loadable.
     let (st, bytes) = checkpoint::read(&dir.join(CHECKPOINT)).unwrap();
     assert_eq!(st.episodes, 0);
-    let (_, actor) = crate::eval_cmd::load_checkpoint_actor(&dir.join(CHECKPOINT)).unwrap();
+    let (_, actor) =
+        crate::train::checkpoint::load_checkpoint_actor(&dir.join(CHECKPOINT)).unwrap();
     assert!(actor.params().iter().all(|v| v.is_finite()));
     assert!(!bytes.is_empty());
 }
@@ -430,7 +431,7 @@ fn eval_agents_evaluates_on_another_swarm_size() {
     assert_eq!(tensors(&a), tensors(&b));
     let (sa, sb) = (state(&a), state(&b));
     assert_eq!(sb.evals.last().unwrap().episode, cfg.episodes as u64);
-    let (_, actor) = crate::eval_cmd::load_checkpoint_actor(&b.join(CHECKPOINT)).unwrap();
+    let (_, actor) = crate::train::checkpoint::load_checkpoint_actor(&b.join(CHECKPOINT)).unwrap();
     let on = |agents: usize| {
         let spec = cfg.world_spec(agents);
         let mut policy = ActorPolicy::new(actor.clone(), input_mask(&spec.obs, cfg.observation));

@@ -52,7 +52,7 @@
 //!
 //! # Robot model (off by default)
 //! [`WorldSpec::robot`] folds the Kilobot's effects into each step (bodies, leg pivots, motor
-//! spread and noise, distance noise, sensing lag; [`robot`] has the exact model). With
+//! spread and noise, distance noise, sensing lag; [`robot_model`] has the exact model). With
 //! [`RobotModel::NONE`] the world is the paper's, bit for bit; with any observation effect on,
 //! neighbours are found by scanning all pairs.
 //!
@@ -65,7 +65,7 @@ mod batch;
 mod bench;
 mod cells;
 mod eval;
-pub mod robot;
+pub mod robot_model;
 mod torus;
 mod world;
 
@@ -78,7 +78,7 @@ pub use eval::{
     run_episodes, run_episodes_i8, run_episodes_spec, EvalReport, FloatPolicy, Int8Policy,
     PaperEnv, StepInfo, EVAL_BATCH_ENVS,
 };
-pub use robot::RobotModel;
+pub use robot_model::RobotModel;
 pub use torus::Torus;
 
 pub use firmware::history::History;
@@ -140,7 +140,7 @@ pub struct WorldSpec {
     pub search: NeighbourSearch,
     /// What the critic's state holds.
     pub critic_state: CriticState,
-    /// Kilobot effects folded into the paper step ([`robot`]); [`RobotModel::NONE`] is the
+    /// Kilobot effects folded into the paper step ([`robot_model`]); [`RobotModel::NONE`] is the
     /// paper's world.
     pub robot: RobotModel,
 }

@@ -3,7 +3,7 @@
 //! reward. Everything per step runs in preallocated buffers.
 
 use super::cells::CellGrid;
-use super::robot::{self, AgentTraits};
+use super::robot_model::{self, AgentTraits};
 use super::torus::{wrap_angle, Torus};
 use super::{NeighbourSearch, TaskKind, WorldSpec, CELL_LIST_MIN_AGENTS, HISTORY_CAP};
 use crate::rng::{stream, unit_f32, WorldRng};
@@ -185,7 +185,7 @@ impl World {
             self.y[i] = p.torus.wrap((unit_f32(&mut self.rng) - 0.5) * side);
             self.phi[i] = wrap_angle((unit_f32(&mut self.rng) * 2.0 - 1.0) * PI);
         }
-        robot::separate_bodies(
+        robot_model::separate_bodies(
             &p.torus,
             &mut self.x,
             &mut self.y,
@@ -235,8 +235,8 @@ impl World {
             effort += (ar * ar + ap * ap).sqrt();
             let (r, turn, jitter, (px, py)) = if robot {
                 let (r, turn, jitter) =
-                    robot::executed(model, &self.traits[i], ar, ap, &mut self.rng);
-                let pivot = robot::pivot_displacement(self.phi[i], turn, model.pivot_offset);
+                    robot_model::executed(model, &self.traits[i], ar, ap, &mut self.rng);
+                let pivot = robot_model::pivot_displacement(self.phi[i], turn, model.pivot_offset);
                 (r, turn, jitter, pivot)
             } else {
                 (ar, ap, 0.0, (0.0, 0.0))
@@ -247,7 +247,7 @@ impl World {
             self.x[i] = p.torus.wrap(self.x[i] + px + r * c);
             self.y[i] = p.torus.wrap(self.y[i] + py + r * s);
         }
-        robot::separate_bodies(&p.torus, &mut self.x, &mut self.y, model.body_diameter);
+        robot_model::separate_bodies(&p.torus, &mut self.x, &mut self.y, model.body_diameter);
         self.observe(p);
         let gain = match p.spec.task {
             TaskKind::Graph => self.edges as f32,
@@ -372,7 +372,7 @@ impl World {
                     }
                 }
                 if p.spec.robot.alters_observation() {
-                    robot::observe_measured(
+                    robot_model::observe_measured(
                         &p.spec.robot,
                         &p.torus,
                         p.radius_q8,

@@ -4,7 +4,7 @@
 use super::discover::{aggregate, discover, group, mean_two_sigma, CurvePoint, GroupKey};
 use super::markdown::table;
 use super::robustness::conditions;
-use super::{report, ReportOptions};
+use super::{write_runs_report, RunsReportOptions};
 use crate::train::config::{CriticInput, Observation, Preset, Task, TrainConfig};
 use crate::train::metrics::{write_jsonl, EvalRecord, EvalSummary};
 use crate::train::{train, TrainOptions};
@@ -157,7 +157,7 @@ fn a_run_in_the_kilobot_model_is_its_own_experiment() {
     let tmp = tempfile::tempdir().unwrap();
     let paper = cfg(Task::Graph, 4, 0);
     let robot = TrainConfig {
-        world: crate::train::config::TrainWorld::Kilobot,
+        world: crate::train::config::TrainWorld::RobotModel,
         ..paper.clone()
     };
     fake_run(&tmp.path().join("p"), &paper, &[record(0, 1.0, 1.0)]);
@@ -167,7 +167,7 @@ fn a_run_in_the_kilobot_model_is_its_own_experiment() {
     assert!(notes.is_empty(), "{notes:?}");
     let names: Vec<String> = groups.iter().map(|g| g.name()).collect();
     assert_eq!(names, [stem(&paper), stem(&robot)]);
-    assert!(names[1].ends_with("-kilobot"), "{names:?}");
+    assert!(names[1].ends_with("-robot-model"), "{names:?}");
     assert!(groups[0].key.is_guided_full() && !groups[1].key.is_guided_full());
 }
 
@@ -277,8 +277,8 @@ fn each_robustness_condition_changes_one_factor() {
     );
 }
 
-fn options(runs: &Path, out: &Path) -> ReportOptions {
-    ReportOptions {
+fn options(runs: &Path, out: &Path) -> RunsReportOptions {
+    RunsReportOptions {
         runs: runs.to_path_buf(),
         out: out.to_path_buf(),
         cross_episodes: 2,
@@ -294,7 +294,7 @@ fn no_runs_or_an_unreadable_folder_is_bad_input() {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("out");
     for runs in [tmp.path().join("missing"), tmp.path().to_path_buf()] {
-        let e = report(&options(&runs, &out)).unwrap_err();
+        let e = write_runs_report(&options(&runs, &out)).unwrap_err();
         assert!(e.downcast_ref::<BadInput>().is_some(), "{e}");
         assert!(!e.to_string().contains('\n'), "{e}");
     }
@@ -302,7 +302,7 @@ fn no_runs_or_an_unreadable_folder_is_bad_input() {
     std::fs::create_dir_all(&bad).unwrap();
     std::fs::write(bad.join("config.toml"), "agents = \"four\"").unwrap();
     std::fs::write(bad.join("metrics.jsonl"), "").unwrap();
-    let e = report(&options(tmp.path(), &out)).unwrap_err();
+    let e = write_runs_report(&options(tmp.path(), &out)).unwrap_err();
     assert!(e.downcast_ref::<BadInput>().is_some(), "{e}");
 }
 
@@ -375,11 +375,11 @@ fn a_report_on_two_tiny_runs_writes_every_figure_it_references() {
     let out = tmp.path().join("report");
     let empty = tmp.path().join("no-policies");
     std::fs::create_dir_all(&empty).unwrap();
-    let opts = ReportOptions {
+    let opts = RunsReportOptions {
         policies: Some(empty),
         ..options(&runs, &out)
     };
-    let s = report(&opts).unwrap();
+    let s = write_runs_report(&opts).unwrap();
     let md = std::fs::read_to_string(out.join("REPORT.md")).unwrap();
     for name in &names {
         assert!(md.contains(name), "{name} missing from\n{md}");
@@ -428,7 +428,7 @@ fn a_report_on_two_tiny_runs_writes_every_figure_it_references() {
     assert!(md.contains("int8 of float here"), "{md}");
     assert!(s.notes.iter().any(|n| n.contains("no *.kpol images")));
     // Reproducible from the seed: the same evaluations again.
-    let again = report(&ReportOptions {
+    let again = write_runs_report(&RunsReportOptions {
         out: tmp.path().join("again"),
         robustness_episodes: 0,
         ..opts

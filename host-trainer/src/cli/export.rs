@@ -1,9 +1,9 @@
 //! `export`: a checkpoint's actor → a calibrated int8 image (`.kpol`) with its report and
-//! manifest, and on request an Intel HEX for the Kilobot policy region, a firmware+policy HEX
+//! manifest and export record (`<stem>.report.json`), and on request an Intel HEX for the Kilobot policy region, a firmware+policy HEX
 //! and a C header (the steps and files are in [`crate::export`]).
 
-use crate::eval_cmd::load_checkpoint_actor;
-use crate::export::{self, ExportOptions, ExportReport};
+use crate::export::{self, ExportOptions};
+use crate::train::checkpoint::load_checkpoint_actor;
 use clap::Args;
 use std::path::PathBuf;
 
@@ -13,7 +13,7 @@ pub struct ExportArgs {
     /// The training checkpoint (`best.safetensors` or `checkpoint.safetensors`).
     #[arg(long)]
     pub checkpoint: PathBuf,
-    /// The image file; the report (`<stem>.report.json`), manifest (`<stem>.manifest.json`)
+    /// The image file; the export record (`<stem>.report.json`), manifest (`<stem>.manifest.json`)
     /// and the optional files go beside it.
     #[arg(long, default_value = "policy.kpol")]
     pub out: PathBuf,
@@ -51,7 +51,7 @@ pub struct ExportArgs {
     /// Agents in both worlds (default: the checkpoint's).
     #[arg(long)]
     pub agents: Option<usize>,
-    /// Print the report as one JSON object on stdout.
+    /// Print the export record as one JSON object on stdout.
     #[arg(long)]
     pub json: bool,
 }
@@ -83,8 +83,8 @@ impl ExportArgs {
     }
 }
 
-/// Runs `export` and prints its report.
-pub fn run(args: &ExportArgs) -> anyhow::Result<ExportReport> {
+/// Runs `export` and prints what it wrote and measured.
+pub fn run(args: &ExportArgs) -> anyhow::Result<()> {
     let (cfg, actor) = load_checkpoint_actor(&args.checkpoint)?;
     let report = export::export(&actor, &cfg, &args.options())?;
     if args.json {
@@ -92,5 +92,5 @@ pub fn run(args: &ExportArgs) -> anyhow::Result<ExportReport> {
     } else {
         print!("{}", report.table());
     }
-    Ok(report)
+    Ok(())
 }

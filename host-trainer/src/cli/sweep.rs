@@ -37,12 +37,6 @@ pub struct SweepArgs {
     pub json: bool,
 }
 
-/// The default results tree for a grid file: `sweeps/<stem>/`.
-pub fn default_out(config: &Path) -> PathBuf {
-    let stem = config.file_stem().map(|s| s.to_string_lossy().into_owned());
-    Path::new("sweeps").join(stem.unwrap_or_else(|| "sweep".into()))
-}
-
 #[derive(Serialize)]
 struct Listed<'a> {
     index: usize,
@@ -140,7 +134,7 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<()> {
     let out = args
         .out
         .clone()
-        .unwrap_or_else(|| default_out(&args.config));
+        .unwrap_or_else(|| sweep::default_out(&args.config));
     let plan = sweep::load(&args.config, &out)?;
     if args.jobs == Some(0) {
         return Err(BadInput("--jobs must be at least 1".into()).into());

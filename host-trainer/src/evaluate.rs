@@ -1,15 +1,13 @@
-//! `eval`: noise-free episodes of a trained checkpoint (float), a policy image (int8, through
-//! `firmware::inference::forward`), or a baseline, on the paper world with any swarm size.
+//! Noise-free episodes of a trained checkpoint (float), a policy image (int8, through
+//! `firmware::inference::forward`), or a baseline, on the paper world (or its robot model)
+//! with any swarm size: what `eval` reports, and the random baseline other steps compare with.
 
-use crate::nn::Mlp;
-use crate::train::checkpoint;
-use crate::train::config::{one_line, Observation, Task, TrainConfig, TrainWorld};
-use crate::train::metrics::{spread_at, EpisodeSpread, EvalSummary, REPORT_STEPS};
+use crate::train::checkpoint::load_checkpoint_actor;
+use crate::train::config::{one_line, Observation, Task, TrainWorld};
+use crate::train::metrics::{spread_at, EpisodeSpread, EvalSummary};
 use crate::train::policy::{input_mask, ActorPolicy};
 use crate::BadInput;
-use anyhow::Context;
-use clap::{Args, ValueEnum};
-use indicatif::{ProgressBar, ProgressStyle};
+use indicatif::ProgressBar;
 use policy_format::{Capacity, PolicyView, MAX_LAYERS};
 use rand_core::SeedableRng;
 use rand_xoshiro::Xoshiro256PlusPlus;
@@ -19,13 +17,13 @@ use sim_harness::paper::{
 };
 use sim_harness::rng::unit_f32;
 use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 /// Widest layer the int8 path runs (activation buffers on the host).
 const INT8_WIDTH: usize = 1024;
 
 /// Baselines from the paper.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Baseline {
     /// Uniformly random actions within the bounds.
@@ -35,47 +33,34 @@ pub enum Baseline {
     NoCommunication,
 }
 
-/// Arguments of `eval`.
-#[derive(Debug, Clone, Args)]
-pub struct EvalArgs {
-    /// A training checkpoint (`checkpoint.safetensors`): its actor runs in f32.
-    #[arg(long, conflicts_with = "policy")]
+/// What to evaluate, on which world.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EvalRequest {
+    /// A training checkpoint: its actor runs in f32.
     pub checkpoint: Option<PathBuf>,
     /// A policy image (`.kpol`): runs the int8 firmware inference.
-    #[arg(long)]
     pub policy: Option<PathBuf>,
     /// A baseline instead of a trained policy.
-    #[arg(long, value_enum, conflicts_with = "policy")]
     pub baseline: Option<Baseline>,
     /// Task (default: the checkpoint's or image's; graph for the random baseline).
-    #[arg(long, value_enum)]
     pub task: Option<Task>,
     /// Agents (default: the checkpoint's; 4 otherwise). A policy runs on any swarm size.
-    #[arg(long)]
     pub agents: Option<usize>,
     /// Episodes.
-    #[arg(long, default_value_t = 50)]
     pub episodes: usize,
     /// Episode `k` starts from world stream `k` of this seed.
-    #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// The world (kilobot: the paper world with the robot model a `--world kilobot` run
-    /// trains in; a quick proxy of the Kilobot world).
-    #[arg(long, value_enum, default_value_t = TrainWorld::Paper)]
+    /// The world: the paper's, or its robot model (a quick proxy of the Kilobot world).
     pub world: TrainWorld,
-    /// With `--world kilobot`: switch these effects of the robot model off (comma
-    /// separated), to see what each costs a policy.
-    #[arg(long, value_enum, value_delimiter = ',', num_args = 1..)]
+    /// With the robot model: these of its effects switched off, to see what each costs.
     pub robot_off: Vec<RobotEffect>,
     /// Float inference (the only path for a checkpoint; a `.kpol` holds int8 weights only).
-    #[arg(long)]
     pub float: bool,
-    /// Print one JSON object on stdout.
-    #[arg(long)]
-    pub json: bool,
+    /// Report progress on stderr ([`crate::progress`]).
+    pub progress: bool,
 }
 
-/// What `eval` prints.
+/// What an evaluation measured.
 #[derive(Debug, Clone, Serialize)]
 pub struct EvalOutput {
     /// `checkpoint`, `policy`, `random` or `no-communication`.
@@ -110,47 +95,22 @@ pub fn random_report(spec: WorldSpec, episodes: usize, seed: u64) -> anyhow::Res
     })
 }
 
-/// A checkpoint's config and actor.
-pub fn load_checkpoint_actor(path: &Path) -> anyhow::Result<(TrainConfig, Mlp)> {
-    let (state, actor) = load_checkpoint_state_actor(path)?;
-    Ok((state.config, actor))
-}
-
-/// A checkpoint's whole trainer state (config, counters, evaluations) and its actor.
-pub fn load_checkpoint_state_actor(path: &Path) -> anyhow::Result<(checkpoint::TrainState, Mlp)> {
-    let (state, bytes) = checkpoint::read(path)?;
-    let cfg = &state.config;
-    let spec = cfg.world_spec(cfg.agents);
-    let ddpg = cfg.ddpg(spec.state_dim(), spec.input_len());
-    let mut actor = Mlp::new(
-        &ddpg.actor_spec(),
-        &mut Xoshiro256PlusPlus::seed_from_u64(0),
-    );
-    checkpoint::load_actor(&bytes, &mut actor)?;
-    Ok((state, actor))
-}
-
 fn bar(episodes: usize, horizon: usize, show: bool) -> anyhow::Result<ProgressBar> {
     let calls = episodes.div_ceil(EVAL_BATCH_ENVS) * horizon;
-    let bar = if show {
-        ProgressBar::new(calls as u64)
-    } else {
-        ProgressBar::hidden()
-    };
-    bar.set_style(
-        ProgressStyle::with_template("eval {bar:30} {pos}/{len} steps [{elapsed_precise}]")
-            .context("progress template")?,
-    );
-    Ok(bar)
+    crate::progress::bar(
+        calls as u64,
+        "eval {bar:30} {pos}/{len} steps [{elapsed_precise}]",
+        show,
+    )
 }
 
-/// Runs `eval`.
-pub fn evaluate(args: &EvalArgs) -> anyhow::Result<EvalOutput> {
+/// Runs the evaluation `args` asks for.
+pub fn evaluate(args: &EvalRequest) -> anyhow::Result<EvalOutput> {
     if args.episodes == 0 || args.agents == Some(0) {
         return Err(BadInput("episodes and agents must be at least 1".into()).into());
     }
-    if !args.robot_off.is_empty() && args.world != TrainWorld::Kilobot {
-        return Err(BadInput("--robot-off needs --world kilobot".into()).into());
+    if !args.robot_off.is_empty() && args.world != TrainWorld::RobotModel {
+        return Err(BadInput("--robot-off needs --world robot-model".into()).into());
     }
     let (source, path) = match (&args.checkpoint, &args.policy, args.baseline) {
         (Some(p), None, None) => ("checkpoint", Some(p.clone())),
@@ -175,7 +135,7 @@ pub fn evaluate(args: &EvalArgs) -> anyhow::Result<EvalOutput> {
             .into())
         }
     };
-    let show = true;
+    let show = args.progress;
     let (task, agents, inference, report) = match source {
         "checkpoint" | "no-communication" => {
             let path = path.as_deref().expect("checked");
@@ -190,7 +150,7 @@ pub fn evaluate(args: &EvalArgs) -> anyhow::Result<EvalOutput> {
             }
             let task = check_task(args.task, cfg.task)?;
             let agents = args.agents.unwrap_or(cfg.agents);
-            let spec = world_spec(task, agents, args.world, &args.robot_off);
+            let spec = ablated_world(task, agents, args.world, &args.robot_off);
             let mut policy = ActorPolicy::new(actor, input_mask(&spec.obs, cfg.observation));
             let bar = bar(args.episodes, spec.horizon, show)?;
             let report = run_episodes_spec(spec, args.episodes, args.seed, &mut |x, rows, out| {
@@ -217,7 +177,7 @@ pub fn evaluate(args: &EvalArgs) -> anyhow::Result<EvalOutput> {
         _ => {
             let task = args.task.unwrap_or(Task::Graph);
             let agents = args.agents.unwrap_or(4);
-            let spec = world_spec(task, agents, args.world, &args.robot_off);
+            let spec = ablated_world(task, agents, args.world, &args.robot_off);
             (
                 task,
                 agents,
@@ -239,7 +199,7 @@ pub fn evaluate(args: &EvalArgs) -> anyhow::Result<EvalOutput> {
 }
 
 /// One effect of the robot model, to switch off for an ablation.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum RobotEffect {
     /// Bodies pass through each other.
     Bodies,
@@ -270,7 +230,12 @@ impl RobotEffect {
 
 /// The evaluation world: the paper's for `task` and `agents`, with `world`'s robot model
 /// less the effects in `without`.
-fn world_spec(task: Task, agents: usize, world: TrainWorld, without: &[RobotEffect]) -> WorldSpec {
+fn ablated_world(
+    task: Task,
+    agents: usize,
+    world: TrainWorld,
+    without: &[RobotEffect],
+) -> WorldSpec {
     let mut spec = WorldSpec::paper(task.kind(), agents);
     spec.robot = world.robot_model(&spec.obs);
     for effect in without {
@@ -294,7 +259,7 @@ fn check_task(asked: Option<Task>, trained: Task) -> anyhow::Result<Task> {
 /// The int8 path: every agent's int8 history through `firmware::inference::forward`.
 fn eval_image(
     bytes: &[u8],
-    args: &EvalArgs,
+    args: &EvalRequest,
     show: bool,
 ) -> anyhow::Result<(Task, usize, EvalReport)> {
     let view = PolicyView::parse(bytes).map_err(|e| anyhow::anyhow!("{e}"))?;
@@ -311,7 +276,7 @@ fn eval_image(
     let spec = WorldSpec {
         obs: meta.obs,
         action: meta.action,
-        ..world_spec(task, agents, args.world, &args.robot_off)
+        ..ablated_world(task, agents, args.world, &args.robot_off)
     };
     spec.validate()?;
     let len = spec.input_len();
@@ -330,46 +295,4 @@ fn eval_image(
     })?;
     bar.finish_and_clear();
     Ok((task, agents, report))
-}
-
-/// Runs `eval` and prints its result.
-pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
-    let out = evaluate(args)?;
-    if args.json {
-        println!("{}", serde_json::to_string(&out)?);
-    } else {
-        let s = &out.summary;
-        let figure = match (s.mean_edges_last_100, s.localized_fraction_at_end) {
-            (Some(e), _) => format!("{e:.3} edges per step over the last 100 steps"),
-            (_, Some(l)) => format!("{:.1} % localized at the end", 100.0 * l),
-            _ => String::new(),
-        };
-        println!(
-            "{} ({}), {} task, {} agents, {} episodes: return {:.2} ± {:.2}; {figure}",
-            out.source,
-            out.inference,
-            out.task.name(),
-            out.agents,
-            s.episodes,
-            s.mean_return,
-            s.std_return
-        );
-        let (unit, scale) = match out.task {
-            Task::Graph => ("edges", 1.0),
-            Task::Localization => ("% localized", 100.0),
-        };
-        for (t, p) in REPORT_STEPS
-            .iter()
-            .filter_map(|t| Some((t, out.spread_at.get(&t.to_string())?)))
-        {
-            println!(
-                "  t = {t}: {unit} over episodes 10th pct {:.1}, median {:.1}, 90th pct {:.1}, best {:.1}",
-                scale * p.p10,
-                scale * p.median,
-                scale * p.p90,
-                scale * p.max
-            );
-        }
-    }
-    Ok(())
 }

@@ -1,7 +1,7 @@
-//! `REPORT.md` from a [`ReportSummary`].
+//! `REPORT.md` from a [`RunsReportSummary`].
 
-use super::figures::{critic_name, headline_label};
-use super::ReportSummary;
+use super::charts::{critic_name, headline_label};
+use super::RunsReportSummary;
 use crate::train::config::{Observation, Task};
 use std::fmt::Write;
 
@@ -43,14 +43,14 @@ pub fn headline(task: Task, v: f64) -> String {
     }
 }
 
-fn image(s: &mut String, kind: &str, summary: &ReportSummary) {
+fn image(s: &mut String, kind: &str, summary: &RunsReportSummary) {
     for f in summary.figures.iter().filter(|f| f.kind == kind) {
         let _ = writeln!(s, "![{}]({})\n", f.caption, f.file);
     }
 }
 
 /// The whole `REPORT.md`.
-pub fn render(s: &ReportSummary) -> String {
+pub fn render(s: &RunsReportSummary) -> String {
     let mut o = String::new();
     let now = std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
@@ -269,7 +269,7 @@ pub fn render(s: &ReportSummary) -> String {
     o
 }
 
-fn robustness(o: &mut String, s: &ReportSummary) {
+fn robustness(o: &mut String, s: &RunsReportSummary) {
     if s.robustness.is_empty() {
         return;
     }

@@ -1,7 +1,7 @@
 //! `report`: the paper's evaluation for a folder of training runs, as `OUT/REPORT.md` with PNG
 //! figures beside it.
 //!
-//! [`report`] does, in order (everything from [`ReportOptions::seed`], so the same runs and
+//! [`report`] does, in order (everything from [`RunsReportOptions::seed`], so the same runs and
 //! seed give the same report):
 //! 1. **Discovery** ([`discover`]): run folders under `--runs`, grouped by their
 //!    `config.toml` into experiments; the trials of a group are its seeds.
@@ -18,9 +18,9 @@
 //!    one factor changed at a time, next to the float policy's paper-world figures.
 //! 6. **Wall-clock and machine** of every run, and the Markdown ([`markdown`]).
 
+pub mod charts;
 pub mod cross;
 pub mod discover;
-pub mod figures;
 pub mod markdown;
 pub mod paper;
 pub mod plot;
@@ -29,14 +29,13 @@ pub mod robustness;
 #[cfg(test)]
 mod tests;
 
-use crate::eval_cmd::random_report;
+use crate::evaluate::random_report;
 use crate::train::config::Task;
 use crate::train::metrics::EvalSummary;
 use crate::BadInput;
-use anyhow::Context;
 use cross::{CrossMatrix, LoadedPolicy, Progression};
 use discover::{CurvePoint, Group, GroupKey};
-use indicatif::{ProgressBar, ProgressStyle};
+use indicatif::ProgressBar;
 use robustness::RobustnessTable;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
@@ -51,7 +50,7 @@ pub const DEFAULT_POLICIES: &str = "policies";
 
 /// What [`report`] does.
 #[derive(Debug, Clone, PartialEq)]
-pub struct ReportOptions {
+pub struct RunsReportOptions {
     /// Folder searched (recursively) for run folders.
     pub runs: PathBuf,
     /// Output folder: `REPORT.md`, the PNGs, and `policies/` when images are exported.
@@ -153,7 +152,7 @@ pub struct Timings {
 
 /// What `report` prints with `--json` (and what `REPORT.md` is written from).
 #[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct ReportSummary {
+pub struct RunsReportSummary {
     /// `OUT/REPORT.md`.
     pub report: PathBuf,
     /// The runs folder.
@@ -186,18 +185,13 @@ pub struct ReportSummary {
 
 /// A progress bar over `len` policy calls or swarm steps (hidden unless `show`).
 pub(crate) fn bar(show: bool, len: u64, what: &str) -> anyhow::Result<ProgressBar> {
-    let bar = if show {
-        ProgressBar::new(len)
-    } else {
-        ProgressBar::hidden()
-    };
-    bar.set_style(
-        ProgressStyle::with_template(&format!(
+    crate::progress::bar(
+        len,
+        &format!(
             "report {what:<11} {{bar:30}} {{pos}}/{{len}} steps [{{elapsed_precise}}<{{eta_precise}}]"
-        ))
-        .context("progress template")?,
-    );
-    Ok(bar)
+        ),
+        show,
+    )
 }
 
 /// The report host, for runs without `run.json` (marked as assumed).
@@ -264,7 +258,7 @@ fn fill_random_baselines(groups: &mut [Group]) -> anyhow::Result<()> {
 }
 
 /// Runs the whole report (see the module docs) and writes `OUT/REPORT.md`.
-pub fn report(opts: &ReportOptions) -> anyhow::Result<ReportSummary> {
+pub fn write_runs_report(opts: &RunsReportOptions) -> anyhow::Result<RunsReportSummary> {
     let start = Instant::now();
     let mut t = Timings::default();
     let mut notes = Vec::new();
@@ -375,7 +369,7 @@ pub fn report(opts: &ReportOptions) -> anyhow::Result<ReportSummary> {
             final_headline: r.final_headline(),
         })
         .collect();
-    let mut summary = ReportSummary {
+    let mut summary = RunsReportSummary {
         report: opts.out.join("REPORT.md"),
         runs_root: opts.runs.clone(),
         seed: opts.seed,
@@ -392,7 +386,7 @@ pub fn report(opts: &ReportOptions) -> anyhow::Result<ReportSummary> {
         timings: t,
     };
     summary.paper = paper::paper_rows(&summary);
-    summary.figures = figures::draw(&summary, &opts.out)?;
+    summary.figures = charts::draw(&summary, &opts.out)?;
     summary.timings.write_s = s.elapsed().as_secs_f64();
     summary.timings.total_s = start.elapsed().as_secs_f64();
     let text = markdown::render(&summary);

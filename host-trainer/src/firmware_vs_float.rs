@@ -1,56 +1,47 @@
-//! `fitl`: the firmware-in-the-loop gate a lab's CI runs on a policy image. The image runs as
-//! firmware on every robot of the Kilobot world, then its float checkpoint runs in the int8
-//! network's place on the same episodes, with the rest of the firmware unchanged
-//! (`sim_harness::kilobot::evaluate_acting`). The command fails (exit 1) when the firmware's
-//! return falls more than `--max-loss` percent below the float one's. Bad input (an unreadable
-//! image, a checkpoint that does not fit it) exits 2.
+//! Firmware against float, the gate a lab's CI runs on a policy image (`firmware-vs-float`):
+//! the image runs as firmware on every robot of the Kilobot world, then its float checkpoint
+//! runs in the int8 network's place on the same episodes, with the rest of the firmware
+//! unchanged (`sim_harness::kilobot::evaluate_acting`). [`measure`] says whether the firmware's
+//! return stays within `max_loss` percent of the float one's; bad input (an unreadable image, a
+//! checkpoint that does not fit it) is a [`BadInput`].
 
-use crate::eval_cmd::load_checkpoint_actor;
-use crate::export::figures::StepBar;
 use crate::export::kilobot_for;
-use crate::export::report::{paired, ratio, KilobotFigures};
-use crate::report::cross;
+use crate::export::measure::StepBar;
+use crate::export::outcome::{paired, ratio, KilobotFigures};
+use crate::runs_report::cross;
+use crate::train::checkpoint::load_checkpoint_actor;
 use crate::train::config::Task;
 use crate::BadInput;
-use clap::Args;
-use indicatif::{ProgressBar, ProgressStyle};
 use policy_format::PolicyView;
 use serde::Serialize;
 use sim_harness::kilobot::eval::check_image;
 use sim_harness::kilobot::{evaluate_acting, Acting, EvalError, KilobotConfig};
 use std::path::{Path, PathBuf};
 
-/// Arguments of `fitl`.
-#[derive(Debug, Clone, Args)]
-pub struct FitlArgs {
+/// What to compare.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FirmwareVsFloatRequest {
     /// The policy image (`.kpol`).
-    #[arg(long)]
     pub policy: PathBuf,
     /// Its float checkpoint (default: the source its `<stem>.manifest.json` names, else
     /// `<stem>.safetensors` beside the image).
-    #[arg(long)]
     pub checkpoint: Option<PathBuf>,
     /// Robots (default: the agents the manifest says it was exported for, else the
     /// checkpoint's).
-    #[arg(long)]
     pub agents: Option<usize>,
-    /// Kilobot-world episodes of each (about 2.5 % paired standard error at 100).
-    #[arg(long, default_value_t = 100)]
+    /// Kilobot-world episodes of each.
     pub episodes: usize,
     /// Episode `k` of both runs is built from stream `k` of this seed.
-    #[arg(long, default_value_t = 0)]
     pub seed: u64,
     /// Largest allowed loss of the firmware's return against the float one's, percent.
-    #[arg(long, default_value_t = 5.0)]
     pub max_loss: f64,
-    /// Print one JSON object on stdout (no progress bar).
-    #[arg(long)]
-    pub json: bool,
+    /// Report progress on stderr ([`crate::progress`]).
+    pub progress: bool,
 }
 
-/// What `fitl` measured.
+/// What the comparison measured.
 #[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct FitlReport {
+pub struct FirmwareVsFloatReport {
     /// The image.
     pub policy: PathBuf,
     /// The float checkpoint.
@@ -89,7 +80,7 @@ fn manifest(image: &Path) -> Option<serde_json::Value> {
 }
 
 /// `--checkpoint`, else the manifest's source if it exists, else `<stem>.safetensors`.
-fn checkpoint_for(args: &FitlArgs, manifest: Option<&serde_json::Value>) -> PathBuf {
+fn checkpoint_for(args: &FirmwareVsFloatRequest, manifest: Option<&serde_json::Value>) -> PathBuf {
     if let Some(c) = &args.checkpoint {
         return c.clone();
     }
@@ -102,7 +93,7 @@ fn checkpoint_for(args: &FitlArgs, manifest: Option<&serde_json::Value>) -> Path
 }
 
 /// Measures the image against its checkpoint (no printing).
-pub fn measure(args: &FitlArgs) -> anyhow::Result<FitlReport> {
+pub fn measure(args: &FirmwareVsFloatRequest) -> anyhow::Result<FirmwareVsFloatReport> {
     if args.episodes == 0 || args.agents == Some(0) {
         return Err(BadInput("episodes and agents must be at least 1".into()).into());
     }
@@ -136,14 +127,11 @@ pub fn measure(args: &FitlArgs) -> anyhow::Result<FitlReport> {
     let spec = cross::spec(&config, agents);
     let world = kilobot_for(KilobotConfig::default(), &spec)?;
     let mlp = actor.to_float_mlp();
-    let bar = if args.json {
-        ProgressBar::hidden()
-    } else {
-        let total = 2 * args.episodes as u64 * world.episode_steps as u64;
-        ProgressBar::new(total).with_style(ProgressStyle::with_template(
-            "fitl {bar:30} {pos}/{len} swarm steps [{elapsed_precise}, eta {eta}]",
-        )?)
-    };
+    let bar = crate::progress::bar(
+        2 * args.episodes as u64 * world.episode_steps as u64,
+        "firmware-vs-float {bar:30} {pos}/{len} swarm steps [{elapsed_precise}, eta {eta}]",
+        args.progress,
+    )?;
     let run = (agents, args.episodes, args.seed);
     let kilobot = |acting| {
         evaluate_acting(&bytes, acting, &world, kind, run, &mut StepBar(&bar)).map_err(
@@ -161,7 +149,7 @@ pub fn measure(args: &FitlArgs) -> anyhow::Result<FitlReport> {
     let (firmware_minus_float, paired_standard_error) = paired(&a, &b);
     let firmware_to_float = ratio(firmware.mean_return, float.mean_return);
     let floor = float.mean_return - args.max_loss / 100.0 * float.mean_return.abs();
-    Ok(FitlReport {
+    Ok(FirmwareVsFloatReport {
         policy: args.policy.clone(),
         checkpoint,
         checkpoint_is_source,
@@ -175,55 +163,4 @@ pub fn measure(args: &FitlArgs) -> anyhow::Result<FitlReport> {
         paired_standard_error,
         max_loss_percent: args.max_loss,
     })
-}
-
-/// Runs `fitl`: prints the figures, and fails when the firmware loses more than allowed.
-pub fn run(args: &FitlArgs) -> anyhow::Result<FitlReport> {
-    let r = measure(args)?;
-    let pct = |v: Option<f64>| v.map_or("—".into(), |v| format!("{:.1} %", 100.0 * v));
-    if args.json {
-        println!("{}", serde_json::to_string(&r)?);
-    } else {
-        if r.checkpoint_is_source == Some(false) {
-            eprintln!(
-                "note: {} is not the checkpoint the image's manifest names as its source",
-                r.checkpoint.display()
-            );
-        }
-        println!(
-            "{} on {} robots of the Kilobot world, {} episodes from seed {}:",
-            r.policy.display(),
-            r.agents,
-            r.firmware.episodes,
-            r.firmware.seed
-        );
-        println!(
-            "  firmware (int8)        {:.2} ± {:.2}",
-            r.firmware.mean_return, r.firmware.std_return
-        );
-        println!(
-            "  float in its place     {:.2} ± {:.2}  ({})",
-            r.float.mean_return,
-            r.float.std_return,
-            r.checkpoint.display()
-        );
-        println!(
-            "  firmware / float       {} (firmware − float {:+.2} ± {:.2} per episode, paired)",
-            pct(r.firmware_to_float),
-            r.firmware_minus_float,
-            r.paired_standard_error
-        );
-        println!(
-            "  {}  at most {} % below float",
-            if r.pass { "PASS" } else { "FAIL" },
-            r.max_loss_percent
-        );
-    }
-    anyhow::ensure!(
-        r.pass,
-        "the firmware scores {} of the float checkpoint, more than {} % below it",
-        pct(r.firmware_to_float),
-        r.max_loss_percent
-    );
-    Ok(r)
 }

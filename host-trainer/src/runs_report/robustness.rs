@@ -10,9 +10,9 @@
 //! Every condition runs the same episode seeds, so the rows differ by the factor alone.
 
 use super::cross::{self, LoadedPolicy};
-use crate::eval_cmd::load_checkpoint_actor;
-use crate::export::figures::{int8_episodes, StepBar};
+use crate::export::measure::{int8_episodes, StepBar};
 use crate::export::{self, ExportOptions};
+use crate::train::checkpoint::load_checkpoint_actor;
 use crate::train::config::{Task, TrainConfig};
 use crate::train::metrics::EvalSummary;
 use crate::BadInput;
@@ -35,7 +35,7 @@ pub struct Condition {
     pub config: KilobotConfig,
 }
 
-/// The conditions: the default (IR loss 5 %, distance σ 3 mm, motor noise low,
+/// The robustness conditions: the default (IR loss 5 %, distance σ 3 mm, motor noise low,
 /// walled box), then IR loss 0 / 10 / 25 / 50 %, distance σ 0 / 5 / 10 mm, motor noise high
 /// (the per-tick speed and heading noise and the per-robot speed and turn spreads doubled),
 /// and the torus arena, each from `base` (whose `episode_steps` is kept).

@@ -4,7 +4,7 @@
 
 use super::cross::PROGRESSION_AGENTS;
 use super::plot::{Chart, Dash, HeatMap, Line, Mark, PALETTE};
-use super::{Figure, GroupSummary, ReportSummary};
+use super::{Figure, GroupSummary, RunsReportSummary};
 use crate::train::config::{CriticInput, Observation, Preset, Task};
 use plotters::chart::SeriesLabelPosition;
 use plotters::style::RGBColor;
@@ -87,7 +87,7 @@ fn critic_slug(c: CriticInput) -> &'static str {
 /// Learning curves of one task, preset and guided critic: a line per agent count,
 /// no-communication dashed, random dotted (`None` when there are no such groups).
 fn learning_curves(
-    s: &ReportSummary,
+    s: &RunsReportSummary,
     task: Task,
     preset: Preset,
     critic: CriticInput,
@@ -146,7 +146,7 @@ fn learning_curves(
 
 /// Learning curves of the runs that start from another run's actor or evaluate on another
 /// swarm size, one line per group: their figures are not those of the per-agent charts.
-fn transfer_curves(s: &ReportSummary, task: Task, preset: Preset) -> Option<Chart> {
+fn transfer_curves(s: &RunsReportSummary, task: Task, preset: Preset) -> Option<Chart> {
     let gs: Vec<&GroupSummary> = s
         .groups
         .iter()
@@ -183,7 +183,7 @@ fn transfer_curves(s: &ReportSummary, task: Task, preset: Preset) -> Option<Char
 /// Guided vs non-guided (and guided with distances) for one task, agent count and preset
 /// (`None` unless a non-default critic was trained there).
 fn guided_vs_nonguided(
-    s: &ReportSummary,
+    s: &RunsReportSummary,
     task: Task,
     agents: usize,
     preset: Preset,
@@ -231,7 +231,7 @@ fn guided_vs_nonguided(
 }
 
 /// Draws every figure the summary has data for into `out`; returns them in report order.
-pub fn draw(s: &ReportSummary, out: &Path) -> anyhow::Result<Vec<Figure>> {
+pub fn draw(s: &RunsReportSummary, out: &Path) -> anyhow::Result<Vec<Figure>> {
     let mut figs = Vec::new();
     for task in [Task::Graph, Task::Localization] {
         for preset in [Preset::Firmware, Preset::Paper] {

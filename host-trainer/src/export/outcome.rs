@@ -1,6 +1,6 @@
 //! What an export reports: the image, the calibration, float-vs-int8 action errors, returns
-//! in both worlds and the goals, as JSON (`<stem>.report.json`, `export --json`) and
-//! as a table for people (`ExportReport::table`, in `table.rs`).
+//! in both worlds and the export's goals, as JSON (`<stem>.report.json`, `export --json`) and
+//! as a table for people (`ExportOutcome::table`, in `table.rs`).
 
 use super::inspect::ImageSummary;
 use super::{ExportFiles, ExportOptions};
@@ -153,7 +153,7 @@ impl KilobotFigures {
     }
 }
 
-/// One of the goals, checked.
+/// One of the export's goals, checked.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Goal {
     /// What is required.
@@ -232,7 +232,8 @@ pub struct ExportFigures {
     pub paper_world: PaperWorldFigures,
     /// The firmware in the Kilobot world (absent with `--kilobot-episodes 0`).
     pub kilobot_world: Option<KilobotFigures>,
-    /// The goals.
+    /// The export's goals: int8 against float in the paper world, firmware in the Kilobot
+    /// world against float in the paper world.
     pub goals: Vec<Goal>,
 }
 
@@ -294,7 +295,7 @@ impl ExportFigures {
 
 /// What `export` prints and writes to `<stem>.report.json`.
 #[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct ExportReport {
+pub struct ExportOutcome {
     /// The files written.
     pub files: ExportFiles,
     /// The image (what `inspect` prints).
@@ -303,7 +304,7 @@ pub struct ExportReport {
     pub figures: ExportFigures,
 }
 
-impl ExportReport {
+impl ExportOutcome {
     /// Whether every goal holds.
     pub fn goals_met(&self) -> bool {
         self.figures.goals.iter().all(|g| g.pass)

@@ -2,11 +2,11 @@
 //! saw, the same episodes on the int8 path, float-vs-int8 action errors, and the image as
 //! firmware in the Kilobot world.
 
-use super::report::{ActionError, ComponentError, KilobotFigures};
+use super::outcome::{ActionError, ComponentError, KilobotFigures};
 use crate::train::policy::ActorPolicy;
-use anyhow::Context;
+
 use firmware::inference::{forward, Scratch};
-use indicatif::{ProgressBar, ProgressStyle};
+use indicatif::ProgressBar;
 use policy_format::PolicyView;
 use sim_harness::kilobot::{evaluate_acting, Acting, KilobotConfig};
 use sim_harness::paper::{
@@ -31,13 +31,7 @@ impl Bars {
     }
 
     fn bar(&self, len: u64, template: &str) -> anyhow::Result<ProgressBar> {
-        let bar = if self.show {
-            ProgressBar::new(len)
-        } else {
-            ProgressBar::hidden()
-        };
-        bar.set_style(ProgressStyle::with_template(template).context("progress template")?);
-        Ok(bar)
+        crate::progress::bar(len, template, self.show)
     }
 
     /// A bar over the policy calls of `episodes` paper-world episodes.

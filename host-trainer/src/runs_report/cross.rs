@@ -6,8 +6,9 @@
 
 use super::discover::Group;
 use super::discover::GroupKey;
-use crate::eval_cmd::{load_checkpoint_actor, random_report};
+use crate::evaluate::random_report;
 use crate::nn::Mlp;
+use crate::train::checkpoint::load_checkpoint_actor;
 use crate::train::config::{Task, TrainConfig};
 use crate::train::metrics::EvalSummary;
 use crate::train::policy::{input_mask, ActorPolicy};

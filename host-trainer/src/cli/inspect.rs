@@ -2,7 +2,7 @@
 //! policy region) and summarises it. A refused file is one line, `error: FILE: reason`, and
 //! exit status 2 (a [`crate::BadInput`]).
 
-use crate::export::inspect::{inspect_file, table, ImageSummary};
+use crate::export::inspect::{inspect_file, table};
 use clap::Args;
 use std::path::PathBuf;
 
@@ -17,12 +17,12 @@ pub struct InspectArgs {
 }
 
 /// Runs `inspect` and prints the summary.
-pub fn run(args: &InspectArgs) -> anyhow::Result<ImageSummary> {
+pub fn run(args: &InspectArgs) -> anyhow::Result<()> {
     let summary = inspect_file(&args.file)?;
     if args.json {
         println!("{}", serde_json::to_string(&summary)?);
     } else {
         print!("{}", table(&args.file, &summary));
     }
-    Ok(summary)
+    Ok(())
 }

@@ -1,7 +1,7 @@
 //! `report`: the paper's evaluation of a folder of training runs as `OUT/REPORT.md` with PNG
-//! figures (the steps are in [`crate::report`]).
+//! charts (the steps are in [`crate::runs_report`]).
 
-use crate::report::{self, ReportOptions, ReportSummary};
+use crate::runs_report::{self, RunsReportOptions};
 use clap::Args;
 use std::path::PathBuf;
 
@@ -15,10 +15,10 @@ pub struct ReportArgs {
     #[arg(long)]
     pub out: PathBuf,
     /// Noise-free episodes per cross-evaluation cell and per 8-agent progression (0: skip).
-    #[arg(long, default_value_t = report::DEFAULT_CROSS_EPISODES)]
+    #[arg(long, default_value_t = runs_report::DEFAULT_CROSS_EPISODES)]
     pub cross_episodes: usize,
     /// Kilobot-world episodes per robustness condition (0: skip the robustness tables).
-    #[arg(long, default_value_t = report::DEFAULT_ROBUSTNESS_EPISODES)]
+    #[arg(long, default_value_t = runs_report::DEFAULT_ROBUSTNESS_EPISODES)]
     pub robustness_episodes: usize,
     /// Folder of `.kpol` policy images for the robustness tables [default: `policies/` when
     /// it has any; otherwise each group's best checkpoint is exported into `OUT/policies/`].
@@ -34,8 +34,8 @@ pub struct ReportArgs {
 
 impl ReportArgs {
     /// The library options these arguments ask for.
-    pub fn options(&self) -> ReportOptions {
-        ReportOptions {
+    pub fn options(&self) -> RunsReportOptions {
+        RunsReportOptions {
             runs: self.runs.clone(),
             out: self.out.clone(),
             cross_episodes: self.cross_episodes,
@@ -48,8 +48,8 @@ impl ReportArgs {
 }
 
 /// Runs `report` and prints where it went (or the summary as JSON).
-pub fn run(args: &ReportArgs) -> anyhow::Result<ReportSummary> {
-    let summary = report::report(&args.options())?;
+pub fn run(args: &ReportArgs) -> anyhow::Result<()> {
+    let summary = runs_report::write_runs_report(&args.options())?;
     if args.json {
         println!("{}", serde_json::to_string(&summary)?);
     } else {
@@ -63,5 +63,5 @@ pub fn run(args: &ReportArgs) -> anyhow::Result<ReportSummary> {
             summary.timings.total_s
         );
     }
-    Ok(summary)
+    Ok(())
 }

@@ -4,9 +4,9 @@
 //! at t = 350 under the 6-agent one (Fig. 3); the other rows are its qualitative findings about
 //! Figs. 5, 6, 8 and 9, each with our corresponding figures.
 
-use super::figures::PAPER_PROGRESSION;
+use super::charts::PAPER_PROGRESSION;
 use super::markdown::pm;
-use super::{GroupSummary, ReportSummary};
+use super::{GroupSummary, RunsReportSummary};
 use crate::train::config::{CriticInput, Observation, Task};
 use serde::Serialize;
 
@@ -23,12 +23,12 @@ pub struct PaperRow {
     pub source: String,
 }
 
-fn group<'a>(s: &'a ReportSummary, name: &str) -> Option<&'a GroupSummary> {
+fn group<'a>(s: &'a RunsReportSummary, name: &str) -> Option<&'a GroupSummary> {
     s.groups.iter().find(|g| g.name == name)
 }
 
 /// The paper's stated numbers and findings with our corresponding figures.
-pub fn paper_rows(s: &ReportSummary) -> Vec<PaperRow> {
+pub fn paper_rows(s: &RunsReportSummary) -> Vec<PaperRow> {
     let mut rows = Vec::new();
     for (trained, t, edges) in PAPER_PROGRESSION {
         let ours = s

@@ -76,7 +76,7 @@ pub struct GroupKey {
     pub critic_input: CriticInput,
     /// Full or no-communication observations.
     pub observation: Observation,
-    /// The training world (a run in the Kilobot model is another experiment, and its
+    /// The training world (a run in the robot model is another experiment, and its
     /// evaluations are in that world).
     pub world: TrainWorld,
     /// Started from another run's actor (`init_actor_only`: a curriculum over swarm sizes).

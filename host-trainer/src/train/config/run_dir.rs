@@ -1,0 +1,40 @@
+//! Where a run goes by default: a folder name that tells the runs of a sweep apart.
+
+use super::schema::{CriticInput, Observation, Preset, TrainConfig, TrainWorld};
+
+impl TrainConfig {
+    /// The default run directory name: `runs/<task>-<agents>-<preset>[-<variant>]-seed<seed>`
+    /// (variants: the critic, `-nocomm`, `-robot-model`, `-curriculum` for an `init_actor_only` run,
+    /// `-eval<N>` for evaluations on N agents).
+    pub fn default_run_dir(&self) -> std::path::PathBuf {
+        let mut name = format!(
+            "{}-{}-{}",
+            self.task.name(),
+            self.agents,
+            match self.preset {
+                Preset::Firmware => "firmware",
+                Preset::Paper => "paper",
+            }
+        );
+        // The preset's own critic gets no suffix.
+        match (self.critic_input, self.preset) {
+            (CriticInput::Histories, _) => name.push_str("-nonguided"),
+            (CriticInput::StateAndDistances, Preset::Paper) => name.push_str("-distances"),
+            (CriticInput::State, Preset::Firmware) => name.push_str("-poses"),
+            _ => {}
+        }
+        if self.observation == Observation::NoCommunication {
+            name.push_str("-nocomm");
+        }
+        if self.world == TrainWorld::RobotModel {
+            name.push_str("-robot-model");
+        }
+        if self.init_actor_only {
+            name.push_str("-curriculum");
+        }
+        if self.evaluation_agents() != self.agents {
+            name.push_str(&format!("-eval{}", self.evaluation_agents()));
+        }
+        std::path::Path::new("runs").join(format!("{name}-seed{}", self.seed))
+    }
+}
