@@ -4,12 +4,8 @@
 use super::bounds::{ActionBounds, ACTION_DIM};
 use super::critic_input::critic_state_dim;
 use crate::nn::MlpSpec;
+use crate::train::config::{ACTOR_OUTPUT_INIT, CRITIC_OUTPUT_INIT};
 use crate::train::{CriticInput, TrainConfig};
-
-/// Bound of the uniform initialisation of the actor's output layer (the DDPG paper's).
-pub const ACTOR_OUTPUT_INIT: f32 = 3e-3;
-/// Bound of the uniform initialisation of the critic's output layer (the DDPG paper's).
-pub const CRITIC_OUTPUT_INIT: f32 = 3e-4;
 
 /// Every hyperparameter of the update, in one place.
 #[derive(Debug, Clone, PartialEq)]

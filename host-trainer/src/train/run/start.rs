@@ -145,6 +145,6 @@ impl Run {
 
 /// The uniformly random policy's headline figure on the run's evaluation episodes.
 fn random_baseline(cfg: &TrainConfig, spec: WorldSpec) -> anyhow::Result<f64> {
-    let report = crate::eval_cmd::random_report(spec, cfg.eval_episodes, cfg.eval_seed)?;
+    let report = crate::evaluate::random_report(spec, cfg.eval_episodes, cfg.eval_seed)?;
     Ok(EvalSummary::from_report(cfg.task, &report).headline())
 }
