@@ -5,7 +5,8 @@
 //! distance histogram ([`histogram`]), the frame the network sees ([`frame`]), the history
 //! ring ([`history`]), int8 inference over a
 //! policy image ([`inference`]), the action-to-motor schedule ([`motion`]) and the
-//! [`Controller`] that ties them together behind a small hardware trait ([`hal::Hal`]).
+//! [`Controller`] that ties them together behind a small hardware trait ([`hal::Hal`]; [`Robot`]
+//! wires the two).
 //!
 //! The histogram and history here are the only implementation in the project: the trainer and
 //! the simulation harness call them, so the numbers a network learns on are the numbers the
@@ -26,8 +27,10 @@ pub mod mailbox;
 pub mod message;
 pub mod motion;
 pub mod neighbours;
+pub mod robot;
 
 pub use controller::{Controller, ControllerConfig, Fault, Status};
-pub use hal::{Hal, Led, MotorCommand, Robot};
+pub use hal::{Hal, Led, MotorCommand};
 pub use inference::{ActionQ, Actor, Int8Network, WeightStore};
 pub use policy_format;
+pub use robot::Robot;

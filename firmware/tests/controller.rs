@@ -1,8 +1,9 @@
 //! The controller's defined outcomes: bad images stop the robot with an LED code, good ones
 //! drive it, corrupted messages are ignored.
 
-use firmware::hal::{Hal, Led, Robot};
+use firmware::hal::{Hal, Led};
 use firmware::message::{KiloMessage, Payload, FLAG_SEES_TARGET, FLAG_TARGET_BEACON};
+use firmware::Robot;
 use firmware::{Controller, ControllerConfig, Fault, Status};
 use policy_format::quant::{dequantize_input, quantize, random_mlp, Calibration};
 use policy_format::{ActionSpec, FormatError, ObservationSpec, TaskKind};

@@ -175,7 +175,7 @@ pub fn dot_reference(w_addr: u16, x: &[i8]) -> i32 {
     let mut acc = 0i32;
     let mut w = w_addr;
     for &v in x {
-        let wi = crate::progmem::read_byte(w) as i8;
+        let wi = crate::flash::read_byte(w) as i8;
         acc = acc.wrapping_add(wi as i32 * v as i32);
         w = w.wrapping_add(1);
     }

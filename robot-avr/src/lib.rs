@@ -10,6 +10,7 @@
 
 pub mod cycles;
 pub mod dot;
+pub mod flash;
 #[cfg(feature = "kilobot-hal")]
 pub mod kilobot;
 pub mod progmem;

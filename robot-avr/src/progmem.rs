@@ -2,6 +2,7 @@
 //! start-up, so anything large (the policy image) is placed in `.progmem.data` and read with
 //! `lpm`, never through a Rust reference.
 
+pub use crate::flash::read_byte;
 use core::arch::asm;
 
 /// Bytes in flash. Deliberately opaque: its contents are only reachable through
@@ -34,18 +35,6 @@ impl<const N: usize> Flash<N> {
 pub struct Progmem {
     addr: u16,
     len: u16,
-}
-
-/// One byte of flash at byte address `addr`.
-#[inline(always)]
-pub fn read_byte(addr: u16) -> u8 {
-    let b: u8;
-    // SAFETY: `lpm` reads flash, which is always mapped and never changes at run time.
-    unsafe {
-        asm!("lpm {b}, Z", b = out(reg) b, in("Z") addr,
-             options(pure, nomem, nostack, preserves_flags));
-    }
-    b
 }
 
 impl Progmem {
@@ -113,7 +102,7 @@ impl Progmem {
         let mut z = self.addr(offset);
         for o in out.iter_mut() {
             let b: u8;
-            // SAFETY: as in `read_byte`; `Z+` advances the address.
+            // SAFETY: as in `flash::read_byte`; `Z+` advances the address.
             unsafe {
                 asm!("lpm {b}, Z+", b = out(reg) b, inout("Z") z,
                      options(pure, nomem, nostack, preserves_flags));
