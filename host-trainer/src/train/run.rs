@@ -52,7 +52,7 @@ pub struct TrainOutcome {
     /// The trained actor as the exporter's float reference network.
     pub actor: FloatMlp,
     /// The checkpoint of the best evaluation (`best.safetensors`; load its actor with
-    /// [`crate::evaluate::load_checkpoint_actor`]).
+    /// [`crate::train::checkpoint::load_checkpoint_actor`]).
     pub best_checkpoint: PathBuf,
     /// That evaluation.
     pub best_eval: EvalRecord,
