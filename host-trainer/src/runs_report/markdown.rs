@@ -191,9 +191,8 @@ pub fn render(s: &RunsReportSummary) -> String {
     }
     let _ = writeln!(
         o,
-        "## The paper's numbers next to ours\n\nThe paper values are what its text states (the \
-         copy in `shared/paper` is the LaTeX source; its figure images are not included, so \
-         nothing else could be read off the figures). Ours use the firmware-sized actor unless \
+        "## The paper's numbers next to ours\n\nThe paper values are the ones its text states \
+         (nothing is read off its figures). Ours use the firmware-sized actor unless \
          the group says `paper`.\n"
     );
     let rows: Vec<Vec<String>> = s

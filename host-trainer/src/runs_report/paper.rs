@@ -1,6 +1,5 @@
-//! The paper's stated numbers and findings next to ours. The copy of the paper in
-//! `shared/paper` is its LaTeX source without the figure images, so the numbers are the ones its
-//! text states: 8 agents reach 6 edges at t = 150 under the 3-agent graph policy and about 20
+//! The paper's stated numbers and findings next to ours. Only numbers its text states are used
+//! (nothing is read off its figures): 8 agents reach 6 edges at t = 150 under the 3-agent graph policy and about 20
 //! at t = 350 under the 6-agent one (Fig. 3); the other rows are its qualitative findings about
 //! Figs. 5, 6, 8 and 9, each with our corresponding figures.
 
