@@ -37,11 +37,12 @@ const TINY: &str = "episodes = 4\nenvs = 2\nhorizon = 10\nactor_hidden = [8]\n\
     critic_hidden = [16]\nbatch = 8\nreplay_capacity = 200\nwarmup_transitions = 10\n\
     eval_every = 2\neval_episodes = 3\nrobot_finetune_episodes = 2\n";
 
-fn tiny_run(dir: &Path) -> serde_json::Value {
+/// `train` on the tiny config with 3 agents into `dir/run`, with `extra` flags.
+fn train_tiny(dir: &Path, extra: &[&str]) -> Output {
     let cfg = dir.join("tiny.toml");
     std::fs::write(&cfg, TINY).unwrap();
     let out = dir.join("run");
-    json(&run(&[
+    let mut args = vec![
         "train",
         "--config",
         cfg.to_str().unwrap(),
@@ -49,8 +50,13 @@ fn tiny_run(dir: &Path) -> serde_json::Value {
         "3",
         "--out",
         out.to_str().unwrap(),
-        "--json",
-    ]))
+    ];
+    args.extend_from_slice(extra);
+    run(&args)
+}
+
+fn tiny_run(dir: &Path) -> serde_json::Value {
+    json(&train_tiny(dir, &["--json"]))
 }
 
 /// With stderr not a terminal (here a pipe, as in a CI log), progress bars are hidden, so
@@ -58,19 +64,8 @@ fn tiny_run(dir: &Path) -> serde_json::Value {
 #[test]
 fn long_commands_speak_in_plain_lines_off_a_terminal() {
     let dir = tempfile::tempdir().unwrap();
-    let cfg = dir.path().join("tiny.toml");
-    std::fs::write(&cfg, TINY).unwrap();
     let out = dir.path().join("run");
-    let train = run(&[
-        "train",
-        "--config",
-        cfg.to_str().unwrap(),
-        "--agents",
-        "3",
-        "--out",
-        out.to_str().unwrap(),
-        "--no-export",
-    ]);
+    let train = train_tiny(dir.path(), &["--no-export"]);
     let err = String::from_utf8_lossy(&train.stderr);
     assert!(train.status.success(), "{err}");
     let evaluations: Vec<&str> = err

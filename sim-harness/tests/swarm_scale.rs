@@ -6,6 +6,7 @@ use policy_format::TaskKind;
 use sim_harness::kilobot::arena::{Arena, Body};
 use sim_harness::kilobot::layout::{inside, random_layout};
 use sim_harness::kilobot::layout_csv::parse_layout_csv;
+use sim_harness::kilobot::motion::Pose;
 use sim_harness::kilobot::neighbors::Neighbors;
 use sim_harness::kilobot::{
     hex_layout, side_for_density, Boundary, Channel, ChannelConfig, CollisionConfig, KilobotConfig,
@@ -193,20 +194,24 @@ fn zero_threads_are_refused() {
     assert!(world.set_threads(0).is_err());
 }
 
+/// A layout's robots as free bodies, for the arena's overlap check.
+fn free_bodies(robots: &[Pose]) -> Vec<Body> {
+    robots
+        .iter()
+        .map(|p| Body {
+            pos: p.pos,
+            fixed: false,
+        })
+        .collect()
+}
+
 #[test]
 fn random_layouts_at_paper_density_do_not_overlap() {
     let config = KilobotConfig::default();
     let n = 3000;
     let a = arena(Boundary::Walls, side_for_density(n, PAPER_DENSITY));
     let layout = random_layout(&a, TaskKind::Graph, n, &config, 4).unwrap();
-    let bodies: Vec<Body> = layout
-        .robots
-        .iter()
-        .map(|p| Body {
-            pos: p.pos,
-            fixed: false,
-        })
-        .collect();
+    let bodies = free_bodies(&layout.robots);
     assert!(a.max_overlap(&bodies, BODY_DIAMETER_MM) <= 0.0);
     assert!(layout.robots.iter().all(|p| inside(&a, p.pos)));
 }
@@ -216,14 +221,7 @@ fn hexagonal_blocks_are_packed_centred_and_refused_when_they_do_not_fit() {
     let a = arena(Boundary::Walls, 2000.0);
     let layout = hex_layout(&a, TaskKind::Graph, 1024, 36.0, 1).unwrap();
     assert_eq!(layout.robots.len(), 1024);
-    let bodies: Vec<Body> = layout
-        .robots
-        .iter()
-        .map(|p| Body {
-            pos: p.pos,
-            fixed: false,
-        })
-        .collect();
+    let bodies = free_bodies(&layout.robots);
     // No overlap; neighbours in a row, and across rows, sit one spacing apart.
     assert_eq!(a.max_overlap(&bodies, BODY_DIAMETER_MM), 0.0);
     let (p0, p1) = (layout.robots[0].pos, layout.robots[1].pos);
