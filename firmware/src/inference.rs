@@ -35,6 +35,16 @@ pub trait WeightStore: ImageStore {
             acc.wrapping_add(self.dot_i8(offset + a.len(), b))
         }
     }
+
+    /// Two weight rows, `stride` apart, over the same two-piece input:
+    /// `[dot2_i8(offset, a, b), dot2_i8(offset + stride, a, b)]`. The robot overrides it with
+    /// a kernel that loads each input once for both rows.
+    fn dot2_i8_two_rows(&self, offset: usize, stride: usize, a: &[i8], b: &[i8]) -> [i32; 2] {
+        [
+            self.dot2_i8(offset, a, b),
+            self.dot2_i8(offset + stride, a, b),
+        ]
+    }
 }
 
 impl WeightStore for &[u8] {
@@ -53,6 +63,9 @@ impl<S: WeightStore + ?Sized> WeightStore for &S {
     }
     fn dot2_i8(&self, offset: usize, a: &[i8], b: &[i8]) -> i32 {
         (**self).dot2_i8(offset, a, b)
+    }
+    fn dot2_i8_two_rows(&self, offset: usize, stride: usize, a: &[i8], b: &[i8]) -> [i32; 2] {
+        (**self).dot2_i8_two_rows(offset, stride, a, b)
     }
 }
 
@@ -171,6 +184,8 @@ struct Channels {
     multiplier: usize,
     shift: usize,
     acc_zp: i32,
+    /// The ELU table's offset, for ELU layers.
+    elu: Option<usize>,
 }
 
 /// A little-endian i32 from the store (one out-of-line copy for both per-channel words).
@@ -188,28 +203,38 @@ impl Channels {
         let inputs = layer.desc.inputs as usize;
         let bias = layer.weights + outputs * inputs;
         let multiplier = bias + 4 * outputs;
+        let shift = multiplier + 4 * outputs;
         Channels {
             row: layer.weights,
             inputs,
             bias,
             multiplier,
-            shift: multiplier + 4 * outputs,
+            shift,
             acc_zp: layer.desc.acc_zp as i32,
+            // The ELU table follows the shifts.
+            elu: (layer.desc.activation == Activation::Elu).then_some(shift + outputs),
         }
     }
 
-    /// The next output channel: inner product, bias, requantization, accumulator zero point.
-    fn next<S: WeightStore>(&mut self, store: &S, input: (&[i8], &[i8])) -> i32 {
-        let acc = store
-            .dot2_i8(self.row, input.0, input.1)
-            .wrapping_add(read_i32(store, self.bias));
+    /// The next output channel from its inner product `dot`: bias, requantization,
+    /// accumulator zero point, clamped to int8, then through the ELU table for ELU layers.
+    /// Out of line: one copy for the paired rows and the odd one.
+    #[inline(never)]
+    fn next<S: WeightStore>(&mut self, store: &S, dot: i32) -> i8 {
+        let acc = dot.wrapping_add(read_i32(store, self.bias));
         let multiplier = read_i32(store, self.multiplier);
         let shift = store.byte(self.shift) as i8;
         self.row += self.inputs;
         self.bias += 4;
         self.multiplier += 4;
         self.shift += 1;
-        requantize(acc, multiplier, shift).saturating_add(self.acc_zp)
+        let q = requantize(acc, multiplier, shift)
+            .saturating_add(self.acc_zp)
+            .clamp(-128, 127) as i8;
+        match self.elu {
+            Some(lut) => store.byte(lut + (q as u8 ^ 0x80) as usize) as i8,
+            None => q,
+        }
     }
 }
 
@@ -219,16 +244,22 @@ impl Channels {
 #[inline(never)]
 fn run_layer<S: WeightStore>(store: &S, layer: &LayerRef<'_>, x: (&[i8], &[i8]), out: &mut [i8]) {
     let mut channels = Channels::new(layer);
-    // The ELU table follows the shifts.
-    let lut = channels.shift + layer.desc.outputs as usize;
-    let elu = layer.desc.activation == Activation::Elu;
-    for slot in out.iter_mut().take(layer.desc.outputs as usize) {
-        let q = channels.next(store, x).clamp(-128, 127) as i8;
-        *slot = if elu {
-            store.byte(lut + (q as u8 ^ 0x80) as usize) as i8
-        } else {
-            q
-        };
+    let outputs = (layer.desc.outputs as usize).min(out.len());
+    let mut pairs = out
+        .get_mut(..outputs)
+        .unwrap_or(&mut [])
+        .chunks_exact_mut(2);
+    // Rows two at a time (each input read once for both), the odd last row alone.
+    for pair in &mut pairs {
+        let [d0, d1] = store.dot2_i8_two_rows(channels.row, channels.inputs, x.0, x.1);
+        if let [o0, o1] = pair {
+            *o0 = channels.next(store, d0);
+            *o1 = channels.next(store, d1);
+        }
+    }
+    for slot in pairs.into_remainder() {
+        let dot = store.dot2_i8(channels.row, x.0, x.1);
+        *slot = channels.next(store, dot);
     }
 }
 
