@@ -36,6 +36,11 @@ pub trait WeightStore: ImageStore {
         }
     }
 
+    /// True when [`dot2_i8_two_rows`](Self::dot2_i8_two_rows) is faster than two
+    /// [`dot2_i8`](Self::dot2_i8) calls (a kernel that loads each input once for both rows):
+    /// `run_layer` then takes rows in pairs. Off by default, where pairs would only cost code.
+    const PAIRED_ROWS: bool = false;
+
     /// Two weight rows, `stride` apart, over the same two-piece input:
     /// `[dot2_i8(offset, a, b), dot2_i8(offset + stride, a, b)]`. The robot overrides it with
     /// a kernel that loads each input once for both rows.
@@ -58,6 +63,7 @@ impl WeightStore for &[u8] {
 }
 
 impl<S: WeightStore + ?Sized> WeightStore for &S {
+    const PAIRED_ROWS: bool = S::PAIRED_ROWS;
     fn dot_i8(&self, offset: usize, x: &[i8]) -> i32 {
         (**self).dot_i8(offset, x)
     }
@@ -218,8 +224,6 @@ impl Channels {
 
     /// The next output channel from its inner product `dot`: bias, requantization,
     /// accumulator zero point, clamped to int8, then through the ELU table for ELU layers.
-    /// Out of line: one copy for the paired rows and the odd one.
-    #[inline(never)]
     fn next<S: WeightStore>(&mut self, store: &S, dot: i32) -> i8 {
         let acc = dot.wrapping_add(read_i32(store, self.bias));
         let multiplier = read_i32(store, self.multiplier);
@@ -244,21 +248,22 @@ impl Channels {
 #[inline(never)]
 fn run_layer<S: WeightStore>(store: &S, layer: &LayerRef<'_>, x: (&[i8], &[i8]), out: &mut [i8]) {
     let mut channels = Channels::new(layer);
-    let outputs = (layer.desc.outputs as usize).min(out.len());
-    let mut pairs = out
-        .get_mut(..outputs)
-        .unwrap_or(&mut [])
-        .chunks_exact_mut(2);
-    // Rows two at a time (each input read once for both), the odd last row alone.
-    for pair in &mut pairs {
-        let [d0, d1] = store.dot2_i8_two_rows(channels.row, channels.inputs, x.0, x.1);
-        if let [o0, o1] = pair {
-            *o0 = channels.next(store, d0);
-            *o1 = channels.next(store, d1);
-        }
-    }
-    for slot in pairs.into_remainder() {
-        let dot = store.dot2_i8(channels.row, x.0, x.1);
+    let outputs = layer.desc.outputs as usize;
+    // With a pair kernel, rows two at a time (each input read once for both), the odd last
+    // row alone; one call site of `Channels::next`, so it stays inline.
+    let mut second = 0i32;
+    for (o, slot) in out.iter_mut().take(outputs).enumerate() {
+        let dot = if !S::PAIRED_ROWS {
+            store.dot2_i8(channels.row, x.0, x.1)
+        } else if o % 2 == 1 {
+            second
+        } else if o + 1 < outputs {
+            let [first, next] = store.dot2_i8_two_rows(channels.row, channels.inputs, x.0, x.1);
+            second = next;
+            first
+        } else {
+            store.dot2_i8(channels.row, x.0, x.1)
+        };
         *slot = channels.next(store, dot);
     }
 }

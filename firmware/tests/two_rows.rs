@@ -1,6 +1,6 @@
 //! `run_layer` takes rows two at a time through `WeightStore::dot2_i8_two_rows` (the odd
-//! last row alone): the result is bit for bit a row-by-row reference on odd and even widths,
-//! every row is computed exactly once, and an override of the pair call is what runs.
+//! last row alone) for a store with `PAIRED_ROWS`, one at a time otherwise: both give bit for
+//! bit a row-by-row reference on odd and even widths, and every row is computed exactly once.
 
 use firmware::inference::{forward, requantize, ActionQ, Scratch, WeightStore};
 use policy_format::quant::builtin_image;
@@ -27,6 +27,7 @@ impl ImageStore for Recording<'_> {
 }
 
 impl WeightStore for Recording<'_> {
+    const PAIRED_ROWS: bool = true;
     fn dot_i8(&self, offset: usize, x: &[i8]) -> i32 {
         self.bytes.dot_i8(offset, x)
     }
@@ -106,8 +107,14 @@ fn pairs_and_the_odd_row_match_a_row_by_row_reference() {
         let mut scratch = Scratch::<64>::default();
         for split in [0, 23, 101, x.len()] {
             let (a, b) = x.split_at(split);
-            let got = forward(&view, (a, b), &mut scratch);
-            assert_eq!(got, row_by_row(&plain, &x), "{hidden:?} split at {split}");
+            let want = row_by_row(&plain, &x);
+            let paired = forward(&view, (a, b), &mut scratch);
+            assert_eq!(paired, want, "{hidden:?} split at {split}, in pairs");
+            let single = forward(&plain, (a, b), &mut scratch);
+            assert_eq!(
+                single, want,
+                "{hidden:?} split at {split}, one row at a time"
+            );
         }
         // Every row once per pass: pairs start at even rows, stride one row; singles are
         // the odd last rows.
