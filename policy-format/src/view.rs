@@ -121,12 +121,25 @@ impl<S: ImageStore> PolicyView<S> {
     /// it is never moved (on a 16-bit MCU every by-value move of the ~80-byte view is a copy
     /// through a small stack). On success `slot` holds the view; on an error it is `None`.
     pub fn parse_into(store: S, slot: &mut Option<Self>) -> Result<&mut Self, FormatError> {
+        // Zeros until `check` decodes the metadata (never seen otherwise: a failed check
+        // empties the slot); zeros cost the robot one clear instead of a store per field.
         let view = slot.insert(PolicyView {
             store,
             meta: ImageMeta {
                 task: crate::TaskKind::Graph,
-                obs: crate::ObservationSpec::paper(crate::TaskKind::Graph),
-                action: crate::ActionSpec::PAPER,
+                obs: crate::ObservationSpec {
+                    bins: 0,
+                    history: 0,
+                    task_features: 0,
+                    action_features: 0,
+                    comm_radius_q8: 0,
+                    sigma_q8: 0,
+                    comm_radius_mm: 0,
+                },
+                action: crate::ActionSpec {
+                    r_max_q8: 0,
+                    phi_max_mrad: 0,
+                },
                 layers: heapless::Vec::new(),
             },
             layer_starts: [0; MAX_LAYERS],
