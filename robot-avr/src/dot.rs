@@ -19,7 +19,7 @@
 use core::arch::asm;
 
 /// Inputs per kernel call: 63 blocks of 8, so `|sum| <= 504 * 16384 < 2^23`.
-const CHUNK: usize = 504;
+pub const CHUNK: usize = 504;
 
 /// `sum_j w[j] * x[j]` for `w` at flash byte address `w_addr`, `x.len()` elements.
 #[inline(always)]

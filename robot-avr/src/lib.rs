@@ -1,5 +1,6 @@
 //! Everything target-specific for the Kilobot (ATmega328P): registers, UART, the cycle
-//! counter, stack painting, flash-resident storage and the hand-written int8 kernel.
+//! counter, stack painting, flash-resident storage and the hand-written int8 kernels (one row
+//! at a time, and two rows at once with the `two-row-dot` feature).
 //!
 //! This crate is the HAL boundary: the robot logic lives in `firmware` and the image format in
 //! `policy-format`, and this crate must not re-implement either. It must not panic (the
@@ -16,6 +17,7 @@ pub mod kilobot;
 pub mod progmem;
 pub mod reg;
 pub mod stack;
+pub mod two_row_dot;
 pub mod uart;
 
 use firmware::{Controller, ControllerConfig, Hal, MotorCommand, WeightStore};

@@ -135,6 +135,10 @@ impl policy_format::ImageStore for Progmem {
     }
 }
 
+/// The kilolib library's store: one row per kernel call, the one-row kernel ([`crate::dot`]),
+/// pairs of rows by the portable default (two calls), as the flash budget beside kilolib
+/// asks (the pair kernel costs 700 B more there).
+#[cfg(not(feature = "two-row-dot"))]
 impl firmware::WeightStore for Progmem {
     fn dot_i8(&self, offset: usize, x: &[i8]) -> i32 {
         self.dot2_i8(offset, x, &[])
@@ -154,6 +158,7 @@ impl firmware::WeightStore for Progmem {
     }
 }
 
+#[cfg(not(feature = "two-row-dot"))]
 impl Progmem {
     /// Weights past the end read as zero, as the portable default does: only the part
     /// inside the range contributes. Never reached with a validated image (its layers lie
@@ -168,4 +173,126 @@ impl Progmem {
         crate::dot::dot_reference(w, a)
             .wrapping_add(crate::dot::dot_reference(w.wrapping_add(a.len() as u16), b))
     }
+}
+
+/// The robot firmware's store: rows two at a time through the pair kernel
+/// ([`crate::two_row_dot`]), a single row as the pair kernel over that row twice.
+#[cfg(feature = "two-row-dot")]
+impl firmware::WeightStore for Progmem {
+    const PAIRED_ROWS: bool = true;
+
+    fn dot_i8(&self, offset: usize, x: &[i8]) -> i32 {
+        self.dot2_i8(offset, x, &[])
+    }
+
+    /// One row: the pair call over that row twice (one out-of-line copy serves both).
+    #[inline(always)]
+    fn dot2_i8(&self, offset: usize, a: &[i8], b: &[i8]) -> i32 {
+        let [first, _] = self.dot2_i8_two_rows(offset, 0, a, b);
+        first
+    }
+
+    #[inline(always)]
+    fn dot2_i8_two_rows(&self, offset: usize, stride: usize, a: &[i8], b: &[i8]) -> [i32; 2] {
+        // usize is 16 bits on the AVR, so the casts are exact.
+        let both = two_rows_in(
+            self.addr,
+            self.len,
+            offset as u16,
+            stride as u16,
+            a.as_ptr() as u16,
+            a.len() as u16,
+            b.as_ptr() as u16,
+            b.len() as u16,
+        );
+        [(both >> 32) as i32, both as i32]
+    }
+}
+
+/// The rows at `offset` and `offset + stride` of the store `addr..addr + len` over the pieces
+/// `a` and `b` (SRAM addresses and lengths), first row in the high half: the kernel when the
+/// input fits one call and both rows lie inside the store, else [`clipped_rows`]. One
+/// out-of-line copy with its range checks; `extern "C"` returns the `u64` in registers.
+#[cfg(feature = "two-row-dot")]
+#[allow(clippy::too_many_arguments)]
+#[inline(never)]
+extern "C" fn two_rows_in(
+    addr: u16,
+    len: u16,
+    offset: u16,
+    stride: u16,
+    a: u16,
+    a_len: u16,
+    b: u16,
+    b_len: u16,
+) -> u64 {
+    // Each piece is a slice of at most 2 KB (the SRAM), so the sum does not wrap.
+    let n = a_len + b_len;
+    let fits = n as usize <= crate::dot::CHUNK;
+    let inside = match len.checked_sub(offset).and_then(|rest| rest.checked_sub(n)) {
+        Some(rest) => rest >= stride,
+        None => false,
+    };
+    if fits && inside {
+        // SAFETY: `dot2_i8_two_rows` passes two slices' addresses and lengths.
+        unsafe {
+            crate::two_row_dot::two_rows(addr.wrapping_add(offset), stride, a, a_len, b, b_len)
+        }
+    } else {
+        clipped_rows(addr, len, offset, stride, a, a_len, b, b_len)
+    }
+}
+
+/// Both rows by [`clipped_row`], out of line (with `two_rows_in`'s arguments) so the fast
+/// path keeps no stack frame.
+#[cfg(feature = "two-row-dot")]
+#[allow(clippy::too_many_arguments)]
+#[cold]
+#[inline(never)]
+extern "C" fn clipped_rows(
+    addr: u16,
+    len: u16,
+    offset: u16,
+    stride: u16,
+    a: u16,
+    a_len: u16,
+    b: u16,
+    b_len: u16,
+) -> u64 {
+    let first = clipped_row(addr, len, offset, a, a_len, b, b_len) as u32;
+    let second = clipped_row(addr, len, offset.saturating_add(stride), a, a_len, b, b_len);
+    (first as u64) << 32 | second as u32 as u64
+}
+
+/// One row by the plain loop, weights past the end of the store read as zero (as the
+/// portable default does); inputs of any length. Never reached with a validated image the
+/// robot accepts (its layers lie inside it, its inputs fit one kernel call): small, slow and
+/// exact.
+#[cfg(feature = "two-row-dot")]
+#[allow(clippy::too_many_arguments)]
+#[cold]
+#[inline(never)]
+extern "C" fn clipped_row(
+    addr: u16,
+    len: u16,
+    offset: u16,
+    a: u16,
+    a_len: u16,
+    b: u16,
+    b_len: u16,
+) -> i32 {
+    let inside = len.saturating_sub(offset);
+    let a_len = a_len.min(inside);
+    let b_len = b_len.min(inside - a_len);
+    // SAFETY: `two_rows_in`'s caller passes two slices' addresses and lengths; these are
+    // their first `a_len` and `b_len` elements.
+    let (a, b) = unsafe {
+        (
+            core::slice::from_raw_parts(a as *const i8, a_len as usize),
+            core::slice::from_raw_parts(b as *const i8, b_len as usize),
+        )
+    };
+    let w = addr.wrapping_add(offset);
+    crate::dot::dot_reference(w, a)
+        .wrapping_add(crate::dot::dot_reference(w.wrapping_add(a_len), b))
 }

@@ -150,15 +150,27 @@ pub(crate) fn build(dir: &Path) -> Result<(), Failure> {
             version.trim()
         )));
     }
-    let status = robot_cargo(dir)
-        .args(["build", "--release", "--workspace"])
-        .status()
-        .map_err(|e| other(format!("cannot run cargo in {}: {e}", dir.display())))?;
-    if status.success() {
-        Ok(())
-    } else {
-        Err(other("robot-avr build failed (see cargo's output above)"))
+    // Two builds: one `--workspace` build would unify robot-avr's features, giving the
+    // kilolib library the firmware's `two-row-dot` kernel its flash budget cannot spare.
+    for args in [
+        &[
+            "build",
+            "--release",
+            "--workspace",
+            "--exclude",
+            "kilopolicy",
+        ][..],
+        &["build", "--release", "-p", "kilopolicy"][..],
+    ] {
+        let status = robot_cargo(dir)
+            .args(args)
+            .status()
+            .map_err(|e| other(format!("cannot run cargo in {}: {e}", dir.display())))?;
+        if !status.success() {
+            return Err(other("robot-avr build failed (see cargo's output above)"));
+        }
     }
+    Ok(())
 }
 
 /// Runs an ELF in simavr until it halts (or the timeout) and returns its UART output.

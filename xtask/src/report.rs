@@ -24,9 +24,10 @@
 //! - `cycles_per_mac` ≤ 12.
 //!
 //! `cycles_per_mac` is the cycles spent inside the dot products of one control step (each
-//! `WeightStore::dot2_i8` call timed with Timer1, the timer's own cost taken out) divided by
-//! that step's MACs: the kernel, its per-row call and range checks included; requantization,
-//! activation and the rest of the step excluded (they are in `step_cycles`).
+//! `WeightStore::dot2_i8_two_rows` and `dot2_i8` call timed with Timer1, the timer's own cost
+//! taken out) divided by that step's MACs: the kernel, its per-call overhead and range checks
+//! included; requantization, activation and the rest of the step excluded (they are in
+//! `step_cycles`).
 
 use crate::artifacts::avr_build;
 use crate::kilolib::{
@@ -228,15 +229,20 @@ pub fn avr_report(json: bool) -> Result<bool, Failure> {
     }
     let ok = broken.is_empty();
 
-    // `kernel n=N cycles=C` lines: cycles of one dot product of N inputs, call included.
-    let kernel_cycles: Map<String, Value> = kernel_text
-        .lines()
-        .filter(|l| l.trim_start().starts_with("kernel "))
-        .filter_map(|l| {
-            let f = fields(l);
-            Some((f.get("n")?.clone(), json!(number(&f, "cycles")?)))
-        })
-        .collect();
+    // `kernel n=N cycles=C` lines: cycles of one dot product of N inputs, call included;
+    // `two_rows n=N cycles=C`: two rows over the same N inputs in one call.
+    let cycles_by_len = |prefix: &str| -> Map<String, Value> {
+        kernel_text
+            .lines()
+            .filter(|l| l.trim_start().starts_with(prefix))
+            .filter_map(|l| {
+                let f = fields(l);
+                Some((f.get("n")?.clone(), json!(number(&f, "cycles")?)))
+            })
+            .collect()
+    };
+    let kernel_cycles = cycles_by_len("kernel ");
+    let two_row_cycles = cycles_by_len("two_rows ");
     let report = json!({
         "code_bytes": code,
         "policy_region_addr": CODE_BUDGET,
@@ -270,6 +276,7 @@ pub fn avr_report(json: bool) -> Result<bool, Failure> {
         "dot_selftest": selftest,
         "kilopolicy_abi_test": abi_test,
         "kernel_cycles_by_len": kernel_cycles,
+        "two_row_kernel_cycles_by_len": two_row_cycles,
         "elf": robot.display().to_string(),
         "kilolib_example_elf": example.elf.display().to_string(),
         "bench_elf": bench.display().to_string(),

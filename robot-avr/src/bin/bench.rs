@@ -44,6 +44,8 @@ impl ImageStore for Timed {
 }
 
 impl WeightStore for Timed {
+    const PAIRED_ROWS: bool = Progmem::PAIRED_ROWS;
+
     fn dot_i8(&self, offset: usize, x: &[i8]) -> i32 {
         self.dot2_i8(offset, x, &[])
     }
@@ -56,6 +58,23 @@ impl WeightStore for Timed {
             }
             let t0 = cycles::now();
             let r = self.0.dot2_i8(offset, a, b);
+            let t1 = cycles::now();
+            let p = addr_of_mut!(DOT_CYCLES);
+            p.write(p.read() + t1.wrapping_sub(t0));
+            let c = addr_of_mut!(DOT_CALLS);
+            c.write(c.read() + 1);
+            r
+        }
+    }
+
+    fn dot2_i8_two_rows(&self, offset: usize, stride: usize, a: &[i8], b: &[i8]) -> [i32; 2] {
+        // SAFETY: as in `dot2_i8`.
+        unsafe {
+            if !addr_of!(TIMING).read_volatile() {
+                return self.0.dot2_i8_two_rows(offset, stride, a, b);
+            }
+            let t0 = cycles::now();
+            let r = self.0.dot2_i8_two_rows(offset, stride, a, b);
             let t1 = cycles::now();
             let p = addr_of_mut!(DOT_CYCLES);
             p.write(p.read() + t1.wrapping_sub(t0));

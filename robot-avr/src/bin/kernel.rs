@@ -1,12 +1,14 @@
 //! The simavr check of the int8 kernel: `dot_selftest=PASS|FAIL` against a plain loop on random
 //! vectors (lengths 0..=512, random flash offsets, all-extreme and random inputs; each whole
-//! and split in two pieces at a random point), then
-//! `kernel n=... cycles=...` for single dot products of a few lengths.
+//! and split in two pieces at a random point; the one-row kernel, and the pair kernel on two
+//! rows at random distances, the same row twice included), then `kernel n=... cycles=...` for
+//! one row and `two_rows n=... cycles=...` for a pair of rows, each one call over a few
+//! lengths.
 #![no_std]
 #![no_main]
 #![feature(abi_avr_interrupt)]
 
-use robot_avr::{cycles, dot, reg, stack, uart};
+use robot_avr::{cycles, dot, reg, stack, two_row_dot, uart};
 
 robot_avr::cycle_counter_vector!();
 
@@ -23,9 +25,14 @@ fn selftest() {
         seed ^= seed << 5;
         seed
     };
-    let (cases, mut fails) = (300u32, 0u32);
+    let (cases, mut fails) = (400u32, 0u32);
     for case in 0..cases {
-        let n = (next() % (x.len() as u32 + 1)) as usize;
+        // Every length near the kernel's limit and the block edges comes up, besides random.
+        let n = match case % 8 {
+            0 => 504 - (case / 8) as usize % 9,
+            1 => (case / 8) as usize % 24,
+            _ => (next() % (x.len() as u32 + 1)) as usize,
+        };
         let off = (next() as usize) % (store.len() - n);
         for v in x.iter_mut() {
             *v = match case % 4 {
@@ -36,13 +43,26 @@ fn selftest() {
         }
         let xs = x.get(..n).unwrap_or(&[]);
         let want = dot::dot_reference(store.addr(off), xs);
+        // Whole, and in two pieces (as the history ring hands it over).
+        let split = (next() as usize) % (n + 1);
+        let (a, b) = xs.split_at_checked(split).unwrap_or((xs, &[]));
         if dot::dot_progmem(store.addr(off), xs) != want {
             fails += 1;
         }
-        // The same input in two pieces (as the history ring hands it over).
-        let split = (next() as usize) % (n + 1);
-        let (a, b) = xs.split_at_checked(split).unwrap_or((xs, &[]));
         if dot::dot2_progmem(store.addr(off), a, b) != want {
+            fails += 1;
+        }
+        // Two rows `stride` apart (0: the same row twice), the second anywhere after.
+        let stride = match case % 5 {
+            0 => 0,
+            1 => n,
+            _ => (next() as usize & 0x1FFF).min(store.len() - n - off),
+        };
+        let second = dot::dot_reference(store.addr(off + stride), xs);
+        if n <= dot::CHUNK
+            && two_row_dot::dot2_two_rows_fitting(store.addr(off), stride as u16, a, b)
+                != [want, second]
+        {
             fails += 1;
         }
     }
@@ -61,6 +81,18 @@ fn selftest() {
         core::hint::black_box(dot::dot_progmem(store.addr(0), core::hint::black_box(xs)));
         let t1 = cycles::now();
         uart::str("kernel ");
+        uart::field("n", n as u32);
+        uart::field("cycles", t1.wrapping_sub(t0).wrapping_sub(o));
+        uart::newline();
+        let t0 = cycles::now();
+        core::hint::black_box(two_row_dot::dot2_two_rows_fitting(
+            store.addr(0),
+            n as u16,
+            core::hint::black_box(xs),
+            &[],
+        ));
+        let t1 = cycles::now();
+        uart::str("two_rows ");
         uart::field("n", n as u32);
         uart::field("cycles", t1.wrapping_sub(t0).wrapping_sub(o));
         uart::newline();

@@ -1,0 +1,258 @@
+//! Two weight rows over one input at once (the robot firmware's kernel; see [`crate::dot`]
+//! for the one-row kernel the kilolib library keeps): each input byte is loaded once
+//! (`ld x, X+`) for both rows, so a pair of MACs costs 20 cycles where one row at a time
+//! takes 22.
+//!
+//! `lpm` reads flash only through Z, so Z has to move between the rows. Doing that per input
+//! would cost more than the shared load saves; instead, a block reads 8 weights of one row
+//! ahead into r16..r23, moves Z to the other row (two `movw`), and then streams that row
+//! while using the weights read ahead:
+//!
+//! ```text
+//! lpm  w, Z+      3   streamed row's weight
+//! ld   x, X+      2   input, shared by both rows
+//! muls w, x       2   r1:r0 = w * x, C = bit 15 (the product's sign)
+//! sbc  a2, zero   1   a2 -= sign: the 0xFF.. of the sign extension, added up front
+//! add  a0, r0     1
+//! adc  a1, r1     1
+//! adc  a2, zero   1   24-bit accumulator += low 16 bits
+//! muls h, x       2   the row read ahead: the same 4-cycle accumulate into its own sum
+//! ```
+//! 16 MACs take 24 (the `lpm`s ahead) + 8 × 17 + 4 (`movw`, there and back) + 3 (loop) = 167
+//! cycles, 10.4 per MAC. (A second block with the rows' roles swapped would save the two
+//! `movw` back, 0.14 cycles per MAC measured, for 218 B more flash.) Fewer than 8 inputs
+//! left, a pair of MACs at a time (Z moved there and back for each). One call takes the input
+//! in two pieces (the history ring's oldest-first halves), each of any length up to
+//! [`crate::dot::CHUNK`] together (the 24-bit sums' limit).
+//!
+//! One row alone (the odd last row of a layer) is the pair kernel over that row twice: it
+//! costs a pair's cycles, once per layer at most, and saves the one-row kernel's flash.
+
+use core::arch::asm;
+
+/// `[Σ w1·(a ++ b), Σ w2·(a ++ b)]` for the rows at flash byte addresses `w_addr` and
+/// `w_addr + stride`, in one kernel call: callers check that `a` and `b` together are at most
+/// [`crate::dot::CHUNK`] long (otherwise the 24-bit sums may wrap, though nothing is read
+/// outside `a`, `b` and flash).
+pub fn dot2_two_rows_fitting(w_addr: u16, stride: u16, a: &[i8], b: &[i8]) -> [i32; 2] {
+    let (a_len, b_len) = (a.len() as u16, b.len() as u16);
+    // SAFETY: two slices' addresses and lengths.
+    let both = unsafe {
+        two_rows(
+            w_addr,
+            stride,
+            a.as_ptr() as u16,
+            a_len,
+            b.as_ptr() as u16,
+            b_len,
+        )
+    };
+    [(both >> 32) as i32, both as i32]
+}
+
+/// The 24-bit accumulate of r1:r0 (C = its sign, from `muls`) into `lo`, `mid`, `hi`;
+/// r8 holds zero.
+macro_rules! accumulate {
+    ($lo:literal, $mid:literal, $hi:literal) => {
+        concat!(
+            "sbc ", $hi, ", r8\n", "add ", $lo, ", r0\n", "adc ", $mid, ", r1\n", "adc ", $hi,
+            ", r8\n",
+        )
+    };
+}
+
+/// Accumulator of the first row (r4:r3:r2) and of the second (r5:r7:r6).
+macro_rules! acc_first {
+    () => {
+        accumulate!("r2", "r3", "r4")
+    };
+}
+macro_rules! acc_second {
+    () => {
+        accumulate!("r6", "r7", "r5")
+    };
+}
+
+/// One input of a block: the streamed row's weight from Z into r24, the input into r25,
+/// both products; `$ahead` holds the other row's weight for this input.
+macro_rules! unit {
+    ($ahead:literal, $streamed_acc:ident, $ahead_acc:ident) => {
+        concat!(
+            "lpm r24, Z+\n",
+            "ld r25, X+\n",
+            "muls r24, r25\n",
+            $streamed_acc!(),
+            "muls ",
+            $ahead,
+            ", r25\n",
+            $ahead_acc!(),
+        )
+    };
+}
+
+/// Eight weights from Z into r16..r23.
+macro_rules! read_ahead {
+    () => {
+        concat!(
+            "lpm r16, Z+\n",
+            "lpm r17, Z+\n",
+            "lpm r18, Z+\n",
+            "lpm r19, Z+\n",
+            "lpm r20, Z+\n",
+            "lpm r21, Z+\n",
+            "lpm r22, Z+\n",
+            "lpm r23, Z+\n",
+        )
+    };
+}
+
+/// Eight inputs: the second row read ahead, the first streamed (Z on the second row at the
+/// start, on the first at the end; r11:r10 holds the first row's place on entry, r13:r12
+/// the second's on exit: the caller moves Z back).
+macro_rules! block_second_ahead {
+    () => {
+        concat!(
+            read_ahead!(),
+            "movw r12, r30\n",
+            "movw r30, r10\n",
+            unit!("r16", acc_first, acc_second),
+            unit!("r17", acc_first, acc_second),
+            unit!("r18", acc_first, acc_second),
+            unit!("r19", acc_first, acc_second),
+            unit!("r20", acc_first, acc_second),
+            unit!("r21", acc_first, acc_second),
+            unit!("r22", acc_first, acc_second),
+            unit!("r23", acc_first, acc_second),
+        )
+    };
+}
+
+/// The kernel itself, inline, for a caller that wraps it in its own out-of-line function
+/// (the flash store does, with its range checks): both sums in one `u64` (first row in the
+/// high half). `a` and `b` are the pieces' SRAM addresses, `a_len` and `b_len` their
+/// lengths; together at most [`crate::dot::CHUNK`], and both rows lie in flash.
+///
+/// # Safety
+/// `a..a + a_len` and `b..b + b_len` must be readable SRAM (two slices).
+#[inline(always)]
+pub unsafe fn two_rows(w_addr: u16, stride: u16, a: u16, a_len: u16, b: u16, b_len: u16) -> u64 {
+    let (first_lo, first_hi, second_lo, second_hi): (u16, u16, u16, u16);
+    // Registers: accumulators r4:r3:r2 (first row) and r5:r7:r6 (second), zero r8, blocks of 8
+    // left r9, the rows' places r11:r10 (first) and r13:r12 (second) while Z is on the other,
+    // inputs left after the blocks r14, read-ahead weights r16..r23, streamed weight r24,
+    // input r25, X = input, Z = weights. The second piece's pointer and length wait on the
+    // stack during the first (only when it is not empty); T says there is no further piece.
+    // MULS needs its operands in r16..r31.
+    //
+    // SAFETY: `a` and `b` are two slices with their lengths (this function's contract), so the
+    // kernel reads only their bytes of SRAM, and as many flash bytes from each row; r0 is scratch
+    // and r1 is cleared again before the block ends, as LLVM requires; the four bytes pushed
+    // are popped again.
+    unsafe {
+        asm!(
+            "clr r2",
+            "clr r3",
+            "movw r4, r2",
+            "movw r6, r2",
+            "mov r8, r2",
+            // Z on the second row, the first row's place in r11:r10.
+            "movw r10, r30",
+            "add r30, r20",
+            "adc r31, r21",
+            "set",
+            "mov r9, r16",
+            "or r9, r17",
+            "breq 1f",
+            "clt",
+            "push r22",
+            "push r23",
+            "push r16",
+            "push r17",
+            // A piece of r25:r24 inputs from X: blocks of 8 into r9, the rest into r14.
+            "1:",
+            "mov r9, r24",
+            "andi r24, 7",
+            "mov r14, r24",
+            "mov r24, r9",
+            "lsr r25",
+            "ror r24",
+            "lsr r25",
+            "ror r24",
+            "lsr r25",
+            "ror r24",
+            "mov r9, r24",
+            "tst r9",
+            "brne 2f",
+            "rjmp 4f",
+            "2:",
+            block_second_ahead!(),
+            // Z back on the second row, the first's place in r11:r10.
+            "movw r10, r30",
+            "movw r30, r12",
+            "dec r9",
+            "breq 4f",
+            "rjmp 2b",
+            // The rest, a pair at a time: Z on the second row, the first's place in r11:r10.
+            "4:",
+            "tst r14",
+            "breq 6f",
+            "5:",
+            "lpm r16, Z+",
+            "movw r12, r30",
+            "movw r30, r10",
+            "lpm r24, Z+",
+            "movw r10, r30",
+            "movw r30, r12",
+            "ld r25, X+",
+            "muls r24, r25",
+            acc_first!(),
+            "muls r16, r25",
+            acc_second!(),
+            "dec r14",
+            "brne 5b",
+            "6:",
+            "brts 7f",
+            "set",
+            "pop r25",
+            "pop r24",
+            "pop r27",
+            "pop r26",
+            "rjmp 1b",
+            "7:",
+            "clr r1",
+            // Both sums sign-extended to 32 bits.
+            "movw r22, r2",
+            "mov r24, r4",
+            "mov r25, r4",
+            "lsl r25",
+            "sbc r25, r25",
+            "movw r18, r6",
+            "mov r20, r5",
+            "mov r21, r5",
+            "lsl r21",
+            "sbc r21, r21",
+            inout("Z") w_addr => _,
+            inout("X") a => _,
+            inout("r21r20") stride => second_hi,
+            inout("r23r22") b => first_lo,
+            inout("r25r24") a_len => first_hi,
+            inout("r17r16") b_len => _,
+            out("r19r18") second_lo,
+            out("r2") _,
+            out("r3") _,
+            out("r4") _,
+            out("r5") _,
+            out("r6") _,
+            out("r7") _,
+            out("r8") _,
+            out("r9") _,
+            out("r10") _,
+            out("r11") _,
+            out("r12") _,
+            out("r13") _,
+            out("r14") _,
+            options(readonly),
+        );
+    }
+    (first_hi as u64) << 48 | (first_lo as u64) << 32 | (second_hi as u64) << 16 | second_lo as u64
+}
