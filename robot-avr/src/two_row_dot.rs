@@ -18,12 +18,12 @@
 //! adc  a2, zero   1   24-bit accumulator += low 16 bits
 //! muls h, x       2   the row read ahead: the same 4-cycle accumulate into its own sum
 //! ```
-//! 16 MACs take 24 (the `lpm`s ahead) + 8 × 17 + 4 (`movw`, there and back) + 3 (loop) = 167
-//! cycles, 10.4 per MAC. (A second block with the rows' roles swapped would save the two
-//! `movw` back, 0.14 cycles per MAC measured, for 218 B more flash.) Fewer than 8 inputs
-//! left, a pair of MACs at a time (Z moved there and back for each). One call takes the input
-//! in two pieces (the history ring's oldest-first halves), each of any length up to
-//! [`crate::dot::CHUNK`] together (the 24-bit sums' limit).
+//! 16 MACs take 24 (the `lpm`s ahead) + 8 × 17 + 2 (`movw`) = 162 cycles; the next block
+//! swaps the rows' roles, so Z never has to be moved back (a single block type moving Z back
+//! would save 218 B of flash for 0.14 cycles per MAC more, measured). Fewer than 8 inputs
+//! left, runs of 4, 2 and 1 the same way (Z moved there and back once per run). One call
+//! takes the input in two pieces (the history ring's oldest-first halves) of any lengths up
+//! to [`crate::dot::CHUNK`] together (the 24-bit sums' limit).
 //!
 //! One row alone (the odd last row of a layer) is the pair kernel over that row twice: it
 //! costs a pair's cycles, once per layer at most, and saves the one-row kernel's flash.
@@ -108,7 +108,7 @@ macro_rules! read_ahead {
 
 /// Eight inputs: the second row read ahead, the first streamed (Z on the second row at the
 /// start, on the first at the end; r11:r10 holds the first row's place on entry, r13:r12
-/// the second's on exit: the caller moves Z back).
+/// the second's on exit).
 macro_rules! block_second_ahead {
     () => {
         concat!(
@@ -123,6 +123,26 @@ macro_rules! block_second_ahead {
             unit!("r21", acc_first, acc_second),
             unit!("r22", acc_first, acc_second),
             unit!("r23", acc_first, acc_second),
+        )
+    };
+}
+
+/// The same with the roles swapped (Z on the first row at the start, on the second at the
+/// end; r13:r12 holds the second row's place on entry, r11:r10 the first's on exit).
+macro_rules! block_first_ahead {
+    () => {
+        concat!(
+            read_ahead!(),
+            "movw r10, r30\n",
+            "movw r30, r12\n",
+            unit!("r16", acc_second, acc_first),
+            unit!("r17", acc_second, acc_first),
+            unit!("r18", acc_second, acc_first),
+            unit!("r19", acc_second, acc_first),
+            unit!("r20", acc_second, acc_first),
+            unit!("r21", acc_second, acc_first),
+            unit!("r22", acc_second, acc_first),
+            unit!("r23", acc_second, acc_first),
         )
     };
 }
@@ -186,30 +206,54 @@ pub unsafe fn two_rows(w_addr: u16, stride: u16, a: u16, a_len: u16, b: u16, b_l
             "rjmp 4f",
             "2:",
             block_second_ahead!(),
-            // Z back on the second row, the first's place in r11:r10.
+            "dec r9",
+            "brne 3f",
+            // Back to Z on the second row for the rest.
             "movw r10, r30",
             "movw r30, r12",
+            "rjmp 4f",
+            "3:",
+            block_first_ahead!(),
             "dec r9",
             "breq 4f",
             "rjmp 2b",
-            // The rest, a pair at a time: Z on the second row, the first's place in r11:r10.
+            // The rest (r14 < 8 inputs) as runs of 4, 2 and 1 picked by its bits, each with
+            // the second row read ahead: Z on the second row, the first's place in r11:r10.
             "4:",
-            "tst r14",
-            "breq 6f",
-            "5:",
+            "sbrs r14, 2",
+            "rjmp 8f",
+            "lpm r16, Z+",
+            "lpm r17, Z+",
+            "lpm r18, Z+",
+            "lpm r19, Z+",
+            "movw r12, r30",
+            "movw r30, r10",
+            unit!("r16", acc_first, acc_second),
+            unit!("r17", acc_first, acc_second),
+            unit!("r18", acc_first, acc_second),
+            unit!("r19", acc_first, acc_second),
+            "movw r10, r30",
+            "movw r30, r12",
+            "8:",
+            "sbrs r14, 1",
+            "rjmp 9f",
+            "lpm r16, Z+",
+            "lpm r17, Z+",
+            "movw r12, r30",
+            "movw r30, r10",
+            unit!("r16", acc_first, acc_second),
+            unit!("r17", acc_first, acc_second),
+            "movw r10, r30",
+            "movw r30, r12",
+            "9:",
+            "sbrs r14, 0",
+            "rjmp 6f",
             "lpm r16, Z+",
             "movw r12, r30",
             "movw r30, r10",
-            "lpm r24, Z+",
+            unit!("r16", acc_first, acc_second),
             "movw r10, r30",
             "movw r30, r12",
-            "ld r25, X+",
-            "muls r24, r25",
-            acc_first!(),
-            "muls r16, r25",
-            acc_second!(),
-            "dec r14",
-            "brne 5b",
             "6:",
             "brts 7f",
             "set",
