@@ -16,7 +16,9 @@
 //! - the C example (built by its `build.sh` against the stand-in, so kilolib's footprint is
 //!   in the figure) fits below the bootloader at 0x7000 with every shipped policy, and leaves
 //!   at least 2 KB there (`KILOLIB_ROOM_BUDGET`) with every shipped graph-task policy (the
-//!   default firmware size); its policy-region variant ends below the region at 0x4800;
+//!   default firmware size); the room left with each shipped policy is printed (for the
+//!   larger localization image, 2 KB is a goal); its policy-region variant ends below the
+//!   region at 0x4800;
 //! - `ram_static_bytes + stack_peak_bytes` ≤ 1024;
 //! - no symbol containing "panic" in any ELF;
 //! - the kernel self-test passed and the bench reported its figures;
@@ -167,6 +169,13 @@ pub fn avr_report(json: bool) -> Result<bool, Failure> {
     }
     for (p, flash, graph) in &shipped {
         let room = BOOTLOADER_ADDR.saturating_sub(*flash);
+        eprintln!(
+            "kilolib example with policies/{}.kpol ({} B image): {flash} B text+data, {room} B \
+             free below {BOOTLOADER_ADDR:#x} ({}: {KILOLIB_ROOM_BUDGET} B)",
+            p.name,
+            p.bytes,
+            if *graph { "budget" } else { "goal" }
+        );
         if *flash > BOOTLOADER_ADDR {
             broken.push(format!(
                 "kilolib example with policies/{}.kpol is {flash} B, past the bootloader at \
