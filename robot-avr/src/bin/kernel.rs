@@ -1,13 +1,15 @@
 //! The simavr check of the int8 kernel: `dot_selftest=PASS|FAIL` against a plain loop on random
 //! vectors (lengths 0..=512, random flash offsets, all-extreme and random inputs; each whole
 //! and split in two pieces at a random point; the one-row kernel, and the pair kernel on two
-//! rows at random distances, the same row twice included), then `kernel n=... cycles=...` for
+//! rows at random distances, the same row twice included; the flash store's pair and one-row
+//! calls, rows reaching past its end included), then `kernel n=... cycles=...` for
 //! one row and `two_rows n=... cycles=...` for a pair of rows, each one call over a few
 //! lengths.
 #![no_std]
 #![no_main]
 #![feature(abi_avr_interrupt)]
 
+use firmware::WeightStore;
 use robot_avr::{cycles, dot, reg, stack, two_row_dot, uart};
 
 robot_avr::cycle_counter_vector!();
@@ -62,6 +64,26 @@ fn selftest() {
         if n <= dot::CHUNK
             && two_row_dot::dot2_two_rows_fitting(store.addr(off), stride as u16, a, b)
                 != [want, second]
+        {
+            fails += 1;
+        }
+        // The flash store's pair and single-row calls, rows reaching past its end included
+        // (those weights read as zero; inputs past the kernel's limit take the plain loop).
+        let tail = store.len() - (next() as usize % 600);
+        let (row_off, row_stride) = match case % 3 {
+            0 => (off, stride),
+            _ => (tail, next() as usize % 700),
+        };
+        let clipped = |at: usize| -> i32 {
+            let mut acc = 0i32;
+            for (j, &v) in xs.iter().enumerate() {
+                acc = acc.wrapping_add(store.get(at + j) as i8 as i32 * v as i32);
+            }
+            acc
+        };
+        let want_pair = [clipped(row_off), clipped(row_off + row_stride)];
+        if store.dot2_i8_two_rows(row_off, row_stride, a, b) != want_pair
+            || store.dot2_i8(row_off, a, b) != want_pair[0]
         {
             fails += 1;
         }
