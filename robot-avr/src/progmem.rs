@@ -161,8 +161,10 @@ impl firmware::WeightStore for Progmem {
 #[cfg(not(feature = "two-row-dot"))]
 impl Progmem {
     /// Weights past the end read as zero, as the portable default does: only the part
-    /// inside the range contributes. Never reached with a validated image (its layers lie
-    /// inside it), so this is the plain loop: small, slow and exact.
+    /// inside the range contributes. A validated image's layers lie inside the range, so
+    /// this runs only for a piece longer than one kernel call takes (255: a localization
+    /// history of 260 handed over in one piece, one control step in ten) and is the plain
+    /// loop: small, slow and exact.
     #[cold]
     #[inline(never)]
     fn dot2_clipped(&self, offset: usize, a: &[i8], b: &[i8]) -> i32 {
