@@ -35,6 +35,21 @@ pub trait WeightStore: ImageStore {
             acc.wrapping_add(self.dot_i8(offset + a.len(), b))
         }
     }
+
+    /// True when [`dot2_i8_two_rows`](Self::dot2_i8_two_rows) is faster than two
+    /// [`dot2_i8`](Self::dot2_i8) calls (a kernel that loads each input once for both rows):
+    /// `run_layer` then takes rows in pairs. Off by default, where pairs would only cost code.
+    const PAIRED_ROWS: bool = false;
+
+    /// Two weight rows, `stride` apart, over the same two-piece input:
+    /// `[dot2_i8(offset, a, b), dot2_i8(offset + stride, a, b)]`. The robot overrides it with
+    /// a kernel that loads each input once for both rows.
+    fn dot2_i8_two_rows(&self, offset: usize, stride: usize, a: &[i8], b: &[i8]) -> [i32; 2] {
+        [
+            self.dot2_i8(offset, a, b),
+            self.dot2_i8(offset + stride, a, b),
+        ]
+    }
 }
 
 impl WeightStore for &[u8] {
@@ -48,11 +63,15 @@ impl WeightStore for &[u8] {
 }
 
 impl<S: WeightStore + ?Sized> WeightStore for &S {
+    const PAIRED_ROWS: bool = S::PAIRED_ROWS;
     fn dot_i8(&self, offset: usize, x: &[i8]) -> i32 {
         (**self).dot_i8(offset, x)
     }
     fn dot2_i8(&self, offset: usize, a: &[i8], b: &[i8]) -> i32 {
         (**self).dot2_i8(offset, a, b)
+    }
+    fn dot2_i8_two_rows(&self, offset: usize, stride: usize, a: &[i8], b: &[i8]) -> [i32; 2] {
+        (**self).dot2_i8_two_rows(offset, stride, a, b)
     }
 }
 
@@ -171,6 +190,8 @@ struct Channels {
     multiplier: usize,
     shift: usize,
     acc_zp: i32,
+    /// The ELU table's offset, for ELU layers.
+    elu: Option<usize>,
 }
 
 /// A little-endian i32 from the store (one out-of-line copy for both per-channel words).
@@ -188,28 +209,36 @@ impl Channels {
         let inputs = layer.desc.inputs as usize;
         let bias = layer.weights + outputs * inputs;
         let multiplier = bias + 4 * outputs;
+        let shift = multiplier + 4 * outputs;
         Channels {
             row: layer.weights,
             inputs,
             bias,
             multiplier,
-            shift: multiplier + 4 * outputs,
+            shift,
             acc_zp: layer.desc.acc_zp as i32,
+            // The ELU table follows the shifts.
+            elu: (layer.desc.activation == Activation::Elu).then_some(shift + outputs),
         }
     }
 
-    /// The next output channel: inner product, bias, requantization, accumulator zero point.
-    fn next<S: WeightStore>(&mut self, store: &S, input: (&[i8], &[i8])) -> i32 {
-        let acc = store
-            .dot2_i8(self.row, input.0, input.1)
-            .wrapping_add(read_i32(store, self.bias));
+    /// The next output channel from its inner product `dot`: bias, requantization,
+    /// accumulator zero point, clamped to int8, then through the ELU table for ELU layers.
+    fn next<S: WeightStore>(&mut self, store: &S, dot: i32) -> i8 {
+        let acc = dot.wrapping_add(read_i32(store, self.bias));
         let multiplier = read_i32(store, self.multiplier);
         let shift = store.byte(self.shift) as i8;
         self.row += self.inputs;
         self.bias += 4;
         self.multiplier += 4;
         self.shift += 1;
-        requantize(acc, multiplier, shift).saturating_add(self.acc_zp)
+        let q = requantize(acc, multiplier, shift)
+            .saturating_add(self.acc_zp)
+            .clamp(-128, 127) as i8;
+        match self.elu {
+            Some(lut) => store.byte(lut + (q as u8 ^ 0x80) as usize) as i8,
+            None => q,
+        }
     }
 }
 
@@ -219,16 +248,23 @@ impl Channels {
 #[inline(never)]
 fn run_layer<S: WeightStore>(store: &S, layer: &LayerRef<'_>, x: (&[i8], &[i8]), out: &mut [i8]) {
     let mut channels = Channels::new(layer);
-    // The ELU table follows the shifts.
-    let lut = channels.shift + layer.desc.outputs as usize;
-    let elu = layer.desc.activation == Activation::Elu;
-    for slot in out.iter_mut().take(layer.desc.outputs as usize) {
-        let q = channels.next(store, x).clamp(-128, 127) as i8;
-        *slot = if elu {
-            store.byte(lut + (q as u8 ^ 0x80) as usize) as i8
+    let outputs = layer.desc.outputs as usize;
+    // With a pair kernel, rows two at a time (each input read once for both), the odd last
+    // row alone; one call site of `Channels::next`, so it stays inline.
+    let mut second = 0i32;
+    for (o, slot) in out.iter_mut().take(outputs).enumerate() {
+        let dot = if !S::PAIRED_ROWS {
+            store.dot2_i8(channels.row, x.0, x.1)
+        } else if o % 2 == 1 {
+            second
+        } else if o + 1 < outputs {
+            let [first, next] = store.dot2_i8_two_rows(channels.row, channels.inputs, x.0, x.1);
+            second = next;
+            first
         } else {
-            q
+            store.dot2_i8(channels.row, x.0, x.1)
         };
+        *slot = channels.next(store, dot);
     }
 }
 

@@ -16,7 +16,9 @@
 //! - the C example (built by its `build.sh` against the stand-in, so kilolib's footprint is
 //!   in the figure) fits below the bootloader at 0x7000 with every shipped policy, and leaves
 //!   at least 2 KB there (`KILOLIB_ROOM_BUDGET`) with every shipped graph-task policy (the
-//!   default firmware size); its policy-region variant ends below the region at 0x4800;
+//!   default firmware size); the room left with each shipped policy is printed (for the
+//!   larger localization image, 2 KB is a goal); its policy-region variant ends below the
+//!   region at 0x4800;
 //! - `ram_static_bytes + stack_peak_bytes` ≤ 1024;
 //! - no symbol containing "panic" in any ELF;
 //! - the kernel self-test passed and the bench reported its figures;
@@ -24,9 +26,10 @@
 //! - `cycles_per_mac` ≤ 12.
 //!
 //! `cycles_per_mac` is the cycles spent inside the dot products of one control step (each
-//! `WeightStore::dot2_i8` call timed with Timer1, the timer's own cost taken out) divided by
-//! that step's MACs: the kernel, its per-row call and range checks included; requantization,
-//! activation and the rest of the step excluded (they are in `step_cycles`).
+//! `WeightStore::dot2_i8_two_rows` and `dot2_i8` call timed with Timer1, the timer's own cost
+//! taken out) divided by that step's MACs: the kernel, its per-call overhead and range checks
+//! included; requantization, activation and the rest of the step excluded (they are in
+//! `step_cycles`).
 
 use crate::artifacts::avr_build;
 use crate::kilolib::{
@@ -166,6 +169,13 @@ pub fn avr_report(json: bool) -> Result<bool, Failure> {
     }
     for (p, flash, graph) in &shipped {
         let room = BOOTLOADER_ADDR.saturating_sub(*flash);
+        eprintln!(
+            "kilolib example with policies/{}.kpol ({} B image): {flash} B text+data, {room} B \
+             free below {BOOTLOADER_ADDR:#x} ({}: {KILOLIB_ROOM_BUDGET} B)",
+            p.name,
+            p.bytes,
+            if *graph { "budget" } else { "goal" }
+        );
         if *flash > BOOTLOADER_ADDR {
             broken.push(format!(
                 "kilolib example with policies/{}.kpol is {flash} B, past the bootloader at \
@@ -228,15 +238,20 @@ pub fn avr_report(json: bool) -> Result<bool, Failure> {
     }
     let ok = broken.is_empty();
 
-    // `kernel n=N cycles=C` lines: cycles of one dot product of N inputs, call included.
-    let kernel_cycles: Map<String, Value> = kernel_text
-        .lines()
-        .filter(|l| l.trim_start().starts_with("kernel "))
-        .filter_map(|l| {
-            let f = fields(l);
-            Some((f.get("n")?.clone(), json!(number(&f, "cycles")?)))
-        })
-        .collect();
+    // `kernel n=N cycles=C` lines: cycles of one dot product of N inputs, call included;
+    // `two_rows n=N cycles=C`: two rows over the same N inputs in one call.
+    let cycles_by_len = |prefix: &str| -> Map<String, Value> {
+        kernel_text
+            .lines()
+            .filter(|l| l.trim_start().starts_with(prefix))
+            .filter_map(|l| {
+                let f = fields(l);
+                Some((f.get("n")?.clone(), json!(number(&f, "cycles")?)))
+            })
+            .collect()
+    };
+    let kernel_cycles = cycles_by_len("kernel ");
+    let two_row_cycles = cycles_by_len("two_rows ");
     let report = json!({
         "code_bytes": code,
         "policy_region_addr": CODE_BUDGET,
@@ -270,6 +285,7 @@ pub fn avr_report(json: bool) -> Result<bool, Failure> {
         "dot_selftest": selftest,
         "kilopolicy_abi_test": abi_test,
         "kernel_cycles_by_len": kernel_cycles,
+        "two_row_kernel_cycles_by_len": two_row_cycles,
         "elf": robot.display().to_string(),
         "kilolib_example_elf": example.elf.display().to_string(),
         "bench_elf": bench.display().to_string(),
