@@ -2,7 +2,6 @@
 //! ([`sim_harness::paper::bench_env`]).
 
 use crate::train::config::Task;
-use crate::BadInput;
 use serde::Serialize;
 
 /// What to time.
@@ -39,9 +38,11 @@ pub struct BenchEnvReport {
 
 /// Times the paper world's step as `args` asks.
 pub fn measure(args: &BenchEnvOptions) -> anyhow::Result<BenchEnvReport> {
-    if args.agents == 0 || args.envs == 0 || args.steps == 0 || args.threads == 0 {
-        return Err(BadInput("agents, envs, steps and threads must be at least 1".into()).into());
-    }
+    use crate::limits::{check_agents, check_count, MAX_ENVS, MAX_HORIZON};
+    check_agents("--agents", args.agents)?;
+    check_count("--envs", args.envs, MAX_ENVS)?;
+    check_count("--steps", args.steps, MAX_HORIZON)?;
+    check_count("--threads", args.threads, 1024)?;
     let rate = sim_harness::paper::bench_env(
         args.task.kind(),
         args.agents,

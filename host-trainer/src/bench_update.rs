@@ -88,10 +88,16 @@ pub fn bench_config(agents: usize, actor: &[usize], critic: &[usize], batch: usi
 
 /// Times the updates `args` asks for.
 pub fn measure(args: &BenchUpdateOptions) -> anyhow::Result<BenchUpdateReport> {
-    anyhow::ensure!(
-        args.agents > 0 && args.batch > 0,
-        "agents and batch must be positive"
-    );
+    use crate::limits::{check_agents, check_count, MAX_BATCH, MAX_HIDDEN_WIDTH};
+    check_agents("--agents", args.agents)?;
+    check_count("--batch", args.batch, MAX_BATCH)?;
+    check_count("--updates", args.updates, 100_000_000)?;
+    check_count("--threads", args.threads, 1024)?;
+    for (flag, widths) in [("--actor", &args.actor), ("--critic", &args.critic)] {
+        for &w in widths.iter() {
+            check_count(flag, w, MAX_HIDDEN_WIDTH)?;
+        }
+    }
     if args.threads > 1 {
         rayon::ThreadPoolBuilder::new()
             .num_threads(args.threads)

@@ -106,8 +106,9 @@ fn bar(episodes: usize, horizon: usize, show: bool) -> anyhow::Result<ProgressBa
 
 /// Runs the evaluation `args` asks for.
 pub fn evaluate(args: &EvalRequest) -> anyhow::Result<EvalOutput> {
-    if args.episodes == 0 || args.agents == Some(0) {
-        return Err(BadInput("episodes and agents must be at least 1".into()).into());
+    crate::limits::check_count("--episodes", args.episodes, crate::limits::MAX_EPISODES)?;
+    if let Some(agents) = args.agents {
+        crate::limits::check_agents("--agents", agents)?;
     }
     if !args.robot_off.is_empty() && args.world != TrainWorld::RobotModel {
         return Err(BadInput("--robot-off needs --world robot-model".into()).into());
@@ -168,8 +169,7 @@ pub fn evaluate(args: &EvalRequest) -> anyhow::Result<EvalOutput> {
                 .into());
             }
             let path = path.as_deref().expect("checked");
-            let bytes =
-                std::fs::read(path).map_err(|e| BadInput(format!("{}: {e}", path.display())))?;
+            let bytes = crate::export::inspect::read_image(path)?;
             let (task, agents, report) = eval_image(&bytes, args, show)
                 .map_err(|e| BadInput(format!("{}: {}", path.display(), one_line(&e))))?;
             (task, agents, "int8", report)

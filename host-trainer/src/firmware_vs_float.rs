@@ -23,9 +23,14 @@ use std::path::{Path, PathBuf};
 pub struct FirmwareVsFloatRequest {
     /// The policy image (`.kpol`).
     pub policy: PathBuf,
-    /// Its float checkpoint (default: the source its `<stem>.manifest.json` names, else
-    /// `<stem>.safetensors` beside the image).
+    /// Its float checkpoint (default: the source its `<stem>.manifest.json` names, found as
+    /// the manifest gives its path or by that file name beside the image, and checked by its
+    /// SHA-256).
     pub checkpoint: Option<PathBuf>,
+    /// Compare even when the checkpoint is not the image's source (its SHA-256 differs from
+    /// the manifest's, or there is no manifest to tell): the result then measures another
+    /// network, not the quantization.
+    pub allow_foreign_checkpoint: bool,
     /// Robots (default: the agents the manifest says it was exported for, else the
     /// checkpoint's).
     pub agents: Option<usize>,
@@ -73,56 +78,160 @@ fn bad(path: &Path, e: &dyn std::fmt::Display) -> anyhow::Error {
     BadInput(format!("{}: {e}", path.display())).into()
 }
 
-/// The manifest beside `image` (`<stem>.manifest.json`), if it parses.
-fn manifest(image: &Path) -> Option<serde_json::Value> {
-    let text = std::fs::read_to_string(image.with_extension("manifest.json")).ok()?;
-    serde_json::from_str(&text).ok()
+/// What the manifest beside an image (`<stem>.manifest.json`) says about its source.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ManifestSource {
+    /// The manifest file.
+    pub manifest: PathBuf,
+    /// The source checkpoint's path as written at export.
+    pub path: PathBuf,
+    /// Its SHA-256 (lower-case hex).
+    pub sha256: String,
+    /// The agents the image was exported for (absent in the manifest: the checkpoint's).
+    pub agents: Option<usize>,
 }
 
-/// `--checkpoint`, else the manifest's source if it exists, else `<stem>.safetensors`.
-fn checkpoint_for(args: &FirmwareVsFloatRequest, manifest: Option<&serde_json::Value>) -> PathBuf {
-    if let Some(c) = &args.checkpoint {
-        return c.clone();
+impl ManifestSource {
+    /// Where the source is: the path as the manifest gives it (relative to where export ran),
+    /// else the same file name beside `image` (where a shipped folder keeps it).
+    pub fn locate(&self, image: &Path) -> Option<PathBuf> {
+        let beside = self.path.file_name().map(|n| image.with_file_name(n));
+        std::iter::once(self.path.clone())
+            .chain(beside)
+            .find(|p| p.is_file())
     }
-    manifest
-        .and_then(|m| m.pointer("/source/path"))
-        .and_then(|v| v.as_str())
-        .map(PathBuf::from)
-        .filter(|p| p.is_file())
-        .unwrap_or_else(|| args.policy.with_extension("safetensors"))
+
+    /// Whether `checkpoint`'s SHA-256 is the source's.
+    pub fn is_source(&self, checkpoint: &Path) -> anyhow::Result<bool> {
+        let bytes = policy_files::io::read_input(
+            checkpoint,
+            crate::train::checkpoint::MAX_CHECKPOINT_BYTES,
+        )
+        .map_err(|e| BadInput(e.to_string()))?;
+        Ok(crate::export::manifest::sha256_hex(&bytes) == self.sha256)
+    }
+}
+
+/// Reads the manifest beside `image`: `Ok(None)` when there is none, an error naming the
+/// manifest when it does not parse or lacks its source's path and SHA-256, or names agents
+/// out of range.
+pub fn manifest_source(image: &Path) -> anyhow::Result<Option<ManifestSource>> {
+    let manifest = image.with_extension("manifest.json");
+    if !manifest.exists() {
+        return Ok(None);
+    }
+    let text =
+        policy_files::io::read_input_text(&manifest, policy_files::io::MAX_POLICY_FILE_BYTES)
+            .map_err(|e| BadInput(e.to_string()))?;
+    parse_manifest_source(&manifest, &text).map(Some)
+}
+
+/// The source of the manifest `text` (read from `manifest`, named in every error).
+pub fn parse_manifest_source(manifest: &Path, text: &str) -> anyhow::Result<ManifestSource> {
+    let v: serde_json::Value = serde_json::from_str(text).map_err(|e| bad(manifest, &e))?;
+    let field = |pointer: &str| v.pointer(pointer).and_then(|x| x.as_str());
+    let path = field("/source/path").ok_or_else(|| bad(manifest, &"names no source.path"))?;
+    let sha256 = field("/source/sha256")
+        .filter(|s| s.len() == 64 && s.bytes().all(|b| b.is_ascii_hexdigit()))
+        .ok_or_else(|| bad(manifest, &"names no source.sha256 (64 hex digits)"))?;
+    let agents = match v.pointer("/export/agents") {
+        None => None,
+        Some(a) => {
+            let n = a
+                .as_u64()
+                .and_then(|n| usize::try_from(n).ok())
+                .ok_or_else(|| bad(manifest, &format!("export.agents = {a}: not a count")))?;
+            crate::limits::check_agents("export.agents", n).map_err(|e| bad(manifest, &e))?;
+            Some(n)
+        }
+    };
+    Ok(ManifestSource {
+        manifest: manifest.to_path_buf(),
+        path: PathBuf::from(path),
+        sha256: sha256.to_ascii_lowercase(),
+        agents,
+    })
+}
+
+/// The checkpoint to compare with, and whether it is the image's source (by SHA-256; `None`
+/// without a manifest). A checkpoint that is not the source, or that no manifest vouches
+/// for, is refused unless `allow_foreign_checkpoint`.
+fn checkpoint_for(
+    args: &FirmwareVsFloatRequest,
+    manifest: Option<&ManifestSource>,
+) -> anyhow::Result<(PathBuf, Option<bool>)> {
+    let allow = "pass --allow-foreign-checkpoint to compare anyway";
+    let Some(m) = manifest else {
+        let Some(c) = &args.checkpoint else {
+            return Err(BadInput(format!(
+                "{}: no manifest beside the image ({}) names its checkpoint: give --checkpoint",
+                args.policy.display(),
+                args.policy.with_extension("manifest.json").display()
+            ))
+            .into());
+        };
+        if !args.allow_foreign_checkpoint {
+            return Err(BadInput(format!(
+                "{}: no manifest beside the image ({}) to confirm that {} is its source: {allow}",
+                args.policy.display(),
+                args.policy.with_extension("manifest.json").display(),
+                c.display()
+            ))
+            .into());
+        }
+        return Ok((c.clone(), None));
+    };
+    let checkpoint = match &args.checkpoint {
+        Some(c) => c.clone(),
+        None => m.locate(&args.policy).ok_or_else(|| {
+            BadInput(format!(
+                "{}: its source {} does not exist (nor beside the image): give --checkpoint",
+                m.manifest.display(),
+                m.path.display()
+            ))
+        })?,
+    };
+    let is_source = m.is_source(&checkpoint)?;
+    if !is_source && !args.allow_foreign_checkpoint {
+        return Err(BadInput(format!(
+            "{}: not the image's source (its SHA-256 differs from the one {} gives for {}): {allow}",
+            checkpoint.display(),
+            m.manifest.display(),
+            m.path.display()
+        ))
+        .into());
+    }
+    Ok((checkpoint, Some(is_source)))
 }
 
 /// Measures the image against its checkpoint (no printing).
 pub fn measure(args: &FirmwareVsFloatRequest) -> anyhow::Result<FirmwareVsFloatReport> {
-    if args.episodes == 0 || args.agents == Some(0) {
-        return Err(BadInput("episodes and agents must be at least 1".into()).into());
+    crate::limits::check_count("--episodes", args.episodes, crate::limits::MAX_EPISODES)?;
+    if let Some(agents) = args.agents {
+        crate::limits::check_agents("--agents", agents)?;
     }
     if !(0.0..=100.0).contains(&args.max_loss) {
-        return Err(BadInput(format!("--max-loss {} is not a percentage", args.max_loss)).into());
+        return Err(BadInput(format!(
+            "--max-loss {}: not a percentage in [0, 100]",
+            args.max_loss
+        ))
+        .into());
     }
-    let bytes = std::fs::read(&args.policy).map_err(|e| bad(&args.policy, &e))?;
+    let bytes =
+        policy_files::io::read_policy_image(&args.policy).map_err(|e| BadInput(e.to_string()))?;
     let view = PolicyView::parse(bytes.as_slice()).map_err(|e| bad(&args.policy, &e))?;
     let kind = view.meta().task;
     check_image(&bytes, kind).map_err(|e| bad(&args.policy, &e))?;
-    let manifest = manifest(&args.policy);
-    let checkpoint = checkpoint_for(args, manifest.as_ref());
-    let (config, actor) = load_checkpoint_actor(&checkpoint).map_err(|e| bad(&checkpoint, &e))?;
-    let checkpoint_is_source = manifest
-        .as_ref()
-        .and_then(|m| m.pointer("/source/sha256")?.as_str().map(str::to_owned))
-        .map(|sha| {
-            std::fs::read(&checkpoint).is_ok_and(|b| crate::export::manifest::sha256_hex(&b) == sha)
-        });
+    let manifest = manifest_source(&args.policy)?;
+    let (checkpoint, checkpoint_is_source) = checkpoint_for(args, manifest.as_ref())?;
+    let (config, actor) = load_checkpoint_actor(&checkpoint)?;
     if config.task.kind() != kind {
         let e = format!("a {:?} checkpoint for a {kind:?} image", config.task.kind());
         return Err(bad(&checkpoint, &e));
     }
     let agents = args
         .agents
-        .or_else(|| {
-            let a = manifest.as_ref()?.pointer("/export/agents")?.as_u64()?;
-            usize::try_from(a).ok()
-        })
+        .or(manifest.as_ref().and_then(|m| m.agents))
         .unwrap_or(config.agents);
     let spec = cross::spec(&config, agents);
     let world = kilobot_for(KilobotConfig::default(), &spec)?;

@@ -11,7 +11,10 @@
 //! of runs as `REPORT.md` ([`runs_report`]); grids of runs ([`sweep`]); the whole `train` job
 //! as one call ([`pipeline::run`]: paper stage → robot stage → selection → export → the run's
 //! report, with progress through a [`pipeline::PipelineObserver`]); timings
-//! ([`bench_update`], [`bench_env`]); and progress on stderr ([`progress`]).
+//! ([`bench_update`], [`bench_env`]); progress on stderr ([`progress`]); and the largest sizes
+//! a command takes ([`limits`]). Every failure is an error value: [`GateFailed`] when a gate
+//! the user set was not met (exit 1), anything else bad input or an I/O failure (exit 2,
+//! [`exit_code`]).
 //!
 //! The command line ([`cli`], one file per subcommand, and `main.rs`) only parses arguments
 //! into the library's request types and prints results; no library module imports it or
@@ -31,6 +34,7 @@ pub mod ddpg;
 pub mod evaluate;
 pub mod export;
 pub mod firmware_vs_float;
+pub mod limits;
 pub mod nn;
 pub mod pipeline;
 pub mod progress;
@@ -40,7 +44,8 @@ pub mod sweep;
 pub mod train;
 
 /// An error caused by the user's input (a missing or malformed file, a bad value, wrong
-/// shapes): the command line reports it on one line and exits with status 2.
+/// shapes): the command line reports it on one line and exits with status 2, as it does for
+/// every error that is not a [`GateFailed`] (an unreadable or unwritable file, a full disk).
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct BadInput(pub String);
 
@@ -51,3 +56,46 @@ impl std::fmt::Display for BadInput {
 }
 
 impl std::error::Error for BadInput {}
+
+/// A gate or threshold the user set was not met (`firmware-vs-float --max-loss`, runs of a
+/// sweep that failed): the command ran to its end, and the command line exits with status 1.
+/// Every other error exits with status 2.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct GateFailed(pub String);
+
+impl std::fmt::Display for GateFailed {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for GateFailed {}
+
+/// The exit status of a failed command: 1 when a gate was not met ([`GateFailed`]), 2 for
+/// bad input and I/O failures (everything else).
+pub fn exit_code(e: &anyhow::Error) -> i32 {
+    if e.chain().any(|c| c.is::<GateFailed>()) {
+        1
+    } else {
+        2
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn only_a_gate_not_met_exits_1_and_everything_else_2() {
+        let gate: anyhow::Error = GateFailed("below the floor".into()).into();
+        assert_eq!(exit_code(&gate), 1);
+        assert_eq!(exit_code(&gate.context("firmware-vs-float")), 1);
+        let bad: anyhow::Error = BadInput("config: gamma = 1.5".into()).into();
+        assert_eq!(exit_code(&bad), 2);
+        let io: anyhow::Error = std::io::Error::other("No space left on device").into();
+        assert_eq!(exit_code(&io), 2);
+        let file: anyhow::Error =
+            policy_files::io::FileError::new(std::path::Path::new("x"), "full").into();
+        assert_eq!(exit_code(&file), 2);
+    }
+}

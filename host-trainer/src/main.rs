@@ -11,7 +11,6 @@ fn main() {
     if let Err(e) = host_trainer::cli::run(host_trainer::cli::Cli::parse()) {
         let line = host_trainer::train::config::one_line(&format!("{e:#}"));
         eprintln!("error: {line}");
-        let bad_input = e.chain().any(|c| c.is::<host_trainer::BadInput>());
-        std::process::exit(if bad_input { 2 } else { 1 });
+        std::process::exit(host_trainer::exit_code(&e));
     }
 }

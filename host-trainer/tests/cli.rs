@@ -464,11 +464,29 @@ fn firmware_vs_float_gates_the_firmware_against_its_float_checkpoint() {
     assert!(allowed.status.success());
     assert!(String::from_utf8_lossy(&allowed.stdout).contains("PASS"));
 
-    // A checkpoint of another task is bad input; one of the same shape runs, with a note.
-    let loc = shipped("localization.safetensors");
-    assert_bad_input(&fitl(&["--checkpoint", &loc]), "Localization checkpoint");
+    // A checkpoint that is not the image's source is refused (exit 2) unless the user says
+    // so: then one of another task is still bad input, and one of the same shape runs, with
+    // a warning.
     let g6 = shipped("graph-6.safetensors");
-    let other = fitl(&["--checkpoint", &g6, "--episodes", "1", "--max-loss", "100"]);
+    assert_bad_input(
+        &fitl(&["--checkpoint", &g6, "--episodes", "1", "--max-loss", "100"]),
+        "not the image's source",
+    );
+    let foreign = "--allow-foreign-checkpoint";
+    let loc = shipped("localization.safetensors");
+    assert_bad_input(
+        &fitl(&["--checkpoint", &loc, foreign]),
+        "Localization checkpoint",
+    );
+    let other = fitl(&[
+        "--checkpoint",
+        &g6,
+        foreign,
+        "--episodes",
+        "1",
+        "--max-loss",
+        "100",
+    ]);
     assert!(other.status.success());
     assert!(String::from_utf8_lossy(&other.stderr).contains("not the checkpoint"));
     assert_bad_input(&fitl(&["--max-loss", "120"]), "not a percentage");

@@ -179,13 +179,16 @@ fn sweep_runs_records_skips_resumes_and_reports_failures() {
         ["done"; 4]
     );
 
-    // A bigger budget; run 0 partial (its run.json lost), run 1 with a broken checkpoint, run 3
-    // started under other settings (stale). Only run 0 trains; the sweep goes on and exits 1.
+    // A bigger budget; run 0 partial (its run.json lost), run 1 with both checkpoint
+    // generations broken (one broken file alone is resumed from the other), run 3 started
+    // under other settings (stale). Only run 0 trains; the sweep goes on and exits 1.
     std::fs::write(&config, grid(6)).unwrap();
     for i in [0, 1, 3] {
         std::fs::remove_file(dirs[i].join("run.json")).unwrap();
     }
-    std::fs::write(dirs[1].join("checkpoint.safetensors"), b"not a checkpoint").unwrap();
+    for name in ["checkpoint.safetensors", "checkpoint.prev.safetensors"] {
+        std::fs::write(dirs[1].join(name), b"not a checkpoint").unwrap();
+    }
     let cfg3 = dirs[3].join("config.toml");
     let text = std::fs::read_to_string(&cfg3)
         .unwrap()

@@ -1,21 +1,27 @@
 //! `firmware-vs-float` (alias `fitl`): the firmware-in-the-loop gate a lab's CI runs on a
 //! policy image ([`crate::firmware_vs_float`]). Exit 1 when the firmware's return falls more
-//! than `--max-loss` percent below the float one's; bad input exits 2.
+//! than `--max-loss` percent below the float one's ([`GateFailed`]); bad input (a checkpoint
+//! that is not the image's source included) exits 2.
 
 use crate::firmware_vs_float::{measure, FirmwareVsFloatRequest};
+use crate::GateFailed;
 use clap::Args;
 use std::path::PathBuf;
 
 /// Arguments of `firmware-vs-float`.
 #[derive(Debug, Clone, Args)]
 pub struct FirmwareVsFloatArgs {
-    /// The policy image (`.kpol`).
+    /// The policy image (`.kpol`, or a `.hex` holding one at the Kilobot policy region).
     #[arg(long)]
     pub policy: PathBuf,
-    /// Its float checkpoint (default: the source its `<stem>.manifest.json` names, else
-    /// `<stem>.safetensors` beside the image).
+    /// Its float checkpoint (default: the source its `<stem>.manifest.json` names, by its
+    /// path or its file name beside the image). Refused when its SHA-256 is not the source's.
     #[arg(long)]
     pub checkpoint: Option<PathBuf>,
+    /// Compare with a checkpoint that is not the image's source (or that no manifest vouches
+    /// for): the figures then say nothing about the quantization.
+    #[arg(long)]
+    pub allow_foreign_checkpoint: bool,
     /// Robots (default: the agents the manifest says it was exported for, else the
     /// checkpoint's).
     #[arg(long)]
@@ -40,6 +46,7 @@ impl FirmwareVsFloatArgs {
         FirmwareVsFloatRequest {
             policy: self.policy.clone(),
             checkpoint: self.checkpoint.clone(),
+            allow_foreign_checkpoint: self.allow_foreign_checkpoint,
             agents: self.agents,
             episodes: self.episodes,
             seed: self.seed,
@@ -59,7 +66,7 @@ pub fn run(args: &FirmwareVsFloatArgs) -> anyhow::Result<()> {
     } else {
         if r.checkpoint_is_source == Some(false) {
             eprintln!(
-                "note: {} is not the checkpoint the image's manifest names as its source",
+                "warning: {} is not the checkpoint the image's manifest names as its source (--allow-foreign-checkpoint)",
                 r.checkpoint.display()
             );
         }
@@ -92,11 +99,13 @@ pub fn run(args: &FirmwareVsFloatArgs) -> anyhow::Result<()> {
             r.max_loss_percent
         );
     }
-    anyhow::ensure!(
-        r.pass,
-        "the firmware scores {} of the float checkpoint, more than {} % below it",
-        pct(r.firmware_to_float),
-        r.max_loss_percent
-    );
+    if !r.pass {
+        return Err(GateFailed(format!(
+            "the firmware scores {} of the float checkpoint, more than {} % below it",
+            pct(r.firmware_to_float),
+            r.max_loss_percent
+        ))
+        .into());
+    }
     Ok(())
 }

@@ -186,11 +186,12 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<()> {
             .filter(|r| r.outcome == Outcome::Failed)
             .map(|r| format!("#{} {}", r.index, r.name))
             .collect();
-        anyhow::bail!(
+        return Err(crate::GateFailed(format!(
             "{failed} of {} runs failed: {}",
             results.len(),
             names.join(", ")
-        );
+        ))
+        .into());
     }
     Ok(())
 }

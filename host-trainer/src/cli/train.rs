@@ -132,6 +132,10 @@ impl PipelineObserver for Notes {
         );
     }
 
+    fn note(&self, text: &str) {
+        eprintln!("{text}");
+    }
+
     fn run_report_failed(&self, error: &anyhow::Error) {
         eprintln!("warning: the run's report failed (run and image are kept): {error:#}");
     }

@@ -2,25 +2,14 @@
 //! ([`policy_files::summary`]) out as a table.
 
 use crate::BadInput;
-use policy_files::hex;
 pub use policy_files::summary::*;
 use std::path::Path;
 
-/// The image bytes of `path`: a `.kpol` as is, or (a `.hex` file, or any file that starts
-/// with an Intel HEX record) the bytes at the Kilobot policy region. Unreadable files are
-/// [`BadInput`] `FILE: reason`.
+/// The image bytes of `path`, `.kpol` or Intel HEX alike
+/// ([`policy_files::io::read_policy_image`]; FIFOs and devices are refused up front).
+/// Unreadable files are [`BadInput`] `FILE: reason`.
 pub fn read_image(path: &Path) -> anyhow::Result<Vec<u8>> {
-    let bad = |why: String| BadInput(format!("{}: {why}", path.display()));
-    let bytes = std::fs::read(path).map_err(|e| bad(e.to_string()))?;
-    let is_hex = path
-        .extension()
-        .is_some_and(|e| e.eq_ignore_ascii_case("hex"))
-        || bytes.first() == Some(&b':');
-    if !is_hex {
-        return Ok(bytes);
-    }
-    let text = std::str::from_utf8(&bytes).map_err(|_| bad("not a text Intel HEX file".into()))?;
-    Ok(hex::decode_region(text).map_err(|e| bad(e.to_string()))?)
+    policy_files::io::read_policy_image(path).map_err(|e| BadInput(e.to_string()).into())
 }
 
 /// [`read_image`] then [`summarize`]; every refusal is [`BadInput`] `FILE: reason`.

@@ -275,17 +275,28 @@ pub fn export(
         )
         .into());
     }
+    for (what, n) in [
+        ("calibration episodes", opts.calibration_episodes),
+        ("--validation-episodes", opts.validation_episodes.max(1)),
+        ("--eval-episodes", opts.eval_episodes),
+        ("--kilobot-episodes", opts.kilobot_episodes.max(1)),
+    ]
+    .into_iter()
+    .chain(
+        opts.calibration_search
+            .iter()
+            .map(|&n| ("calibration episodes", n)),
+    ) {
+        crate::limits::check_count(what, n, crate::limits::MAX_EPISODES)?;
+    }
     let agents = opts.agents.unwrap_or(cfg.agents);
+    crate::limits::check_agents("--agents", agents)?;
+    refuse_untrained(actor)?;
     let spec = export_world(cfg, agents);
-    spec.validate()?;
+    spec.validate()
+        .map_err(|e| BadInput(format!("the world of {agents} agents: {e}")))?;
     let firmware_hex = match &opts.firmware_hex {
-        Some(p) => {
-            let bad = |e: &dyn std::fmt::Display| BadInput(format!("{}: {e}", p.display()));
-            let text = std::fs::read_to_string(p).map_err(|e| bad(&e))?;
-            // Refuse a bad or overlapping firmware before the minutes of measuring.
-            hex::combine(&text, &[]).map_err(|e| bad(&e))?;
-            Some(text)
-        }
+        Some(p) => Some(read_firmware_hex(p)?),
         None => None,
     };
     let mut policy = ActorPolicy::new(actor.clone(), input_mask(&spec.obs, cfg.observation));
@@ -419,10 +430,48 @@ pub fn export(
     ));
     if let Some(dir) = opts.out.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir)
-            .map_err(|e| anyhow::anyhow!("creating {}: {e}", dir.display()))?;
+            .map_err(|e| anyhow::anyhow!("{}: creating the folder: {e}", dir.display()))?;
     }
-    for (path, data) in outputs {
-        crate::train::checkpoint::write_atomic(&path, &data)?;
-    }
+    write_all_or_nothing(outputs)?;
     Ok(report)
+}
+
+/// Writes every output or none ([`policy_files::io::Outputs`]): a failure on any file (a full
+/// disk, a folder in the way) removes the temporaries and the outputs already renamed.
+pub fn write_all_or_nothing(outputs: Vec<(PathBuf, Vec<u8>)>) -> anyhow::Result<()> {
+    let mut staged = policy_files::io::Outputs::new();
+    for (path, data) in &outputs {
+        staged.write(path, data)?;
+    }
+    Ok(staged.commit()?)
+}
+
+/// Refuses an actor with NaN or infinite parameters: it would quantize into a valid image
+/// whose figures are NaN.
+fn refuse_untrained(actor: &Mlp) -> anyhow::Result<()> {
+    let bad = actor.params().iter().filter(|v| !v.is_finite()).count();
+    if bad > 0 {
+        return Err(BadInput(format!(
+            "the actor holds {bad} NaN or infinite parameters of {}: not a trained network",
+            actor.params().len()
+        ))
+        .into());
+    }
+    Ok(())
+}
+
+/// The text of the firmware HEX `path` for `--firmware-hex`, refused before the minutes of
+/// measuring when it is not Intel HEX, holds no data, or reaches into the policy region.
+fn read_firmware_hex(path: &Path) -> anyhow::Result<String> {
+    let bad = |e: &dyn std::fmt::Display| BadInput(format!("{}: {e}", path.display()));
+    let text = policy_files::io::read_input_text(path, policy_files::io::MAX_POLICY_FILE_BYTES)
+        .map_err(|e| BadInput(e.to_string()))?;
+    let memory = hex::Memory::parse(&text).map_err(|e| bad(&e))?;
+    if memory.bytes.is_empty() {
+        return Err(
+            bad(&"holds no data records: not a firmware (give the firmware's .hex)").into(),
+        );
+    }
+    hex::combine(&text, &[]).map_err(|e| bad(&e))?;
+    Ok(text)
 }

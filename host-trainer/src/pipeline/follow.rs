@@ -4,7 +4,7 @@
 
 use super::{PipelineObserver, Stage};
 use crate::train::metrics::{read_jsonl, EvalRecord};
-use crate::train::{train, TrainOptions, TrainOutcome};
+use crate::train::{train_with_notes, TrainOptions, TrainOutcome};
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
@@ -34,7 +34,7 @@ pub fn train_observed(
             }
             report_new(&file, &mut seen, stage, total, observer);
         });
-        let outcome = train(opts);
+        let outcome = train_with_notes(opts, &|text| observer.note(text));
         done.store(true, Ordering::Release);
         let _ = follower.join();
         outcome

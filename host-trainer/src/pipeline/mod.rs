@@ -45,6 +45,11 @@ pub trait PipelineObserver: Sync {
         let _ = (from, episodes, dir);
     }
 
+    /// A line worth telling the user: what a resume restored and from which file.
+    fn note(&self, text: &str) {
+        let _ = text;
+    }
+
     /// The run's own report could not be written (the run and its image are kept).
     fn run_report_failed(&self, error: &anyhow::Error) {
         let _ = error;

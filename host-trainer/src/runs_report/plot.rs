@@ -4,7 +4,7 @@
 //! curves, guided vs non-guided, episode progressions), and a heat map with a value in every
 //! cell (the cross-evaluation).
 
-use crate::train::plot::ensure_font;
+use crate::train::plot::{ensure_font, write_png};
 use plotters::coord::ranged1d::SegmentValue;
 use plotters::element::DashedPathElement;
 use plotters::prelude::*;
@@ -76,10 +76,6 @@ pub struct Chart {
     pub legend: SeriesLabelPosition,
 }
 
-fn tmp_of(path: &Path) -> std::path::PathBuf {
-    path.with_extension("png.tmp.png")
-}
-
 impl Chart {
     fn ranges(&self) -> ((f64, f64), (f64, f64)) {
         let xs = self
@@ -105,8 +101,7 @@ impl Chart {
     /// Draws the chart into `path` (PNG, `size` pixels).
     pub fn draw(&self, path: &Path, size: (u32, u32)) -> anyhow::Result<()> {
         ensure_font();
-        let tmp = tmp_of(path);
-        {
+        write_png(path, |tmp| {
             let root = BitMapBackend::new(&tmp, size).into_drawing_area();
             root.fill(&WHITE)?;
             let ((x0, x1), (y0, y1)) = self.ranges();
@@ -172,9 +167,8 @@ impl Chart {
                 .label_font(("sans-serif", 15))
                 .draw()?;
             root.present()?;
-        }
-        std::fs::rename(&tmp, path)?;
-        Ok(())
+            Ok(())
+        })
     }
 }
 
@@ -254,8 +248,7 @@ impl HeatMap {
             (left + 40 + 150 * nc as u32).max(title_px),
             110 + 56 * nr as u32,
         );
-        let tmp = tmp_of(path);
-        {
+        write_png(path, |tmp| {
             let root = BitMapBackend::new(&tmp, size).into_drawing_area();
             root.fill(&WHITE)?;
             let mut chart = ChartBuilder::on(&root)
@@ -323,8 +316,7 @@ impl HeatMap {
                 }
             }
             root.present()?;
-        }
-        std::fs::rename(&tmp, path)?;
-        Ok(())
+            Ok(())
+        })
     }
 }

@@ -103,7 +103,28 @@ pub struct PolicyImage {
     pub exported: bool,
 }
 
-/// The `*.kpol` files of `dir` (sorted), with their manifests' source checkpoints.
+/// Whether `path` is an image of a policy folder: a `.kpol`, or a `.hex` (`x.hex`,
+/// `x.combined.hex`) with no `x.kpol` beside it (that would be the same image twice).
+fn is_image_file(path: &Path) -> bool {
+    let ext = path.extension().and_then(|x| x.to_str()).unwrap_or("");
+    if !path.is_file() {
+        return false;
+    }
+    match ext {
+        "kpol" => true,
+        "hex" => {
+            let stem = path.file_stem().and_then(|s| s.to_str()).unwrap_or("");
+            let base = stem.strip_suffix(".combined").unwrap_or(stem);
+            !path.with_file_name(format!("{base}.kpol")).exists()
+        }
+        _ => false,
+    }
+}
+
+/// The images of `dir` (`*.kpol`, and `*.hex` without a `.kpol` beside them; sorted), with
+/// their manifests' source checkpoints. A manifest that does not parse is an error; a source
+/// that is missing or not the one the manifest hashed leaves the image without a float
+/// column, with a note.
 pub fn find_images(dir: &Path, notes: &mut Vec<String>) -> anyhow::Result<Vec<PolicyImage>> {
     let bad = |e: &dyn std::fmt::Display| BadInput(format!("{}: {e}", dir.display()));
     let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
@@ -111,37 +132,37 @@ pub fn find_images(dir: &Path, notes: &mut Vec<String>) -> anyhow::Result<Vec<Po
         .map(|e| e.map(|e| e.path()).map_err(|e| bad(&e)))
         .collect::<Result<Vec<_>, _>>()?
         .into_iter()
-        .filter(|p| p.extension().is_some_and(|x| x == "kpol") && p.is_file())
+        .filter(|p| is_image_file(p))
         .collect();
     files.sort();
     let mut out = Vec::new();
     for image in files {
-        let manifest = image.with_extension("manifest.json");
-        let m: Option<serde_json::Value> = std::fs::read_to_string(&manifest)
-            .ok()
-            .and_then(|t| serde_json::from_str(&t).ok());
-        let source = m
-            .as_ref()
-            .and_then(|m| m.pointer("/source/path"))
-            .and_then(|v| v.as_str())
-            .map(PathBuf::from);
-        let checkpoint = match source {
-            Some(p) if p.is_file() => Some(p),
-            Some(p) => {
-                notes.push(format!(
-                    "{}: source checkpoint {} not found; no float column",
-                    image.display(),
-                    p.display()
-                ));
-                None
-            }
+        let m = crate::firmware_vs_float::manifest_source(&image)?;
+        let checkpoint = match &m {
             None => None,
+            Some(m) => match m.locate(&image) {
+                Some(p) if m.is_source(&p)? => Some(p),
+                Some(p) => {
+                    notes.push(format!(
+                        "{}: {} is not the source its manifest hashed; no float column",
+                        image.display(),
+                        p.display()
+                    ));
+                    None
+                }
+                None => {
+                    notes.push(format!(
+                        "{}: source checkpoint {} not found; no float column",
+                        image.display(),
+                        m.path.display()
+                    ));
+                    None
+                }
+            },
         };
         let agents = m
             .as_ref()
-            .and_then(|m| m.pointer("/export/agents"))
-            .and_then(|v| v.as_u64())
-            .map(|a| a as usize)
+            .and_then(|m| m.agents)
             .or_else(|| {
                 let c = checkpoint.as_deref()?;
                 Some(crate::train::checkpoint::read(c).ok()?.0.config.agents)
@@ -262,8 +283,8 @@ pub fn evaluate(
     (episodes, paper_episodes, seed): (usize, usize, u64),
     bar: &ProgressBar,
 ) -> anyhow::Result<RobustnessTable> {
-    let bytes = std::fs::read(&image.image)
-        .map_err(|e| BadInput(format!("{}: {e}", image.image.display())))?;
+    let bytes =
+        policy_files::io::read_policy_image(&image.image).map_err(|e| BadInput(e.to_string()))?;
     let view = PolicyView::parse(bytes.as_slice())
         .map_err(|e| BadInput(format!("{}: {e}", image.image.display())))?;
     let meta = view.meta().clone();

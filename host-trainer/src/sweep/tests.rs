@@ -121,7 +121,7 @@ fn bad_grids_are_input_errors_on_one_line() {
         ("trials = 2\nseeds = [1]", "not both"),
         ("trials = 0", "at least 1"),
         ("agents = []", "agents is empty"),
-        ("agents = [0]", "agents must be at least 1"),
+        ("agents = [0]", "agents (--agents) = 0: must be in 1..=128"),
         ("[train]\nseed = 3", "trials or seeds"),
         ("[train]\nno_such = 3", "no_such"),
         ("episodes = 3\n[train]\nepisodes = 4", "both"),

@@ -20,17 +20,24 @@
 //! `replay.safetensors` holds `states`, `frames` (I8), `actions`, `rewards`, `episode` and
 //! `time` (U32) with metadata `head`, `written` and `episodes` (the checkpoint it belongs to).
 //!
-//! Every file is written to a temporary name and renamed, the replay first, so the checkpoint
-//! on disk is always a complete one; a replay file whose `episodes` differs from the
-//! checkpoint's is ignored on resume (the memory is then refilled by fresh collection).
+//! The files of one checkpoint are staged beside their destinations and renamed into place
+//! together, the replay first ([`policy_files::io::Outputs`]), so the checkpoint on disk is
+//! always a complete one and a failed write (a full disk) leaves no temporary file; a replay
+//! file whose `episodes` differs from the checkpoint's is skipped on resume, and so is a
+//! corrupt one, for the previous generation (`replay.prev.safetensors`) or else fresh
+//! collection ([`super::replay_file`]).
+//!
+//! Loading refuses what could not have come from a run: metadata whose config is out of range
+//! (`agents = 0`), and weights that are NaN or infinite. Every error names the file.
 
 use super::config::TrainConfig;
 use super::metrics::EvalRecord;
 use crate::ddpg::GuidedDdpg;
 use crate::nn::Mlp;
-use crate::replay::{Replay, ReplayContents};
+use crate::replay::Replay;
 use crate::BadInput;
 use anyhow::Context;
+use policy_files::io::Outputs;
 use rand_xoshiro::Xoshiro256PlusPlus;
 use safetensors::tensor::{Dtype, SafeTensors, TensorView};
 use serde::{Deserialize, Serialize};
@@ -43,6 +50,10 @@ pub const FORMAT: &str = "host-trainer-checkpoint-1";
 pub const CHECKPOINT: &str = "checkpoint.safetensors";
 /// The checkpoint whose actor scored best at an evaluation (same format; for export).
 pub const BEST: &str = "best.safetensors";
+/// The checkpoint before the current one (same format), kept until the next is complete, so
+/// a resume can fall back to it (with `replay.prev.safetensors`) when the current one is
+/// missing or corrupt.
+pub const CHECKPOINT_PREVIOUS: &str = "checkpoint.prev.safetensors";
 /// Replay memory file name in a run directory.
 pub const REPLAY: &str = "replay.safetensors";
 /// The replay file of the checkpoint before, kept until the next checkpoint is complete: a
@@ -52,6 +63,10 @@ pub const REPLAY_PREVIOUS: &str = "replay.prev.safetensors";
 /// evaluation, named by [`candidate_file`].
 pub const CANDIDATES: &str = "candidates";
 const META_KEY: &str = "host_trainer";
+/// Largest checkpoint read (the paper preset's networks and Adam moments take about 60 MB).
+pub const MAX_CHECKPOINT_BYTES: u64 = 1 << 32;
+
+pub use super::replay_file::{load_replay, ReplayRestore};
 
 /// The candidate checkpoint of the evaluation after `episode` episodes.
 pub fn candidate_file(episode: u64) -> String {
@@ -128,10 +143,19 @@ fn read_f32(st: &SafeTensors<'_>, name: &str, len: usize) -> anyhow::Result<Vec<
         ))
         .into());
     }
-    Ok(t.data()
+    let values: Vec<f32> = t
+        .data()
         .chunks_exact(4)
         .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
-        .collect())
+        .collect();
+    let bad = values.iter().filter(|v| !v.is_finite()).count();
+    if bad > 0 {
+        return Err(BadInput(format!(
+            "checkpoint: tensor {name} holds {bad} NaN or infinite values of {len}: not a trained network"
+        ))
+        .into());
+    }
+    Ok(values)
 }
 
 fn net_views<'a>(name: &str, net: &'a Mlp, out: &mut Vec<(String, TensorView<'a>)>) {
@@ -164,46 +188,50 @@ fn load_net(st: &SafeTensors<'_>, name: &str, net: &mut Mlp) -> anyhow::Result<(
     Ok(())
 }
 
-/// Writes `bytes` to `path` via a temporary file, synced, then renamed.
+/// Writes `bytes` to `path` all or nothing ([`policy_files::io::write_atomic`]); the error
+/// names the file.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
-    let tmp = tmp_path(path);
-    {
-        use std::io::Write;
-        let mut f =
-            std::fs::File::create(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
-        f.write_all(bytes)?;
-        f.sync_all()?;
-    }
-    std::fs::rename(&tmp, path).with_context(|| format!("renaming to {}", path.display()))?;
-    Ok(())
+    Ok(policy_files::io::write_atomic(path, bytes)?)
 }
 
-fn tmp_path(path: &Path) -> PathBuf {
-    let mut name = path.file_name().unwrap_or_default().to_os_string();
-    name.push(".tmp");
-    path.with_file_name(name)
-}
-
-/// Saves `learner` and `state` into `dir` (and `replay`, when given).
+/// Saves `learner` and `state` into `dir` (and `replay`, when given): every file staged first,
+/// then the current replay file becomes the previous generation and the new files are
+/// renamed into place, so a failed write leaves the last checkpoint as it was.
 pub fn save(
     dir: &Path,
     learner: &GuidedDdpg,
     state: &TrainState,
     replay: Option<&Replay>,
 ) -> anyhow::Result<()> {
+    let mut out = Outputs::new();
     if let Some(replay) = replay {
-        let (current, previous) = (dir.join(REPLAY), dir.join(REPLAY_PREVIOUS));
-        if current.exists() {
-            std::fs::rename(&current, &previous)
-                .with_context(|| format!("renaming {}", current.display()))?;
-        }
-        save_replay(&current, replay, state.episodes)?;
+        out.write(
+            &dir.join(REPLAY),
+            &super::replay_file::replay_bytes(replay, state.episodes)?,
+        )?;
     }
-    write_checkpoint(&dir.join(CHECKPOINT), learner, state)?;
-    write_atomic(
+    out.write(&dir.join(CHECKPOINT), &checkpoint_bytes(learner, state)?)?;
+    out.write(
         &dir.join("checkpoint.json"),
         serde_json::to_string_pretty(state)?.as_bytes(),
     )?;
+    let mut generations = vec![(CHECKPOINT, CHECKPOINT_PREVIOUS)];
+    if replay.is_some() {
+        generations.push((REPLAY, REPLAY_PREVIOUS));
+    }
+    for (name, prev) in generations {
+        let (current, previous) = (dir.join(name), dir.join(prev));
+        if current.exists() {
+            std::fs::rename(&current, &previous).map_err(|e| {
+                anyhow::anyhow!(
+                    "{}: renaming to {}: {e}",
+                    current.display(),
+                    previous.display()
+                )
+            })?;
+        }
+    }
+    out.commit()?;
     Ok(())
 }
 
@@ -213,6 +241,11 @@ pub fn write_checkpoint(
     learner: &GuidedDdpg,
     state: &TrainState,
 ) -> anyhow::Result<()> {
+    write_atomic(path, &checkpoint_bytes(learner, state)?)
+}
+
+/// The bytes of one checkpoint file.
+fn checkpoint_bytes(learner: &GuidedDdpg, state: &TrainState) -> anyhow::Result<Vec<u8>> {
     let mut views = Vec::new();
     net_views("actor", learner.actor(), &mut views);
     net_views("critic", learner.critic(), &mut views);
@@ -236,14 +269,24 @@ pub fn write_checkpoint(
     }
     let json = serde_json::to_string(state)?;
     let meta = HashMap::from([(META_KEY.to_string(), json.clone())]);
-    let bytes = safetensors::tensor::serialize(views, Some(meta))?;
-    write_atomic(path, &bytes)
+    Ok(safetensors::tensor::serialize(views, Some(meta))?)
 }
 
-/// Reads a checkpoint's [`TrainState`] and its raw bytes (for [`restore`]).
+/// Reads a checkpoint's [`TrainState`] and its raw bytes (for [`restore`]); every error
+/// names `path`.
 pub fn read(path: &Path) -> anyhow::Result<(TrainState, Vec<u8>)> {
-    let bytes = std::fs::read(path).map_err(|e| BadInput(format!("{}: {e}", path.display())))?;
-    let (_, meta) = SafeTensors::read_metadata(&bytes)
+    let bytes = policy_files::io::read_input(path, MAX_CHECKPOINT_BYTES)
+        .map_err(|e| BadInput(e.to_string()))?;
+    let state = parse_state(&bytes, path)?;
+    Ok((state, bytes))
+}
+
+/// The [`TrainState`] in the metadata of checkpoint `bytes` (read from `path`, which every
+/// error names), refused unless its format is [`FORMAT`] and its config is one that can train
+/// ([`TrainConfig::validate`]). The tensors are not checked here; loading them checks their
+/// shapes and values. Any bytes give `Ok` or a [`BadInput`], never a panic (a fuzz target).
+pub fn parse_state(bytes: &[u8], path: &Path) -> anyhow::Result<TrainState> {
+    let (_, meta) = SafeTensors::read_metadata(bytes)
         .map_err(|e| BadInput(format!("{}: not a safetensors file: {e}", path.display())))?;
     let json = meta
         .metadata()
@@ -260,7 +303,20 @@ pub fn read(path: &Path) -> anyhow::Result<(TrainState, Vec<u8>)> {
         ))
         .into());
     }
-    Ok((state, bytes))
+    state.config.validate().map_err(|e| {
+        BadInput(format!(
+            "{}: its metadata does not describe a run: {e}",
+            path.display()
+        ))
+    })?;
+    Ok(state)
+}
+
+/// `e` about the checkpoint at `path`, with the file named (a [`BadInput`]).
+pub fn in_file(path: &Path, e: &anyhow::Error) -> anyhow::Error {
+    let text = e.to_string();
+    let text = text.strip_prefix("checkpoint: ").unwrap_or(&text);
+    BadInput(format!("{}: {text}", path.display())).into()
 }
 
 /// Loads only the actor of a checkpoint (evaluation).
@@ -285,7 +341,7 @@ pub fn load_checkpoint_state_actor(path: &Path) -> anyhow::Result<(TrainState, M
         &ddpg.actor_spec(),
         &mut <Xoshiro256PlusPlus as rand_core::SeedableRng>::seed_from_u64(0),
     );
-    load_actor(&bytes, &mut actor)?;
+    load_actor(&bytes, &mut actor).map_err(|e| in_file(path, &e))?;
     Ok((state, actor))
 }
 
@@ -344,99 +400,5 @@ pub fn warm_start(bytes: &[u8], learner: &mut GuidedDdpg) -> anyhow::Result<()> 
     Ok(())
 }
 
-fn save_replay(path: &Path, replay: &Replay, episodes: u64) -> anyhow::Result<()> {
-    let c = replay.contents();
-    let frames: &[u8] = bytemuck::cast_slice(&c.frames);
-    let views = vec![
-        (
-            "states",
-            TensorView::new(Dtype::F32, vec![c.states.len()], f32_bytes(&c.states))?,
-        ),
-        (
-            "frames",
-            TensorView::new(Dtype::I8, vec![c.frames.len()], frames)?,
-        ),
-        (
-            "actions",
-            TensorView::new(Dtype::F32, vec![c.actions.len()], f32_bytes(&c.actions))?,
-        ),
-        (
-            "rewards",
-            TensorView::new(Dtype::F32, vec![c.rewards.len()], f32_bytes(&c.rewards))?,
-        ),
-        (
-            "episode",
-            TensorView::new(
-                Dtype::U32,
-                vec![c.episode.len()],
-                bytemuck::cast_slice(&c.episode),
-            )?,
-        ),
-        (
-            "time",
-            TensorView::new(
-                Dtype::U32,
-                vec![c.time.len()],
-                bytemuck::cast_slice(&c.time),
-            )?,
-        ),
-    ];
-    let meta = HashMap::from([
-        ("head".to_string(), c.head.to_string()),
-        ("written".to_string(), c.written.to_string()),
-        ("episodes".to_string(), episodes.to_string()),
-    ]);
-    // serialize_to_file writes a sibling temporary file and renames it.
-    safetensors::tensor::serialize_to_file(views, Some(meta), path)?;
-    Ok(())
-}
-
-/// Restores `replay` from `dir`'s replay file that belongs to the checkpoint of `episodes`
-/// (the current one, or the previous one when a kill came between the two writes); returns
-/// whether one did.
-pub fn load_replay(dir: &Path, replay: &mut Replay, episodes: u64) -> anyhow::Result<bool> {
-    for name in [REPLAY, REPLAY_PREVIOUS] {
-        if load_replay_file(&dir.join(name), replay, episodes)? {
-            return Ok(true);
-        }
-    }
-    Ok(false)
-}
-
-fn load_replay_file(path: &Path, replay: &mut Replay, episodes: u64) -> anyhow::Result<bool> {
-    let Ok(bytes) = std::fs::read(path) else {
-        return Ok(false);
-    };
-    let st = SafeTensors::deserialize(&bytes)?;
-    let (_, meta) = SafeTensors::read_metadata(&bytes)?;
-    let meta = meta.metadata().clone().unwrap_or_default();
-    let num = |k: &str| -> anyhow::Result<u64> {
-        Ok(meta.get(k).context("replay metadata")?.parse::<u64>()?)
-    };
-    if num("episodes")? != episodes {
-        return Ok(false);
-    }
-    let data = |name: &str| -> anyhow::Result<&[u8]> { Ok(st.tensor(name)?.data()) };
-    let f32s = |b: &[u8]| -> Vec<f32> {
-        b.chunks_exact(4)
-            .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
-            .collect()
-    };
-    let u32s = |b: &[u8]| -> Vec<u32> {
-        b.chunks_exact(4)
-            .map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]))
-            .collect()
-    };
-    let contents = ReplayContents {
-        states: f32s(data("states")?),
-        frames: data("frames")?.iter().map(|&b| b as i8).collect(),
-        actions: f32s(data("actions")?),
-        rewards: f32s(data("rewards")?),
-        episode: u32s(data("episode")?),
-        time: u32s(data("time")?),
-        head: num("head")? as usize,
-        written: num("written")? as usize,
-    };
-    replay.restore(contents).map_err(anyhow::Error::msg)?;
-    Ok(true)
-}
+#[cfg(test)]
+mod tests;

@@ -5,7 +5,6 @@ use super::config::Task;
 use serde::{Deserialize, Serialize};
 use sim_harness::paper::EvalReport;
 use std::collections::BTreeMap;
-use std::io::Write;
 use std::path::Path;
 
 /// Steps at which the edge count (graph) or the localized fraction (localization) is reported
@@ -193,18 +192,14 @@ pub fn read_jsonl(path: &Path) -> anyhow::Result<Vec<EvalRecord>> {
         .collect()
 }
 
-/// Rewrites `path` with `records`, one JSON object per line (temp file, then rename).
+/// Rewrites `path` with `records`, one JSON object per line, all or nothing.
 pub fn write_jsonl(path: &Path, records: &[EvalRecord]) -> anyhow::Result<()> {
-    let tmp = path.with_extension("jsonl.tmp");
-    {
-        let mut f = std::io::BufWriter::new(std::fs::File::create(&tmp)?);
-        for r in records {
-            writeln!(f, "{}", serde_json::to_string(r)?)?;
-        }
-        f.flush()?;
+    let mut text = String::new();
+    for r in records {
+        text.push_str(&serde_json::to_string(r)?);
+        text.push('\n');
     }
-    std::fs::rename(&tmp, path)?;
-    Ok(())
+    Ok(policy_files::io::write_atomic(path, text.as_bytes())?)
 }
 
 #[cfg(test)]

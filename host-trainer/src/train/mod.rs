@@ -27,16 +27,21 @@
 //! continues exactly as the uninterrupted run would have from that checkpoint (tested: equal
 //! final weights). Without a saved replay memory, the resumed run refills it with
 //! `warmup_transitions` of fresh collection by the current policy before updating again.
+//! Each checkpoint keeps the generation before it (`checkpoint.prev.safetensors`,
+//! `replay.prev.safetensors`); a resume takes it when the current file is missing or corrupt,
+//! says what it restored from which file, and writes nothing into the run folder until
+//! everything has loaded.
 
 pub mod checkpoint;
 pub mod config;
 pub mod metrics;
 pub mod plot;
 pub mod policy;
+pub mod replay_file;
 mod run;
 
 #[cfg(test)]
 mod tests;
 
 pub use config::{CriticInput, Observation, Preset, Task, TrainConfig};
-pub use run::{train, StopReason, TrainOptions, TrainOutcome};
+pub use run::{train, train_with_notes, StopReason, TrainOptions, TrainOutcome};

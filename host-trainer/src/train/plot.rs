@@ -25,6 +25,22 @@ pub(crate) fn ensure_font() {
     });
 }
 
+/// Writes the PNG `path` all or nothing: `draw` renders into a hidden temporary beside it
+/// (named `*.png`, so the encoder knows the format), which is renamed into place when done and
+/// removed when drawing or renaming fails. The error names `path`.
+pub(crate) fn write_png(
+    path: &Path,
+    draw: impl FnOnce(&Path) -> anyhow::Result<()>,
+) -> anyhow::Result<()> {
+    let name = path.file_name().unwrap_or_default().to_string_lossy();
+    let tmp = path.with_file_name(format!(".{name}.{}.tmp.png", std::process::id()));
+    let result = draw(&tmp).and_then(|()| Ok(std::fs::rename(&tmp, path)?));
+    if result.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    result.map_err(|e| anyhow::anyhow!("{}: {e:#}", path.display()))
+}
+
 /// Draws the learning curve of `records` into `path` (PNG, 1200 × 450).
 pub fn learning_curve(
     path: &Path,
@@ -38,8 +54,7 @@ pub fn learning_curve(
         Task::Graph => "edges per step, last 100 steps",
         Task::Localization => "localized fraction at t = T",
     };
-    let tmp = path.with_extension("png.tmp.png");
-    {
+    write_png(path, |tmp| {
         let root = BitMapBackend::new(&tmp, (1200, 450)).into_drawing_area();
         root.fill(&WHITE)?;
         let root = root.titled(title, ("sans-serif", 22))?;
@@ -100,7 +115,6 @@ pub fn learning_curve(
                 .draw()?;
         }
         root.present()?;
-    }
-    std::fs::rename(&tmp, path)?;
-    Ok(())
+        Ok(())
+    })
 }

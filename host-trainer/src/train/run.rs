@@ -95,7 +95,12 @@ struct Run {
 
 /// Trains (or resumes) the run described by `opts`.
 pub fn train(opts: &TrainOptions) -> anyhow::Result<TrainOutcome> {
-    let mut run = Run::start(opts)?;
+    train_with_notes(opts, &|_| {})
+}
+
+/// [`train`], telling `note` what a resume restores and from which file (one line each).
+pub fn train_with_notes(opts: &TrainOptions, note: &dyn Fn(&str)) -> anyhow::Result<TrainOutcome> {
+    let mut run = Run::start(opts, note)?;
     let bar = if opts.progress {
         ProgressBar::new(run.cfg.episodes as u64)
     } else {

@@ -68,6 +68,139 @@ mod tests {
         }
     }
 
+    /// The tiny config (replay_capacity 200, envs 2, batch 8) with the fields of `lines`.
+    fn tiny_with(lines: &str) -> String {
+        let mut table = toml::Table::try_from(TrainConfig::tiny(Task::Graph, 3)).unwrap();
+        let over: toml::Table = toml::from_str(lines).unwrap();
+        table.extend(over);
+        toml::to_string(&table).unwrap()
+    }
+
+    /// Every field with a range: a value just outside it is refused with the field, the value
+    /// and the range in one line; the edge inside it is taken.
+    #[test]
+    fn every_field_outside_its_range_is_refused_with_field_value_and_range() {
+        let refused = [
+            ("gamma = 1.5", "gamma", "[0, 1)"),
+            ("gamma = 1.0", "gamma", "[0, 1)"),
+            ("gamma = -0.1", "gamma", "[0, 1)"),
+            ("gamma = nan", "gamma", "[0, 1)"),
+            ("lr_actor = -0.001", "lr_actor", "(0, 1]"),
+            ("lr_actor = 0.0", "lr_actor", "(0, 1]"),
+            ("lr_critic = inf", "lr_critic", "(0, 1]"),
+            ("tau = 0.0", "tau", "(0, 1]"),
+            ("tau = 2.0", "tau", "(0, 1]"),
+            ("noise_std = -0.1", "noise_std", ">= 0"),
+            ("noise_std_final = -1.0", "noise_std_final", ">= 0"),
+            ("target_noise = -0.2", "target_noise", ">= 0"),
+            ("reward_scale = 0.0", "reward_scale", "other than 0"),
+            ("reward_scale = inf", "reward_scale", "other than 0"),
+            ("batch = 100000", "batch", "65536"),
+            ("batch = 300", "batch", "replay_capacity = 200"),
+            ("replay_capacity = 3", "replay_capacity", "2 × envs = 4"),
+            (
+                "replay_capacity = 10\nbatch = 32",
+                "batch",
+                "replay_capacity = 10",
+            ),
+            ("replay_capacity = 100000000", "replay_capacity", "5000000"),
+            ("updates_per_step = 0", "updates_per_step", "1..="),
+            ("horizon = 1", "horizon", "2..="),
+            ("horizon = 0", "horizon", "2..="),
+            ("episodes = 0", "episodes (--episodes)", "1..="),
+            ("agents = 0", "agents (--agents)", "1..=128"),
+            ("agents = 100000", "agents (--agents)", "1..=128"),
+            (
+                "eval_agents = 2000",
+                "eval_agents (--eval-agents)",
+                "1..=128",
+            ),
+            ("actor_hidden = [100000]", "actor_hidden", "1..=4096"),
+            ("critic_hidden = [64, 0]", "critic_hidden", "1..=4096"),
+            (
+                "actor_hidden = [8, 8, 8, 8, 8, 8, 8, 8, 8]",
+                "actor_hidden",
+                "8 layers",
+            ),
+            ("envs = 0", "envs", "1..="),
+            ("envs = 5000", "envs", "1..=1024"),
+            ("eval_every = 0", "eval_every", "1..="),
+            ("checkpoint_every = 0", "checkpoint_every", "1..="),
+            ("eval_episodes = 0", "eval_episodes", "1..="),
+            ("actor_every = 0", "actor_every", "1..="),
+            ("threads = 3", "threads", "1..=2"),
+            ("minutes = -1.0", "minutes (--minutes)", ">= 0"),
+        ];
+        for (line, field, range) in refused {
+            let e = TrainConfig::from_toml_layers(Some(&tiny_with(line)), None, None, None)
+                .unwrap_err();
+            assert!(e.downcast_ref::<BadInput>().is_some(), "{line}: {e}");
+            let msg = e.to_string();
+            assert!(
+                msg.starts_with(&format!("config: {field} = ")),
+                "{line}: {msg}"
+            );
+            assert!(msg.contains(range), "{line}: {msg}");
+            assert!(!msg.contains('\n'), "{msg}");
+        }
+        let taken = [
+            "gamma = 0.0",
+            "gamma = 0.999",
+            "tau = 1.0",
+            "lr_actor = 1.0",
+            "noise_std = 0.0",
+            "reward_scale = -2.0",
+            "batch = 200",
+            "horizon = 2",
+            "agents = 128",
+            "actor_hidden = [4096]",
+            "actor_hidden = []",
+        ];
+        for line in taken {
+            TrainConfig::from_toml_layers(Some(&tiny_with(line)), None, None, None)
+                .unwrap_or_else(|e| panic!("{line}: {e}"));
+        }
+    }
+
+    /// The flags are held to the same ranges as the file's fields, after the file.
+    #[test]
+    fn flags_are_held_to_the_fields_ranges() {
+        for (o, needle) in [
+            (
+                Overrides {
+                    episodes: Some(0),
+                    ..Overrides::default()
+                },
+                "episodes (--episodes) = 0",
+            ),
+            (
+                Overrides {
+                    agents: Some(100_000),
+                    ..Overrides::default()
+                },
+                "agents (--agents) = 100000",
+            ),
+            (
+                Overrides {
+                    eval_agents: Some(2000),
+                    ..Overrides::default()
+                },
+                "eval_agents (--eval-agents) = 2000",
+            ),
+            (
+                Overrides {
+                    minutes: Some(f64::NAN),
+                    ..Overrides::default()
+                },
+                "minutes (--minutes) = NaN",
+            ),
+        ] {
+            let e = o.resolve().unwrap_err();
+            assert!(e.downcast_ref::<BadInput>().is_some(), "{e}");
+            assert!(e.to_string().contains(needle), "{e}");
+        }
+    }
+
     #[test]
     fn configs_that_say_world_kilobot_load_as_the_robot_model() {
         let old = TrainConfig::preset(Preset::Firmware, Task::Graph, 4)

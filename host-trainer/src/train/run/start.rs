@@ -5,7 +5,7 @@
 use super::{Run, TrainOptions};
 use crate::ddpg::{DdpgConfig, Exploration, GuidedDdpg, ACTION_DIM};
 use crate::replay::{Replay, ReplayShape};
-use crate::train::checkpoint::{self, TrainState, CHECKPOINT};
+use crate::train::checkpoint::{self, TrainState, CHECKPOINT, CHECKPOINT_PREVIOUS};
 use crate::train::config::{one_line, TrainConfig};
 use crate::train::metrics::{self, EvalSummary};
 use crate::train::policy::{input_mask, ActorPolicy};
@@ -22,11 +22,15 @@ const NOISE_SALT: u64 = 0x401_5E00_0000_0002;
 
 impl Run {
     /// The run of `opts`, fresh or resumed.
-    pub(super) fn start(opts: &TrainOptions) -> anyhow::Result<Self> {
+    /// Nothing is written into the run directory until everything it starts from (the
+    /// checkpoint and replay memory on resume, `init_from`) has loaded; `note` hears what a
+    /// resume restores and from which file.
+    pub(super) fn start(opts: &TrainOptions, note: &dyn Fn(&str)) -> anyhow::Result<Self> {
         let dir = opts.out.clone();
-        let ckpt_path = dir.join(CHECKPOINT);
+        let mut ckpt_path = dir.join(CHECKPOINT);
         let saved = if opts.resume {
-            let (state, bytes) = checkpoint::read(&ckpt_path)?;
+            let (path, state, bytes) = resume_source(&dir, note)?;
+            ckpt_path = path;
             let (mut a, mut b) = (state.config.clone(), opts.config.clone());
             (a.episodes, a.minutes, b.episodes, b.minutes) = (0, 0.0, 0, 0.0);
             // Where the starting weights came from no longer matters once there is a
@@ -50,11 +54,10 @@ impl Run {
                 ))
                 .into());
             }
+            refuse_foreign_folder(&dir)?;
             None
         };
         let cfg = opts.config.clone();
-        std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
-        checkpoint::write_atomic(&dir.join("config.toml"), cfg.to_toml()?.as_bytes())?;
 
         let spec = cfg.world_spec(cfg.agents);
         let eval_spec = cfg.world_spec(cfg.evaluation_agents());
@@ -63,7 +66,8 @@ impl Run {
         let ddpg = DdpgConfig::from_train(&cfg, env.state_dim(), h_dim);
         let mut learner = GuidedDdpg::new(ddpg, cfg.seed);
         if let (None, Some(from)) = (&saved, &cfg.init_from) {
-            let (_, bytes) = checkpoint::read(from)?;
+            let (_, bytes) = checkpoint::read(from)
+                .map_err(|e| BadInput(format!("init_from: {}", one_line(&e))))?;
             let (loaded, what) = if cfg.init_actor_only {
                 (checkpoint::warm_start_actor(&bytes, &mut learner), "actor")
             } else {
@@ -92,13 +96,45 @@ impl Run {
         let mut learn_after = cfg.warmup_transitions as u64;
         let state = match saved {
             Some((mut state, bytes)) => {
-                checkpoint::restore(&bytes, &state, &mut learner)?;
-                if !checkpoint::load_replay(&dir, &mut replay, state.episodes)? {
+                checkpoint::restore(&bytes, &state, &mut learner)
+                    .map_err(|e| checkpoint::in_file(&ckpt_path, &e))?;
+                note(&format!(
+                    "resume: networks, optimisers and counters from {} (episode {}, {} updates)",
+                    ckpt_path.display(),
+                    state.episodes,
+                    state.updates
+                ));
+                let fresh = |why: &str| {
+                    format!(
+                        "resume: {why}: the replay memory starts empty and is refilled by {} warm-up transitions",
+                        cfg.warmup_transitions
+                    )
+                };
+                let restored = if cfg.checkpoint_replay {
+                    let r = checkpoint::load_replay(&dir, &mut replay, state.episodes);
+                    for s in &r.skipped {
+                        note(&format!("resume: replay file skipped: {s}"));
+                    }
+                    match &r.from {
+                        Some(from) => note(&format!(
+                            "resume: replay memory ({} transitions) from {}",
+                            replay.len(),
+                            from.display()
+                        )),
+                        None => note(&fresh("no replay file belongs to the checkpoint")),
+                    }
+                    r.from.is_some()
+                } else {
+                    note(&fresh(
+                        "the run saves no replay memory (checkpoint_replay = false)",
+                    ));
+                    false
+                };
+                if !restored {
                     learn_after = state.transitions + cfg.warmup_transitions as u64;
                 }
                 state.config = cfg.clone();
                 state.evals.retain(|r| r.episode <= state.episodes);
-                metrics::write_jsonl(&dir.join("metrics.jsonl"), &state.evals)?;
                 state
             }
             None => TrainState {
@@ -116,6 +152,12 @@ impl Run {
                 random_baseline: random_baseline(&cfg, eval_spec)?,
             },
         };
+        // Everything has loaded: only now does the run directory change.
+        std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+        checkpoint::write_atomic(&dir.join("config.toml"), cfg.to_toml()?.as_bytes())?;
+        if opts.resume {
+            metrics::write_jsonl(&dir.join("metrics.jsonl"), &state.evals)?;
+        }
         let rows = env.rows();
         let snapshot = ActorPolicy::new(learner.actor().clone(), mask.clone());
         Ok(Run {
@@ -147,4 +189,99 @@ impl Run {
 fn random_baseline(cfg: &TrainConfig, spec: WorldSpec) -> anyhow::Result<f64> {
     let report = crate::evaluate::random_report(spec, cfg.eval_episodes, cfg.eval_seed)?;
     Ok(EvalSummary::from_report(cfg.task, &report).headline())
+}
+
+/// Files a run folder holds before its first checkpoint: its config as `train` writes it, or
+/// as `sweep` writes it before starting `train`.
+const RUN_CONFIGS: [&str; 2] = ["config.toml", crate::sweep::record::SWEEP_CONFIG];
+
+/// Refuses `--out` when it is a non-empty folder that holds no run of `train` (a folder of
+/// other files, `/`): a new run would write its files over whatever is there.
+fn refuse_foreign_folder(dir: &std::path::Path) -> anyhow::Result<()> {
+    let mut entries = match std::fs::read_dir(dir) {
+        Ok(entries) => entries,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(()),
+        Err(e) if dir.exists() && !dir.is_dir() => {
+            let _ = e;
+            return Err(BadInput(format!(
+                "--out {}: exists and is not a folder",
+                dir.display()
+            ))
+            .into());
+        }
+        Err(e) => return Err(BadInput(format!("--out {}: {e}", dir.display())).into()),
+    };
+    if entries.next().is_none() {
+        return Ok(());
+    }
+    let is_run = RUN_CONFIGS.iter().any(|name| {
+        std::fs::read_to_string(dir.join(name))
+            .ok()
+            .is_some_and(|text| toml::from_str::<TrainConfig>(&text).is_ok())
+    });
+    if is_run {
+        return Ok(());
+    }
+    Err(BadInput(format!(
+        "--out {}: the folder is not empty and holds no training run (no config.toml): give an empty or new folder",
+        dir.display()
+    ))
+    .into())
+}
+
+/// The checkpoint a resume starts from: `checkpoint.safetensors`, else (missing or corrupt)
+/// the generation before it, with a note saying why; an error listing both reasons when
+/// neither loads.
+fn resume_source(
+    dir: &std::path::Path,
+    note: &dyn Fn(&str),
+) -> anyhow::Result<(std::path::PathBuf, TrainState, Vec<u8>)> {
+    let mut skipped = Vec::new();
+    for name in [CHECKPOINT, CHECKPOINT_PREVIOUS] {
+        let path = dir.join(name);
+        if !path.exists() {
+            skipped.push(format!("{}: missing", path.display()));
+            continue;
+        }
+        match checkpoint::read(&path) {
+            Ok((state, bytes)) => {
+                for s in &skipped {
+                    note(&format!("resume: checkpoint skipped: {s}"));
+                }
+                return Ok((path, state, bytes));
+            }
+            Err(e) => skipped.push(one_line(&e)),
+        }
+    }
+    Err(BadInput(format!(
+        "{}: no checkpoint to resume from ({})",
+        dir.display(),
+        skipped.join("; ")
+    ))
+    .into())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn only_an_empty_folder_or_a_run_folder_takes_a_new_run() {
+        let root = tempfile::tempdir().unwrap();
+        assert!(refuse_foreign_folder(&root.path().join("new")).is_ok());
+        assert!(refuse_foreign_folder(root.path()).is_ok());
+        std::fs::write(root.path().join("notes.txt"), "mine").unwrap();
+        let e = refuse_foreign_folder(root.path()).unwrap_err();
+        assert!(e.downcast_ref::<BadInput>().is_some(), "{e}");
+        assert!(e.to_string().contains("not empty"), "{e}");
+        // A config that is not a run's does not make the folder one.
+        std::fs::write(root.path().join("config.toml"), "title = 'x'").unwrap();
+        assert!(refuse_foreign_folder(root.path()).is_err());
+        let cfg = TrainConfig::tiny(crate::train::config::Task::Graph, 3);
+        std::fs::write(root.path().join("config.toml"), cfg.to_toml().unwrap()).unwrap();
+        assert!(refuse_foreign_folder(root.path()).is_ok());
+        assert!(refuse_foreign_folder(std::path::Path::new("/")).is_err());
+        let file = root.path().join("notes.txt");
+        assert!(refuse_foreign_folder(&file).is_err());
+    }
 }
