@@ -204,7 +204,7 @@ fn sizes_with_no_use_are_refused_before_work_starts() {
         ("actor_hidden = [100000]", ["actor_hidden", "4096"]),
         ("agents = 100000", ["agents (--agents) = 100000", "128"]),
         ("gamma = 1.5", ["gamma = 1.5", "[0, 1)"]),
-        ("episodes = 0", ["episodes (--episodes) = 0", "1..="]),
+        ("episodes = 0", ["episodes (--episodes) = 0", "at least 1"]),
         ("updates_per_step = 0", ["updates_per_step = 0", "1..="]),
         ("horizon = 1", ["horizon = 1", "2..="]),
         (

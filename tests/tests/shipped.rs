@@ -71,6 +71,7 @@ fn kilobot_firmware_within_5_percent_of_float(
     let args = FirmwareVsFloatRequest {
         policy: shipped(&format!("{stem}.kpol")),
         checkpoint: Some(shipped(&format!("{stem}.safetensors"))),
+        allow_foreign_checkpoint: false,
         agents: Some(agents),
         episodes: KILOBOT_EPISODES,
         seed: 11,

@@ -107,7 +107,7 @@ mod tests {
             ("updates_per_step = 0", "updates_per_step", "1..="),
             ("horizon = 1", "horizon", "2..="),
             ("horizon = 0", "horizon", "2..="),
-            ("episodes = 0", "episodes (--episodes)", "1..="),
+            ("episodes = 0", "episodes (--episodes)", "at least 1"),
             ("agents = 0", "agents (--agents)", "1..=128"),
             ("agents = 100000", "agents (--agents)", "1..=128"),
             (
@@ -124,10 +124,10 @@ mod tests {
             ),
             ("envs = 0", "envs", "1..="),
             ("envs = 5000", "envs", "1..=1024"),
-            ("eval_every = 0", "eval_every", "1..="),
-            ("checkpoint_every = 0", "checkpoint_every", "1..="),
+            ("eval_every = 0", "eval_every", "at least 1"),
+            ("checkpoint_every = 0", "checkpoint_every", "at least 1"),
             ("eval_episodes = 0", "eval_episodes", "1..="),
-            ("actor_every = 0", "actor_every", "1..="),
+            ("actor_every = 0", "actor_every", "at least 1"),
             ("threads = 3", "threads", "1..=2"),
             ("minutes = -1.0", "minutes (--minutes)", ">= 0"),
         ];

@@ -32,7 +32,12 @@ fn bad(field: &str, value: impl std::fmt::Display, range: &str) -> anyhow::Resul
 
 fn count(field: &str, value: usize, min: usize, max: usize) -> anyhow::Result<()> {
     if value < min || value > max {
-        return bad(field, value, &format!("in {min}..={max}"));
+        let range = if max == usize::MAX {
+            format!("at least {min}")
+        } else {
+            format!("in {min}..={max}")
+        };
+        return bad(field, value, &range);
     }
     Ok(())
 }
