@@ -291,10 +291,18 @@ impl Run {
 
     fn diverged(&self, e: anyhow::Error) -> anyhow::Error {
         let last = self.saved_at;
-        anyhow::anyhow!(
-            "training stopped: {e} (episode {}); nothing was saved after it, the last good checkpoint is {} (episode {last})",
-            self.state.episodes,
-            self.dir.join(CHECKPOINT).display()
-        )
+        let path = self.dir.join(CHECKPOINT);
+        // Named as good only when it loads as one (finite weights, a config that trains).
+        match checkpoint::load_checkpoint_actor(&path) {
+            Ok(_) => anyhow::anyhow!(
+                "training stopped: {e} (episode {}); nothing was saved after it, the last good checkpoint is {} (episode {last})",
+                self.state.episodes,
+                path.display()
+            ),
+            Err(bad) => anyhow::anyhow!(
+                "training stopped: {e} (episode {}); the last checkpoint is no good either: {bad}",
+                self.state.episodes
+            ),
+        }
     }
 }
