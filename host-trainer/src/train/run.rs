@@ -95,7 +95,12 @@ struct Run {
 
 /// Trains (or resumes) the run described by `opts`.
 pub fn train(opts: &TrainOptions) -> anyhow::Result<TrainOutcome> {
-    let mut run = Run::start(opts)?;
+    train_with_notes(opts, &|_| {})
+}
+
+/// [`train`], telling `note` what a resume restores and from which file (one line each).
+pub fn train_with_notes(opts: &TrainOptions, note: &dyn Fn(&str)) -> anyhow::Result<TrainOutcome> {
+    let mut run = Run::start(opts, note)?;
     let bar = if opts.progress {
         ProgressBar::new(run.cfg.episodes as u64)
     } else {
@@ -286,10 +291,18 @@ impl Run {
 
     fn diverged(&self, e: anyhow::Error) -> anyhow::Error {
         let last = self.saved_at;
-        anyhow::anyhow!(
-            "training stopped: {e} (episode {}); nothing was saved after it, the last good checkpoint is {} (episode {last})",
-            self.state.episodes,
-            self.dir.join(CHECKPOINT).display()
-        )
+        let path = self.dir.join(CHECKPOINT);
+        // Named as good only when it loads as one (finite weights, a config that trains).
+        match checkpoint::load_checkpoint_actor(&path) {
+            Ok(_) => anyhow::anyhow!(
+                "training stopped: {e} (episode {}); nothing was saved after it, the last good checkpoint is {} (episode {last})",
+                self.state.episodes,
+                path.display()
+            ),
+            Err(bad) => anyhow::anyhow!(
+                "training stopped: {e} (episode {}); the last checkpoint is no good either: {bad}",
+                self.state.episodes
+            ),
+        }
     }
 }
