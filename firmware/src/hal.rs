@@ -4,6 +4,7 @@
 //! a controller to one.
 
 use crate::message::KiloMessage;
+use crate::motion::StoredRates;
 
 /// An LED colour as kilolib's `RGB(r, g, b)`: each channel `0..=3`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -55,4 +56,10 @@ pub trait Hal {
     fn set_outgoing(&mut self, msg: &KiloMessage);
     /// A random byte (kilolib's `rand_hard`), used to desynchronise robots.
     fn random_u8(&mut self) -> u8;
+    /// The robot's own measured speeds, read once at boot (EEPROM at
+    /// [`crate::motion::EEPROM_TURN_RATE`]); a robot without them reads blank cells, and the
+    /// schedule keeps its nominal rates.
+    fn stored_rates(&mut self) -> StoredRates {
+        StoredRates::BLANK
+    }
 }

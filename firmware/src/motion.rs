@@ -71,6 +71,78 @@ impl Default for MotionConfig {
     }
 }
 
+/// Where a robot keeps its own measured speeds in EEPROM, beside kilolib's calibration
+/// bytes (kilolib uses 0x01, 0x05, 0x09, 0x0C, 0x14, 0x20..0x3B, 0x50..0x6B, 0x90 and
+/// 0xB0..0xB1; 0xC0 and 0xC1 are free): the turn rate in °/s, then the forward speed in
+/// 0.1 mm/s.
+pub const EEPROM_TURN_RATE: u16 = 0xC0;
+/// See [`EEPROM_TURN_RATE`].
+pub const EEPROM_FORWARD_SPEED: u16 = 0xC1;
+
+/// A robot's own speeds as its EEPROM stores them (raw bytes: a blank cell reads 0xFF).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct StoredRates {
+    /// Turn rate at the calibrated turn duties, °/s.
+    pub turn_deg_s: u8,
+    /// Forward speed at the calibrated straight duties, 0.1 mm/s.
+    pub forward_tenth_mm_s: u8,
+}
+
+impl StoredRates {
+    /// What an erased EEPROM holds: no rates, so the schedule keeps its nominal ones.
+    pub const BLANK: StoredRates = StoredRates {
+        turn_deg_s: 0xFF,
+        forward_tenth_mm_s: 0xFF,
+    };
+    /// Turn rates a Kilobot can plausibly have, °/s; anything else is a blank or corrupt cell.
+    pub const TURN_RANGE: core::ops::RangeInclusive<u8> = 5..=180;
+    /// Forward speeds a Kilobot can plausibly have, 0.1 mm/s (2 to 25 mm/s).
+    pub const FORWARD_RANGE: core::ops::RangeInclusive<u8> = 20..=250;
+
+    /// The turn rate, if the stored byte is plausible.
+    pub fn turn(&self) -> Option<u8> {
+        Self::TURN_RANGE
+            .contains(&self.turn_deg_s)
+            .then_some(self.turn_deg_s)
+    }
+
+    /// The forward speed, if the stored byte is plausible.
+    pub fn forward(&self) -> Option<u8> {
+        Self::FORWARD_RANGE
+            .contains(&self.forward_tenth_mm_s)
+            .then_some(self.forward_tenth_mm_s)
+    }
+}
+
+/// kilo_ticks per encoded step of `|phi|` (π/127 rad), Q8, at `deg_s` °/s and 31 ticks/s:
+/// `(180/127) / deg_s · 31 · 256`, rounded (250 at 45°/s).
+pub fn turn_ticks_q8(deg_s: u8) -> u16 {
+    let d = 127 * deg_s.max(1) as u32;
+    ((180 * 31 * 256 + d / 2) / d).min(u16::MAX as u32) as u16
+}
+
+/// kilo_ticks per encoded step of `r` (17.5 mm / 127), Q8, at `tenth_mm_s` × 0.1 mm/s and
+/// 31 ticks/s: `(175/127) / tenth_mm_s · 31 · 256`, rounded (109 at 10 mm/s).
+pub fn forward_ticks_q8(tenth_mm_s: u8) -> u16 {
+    let d = 127 * tenth_mm_s.max(1) as u32;
+    ((175 * 31 * 256 + d / 2) / d).min(u16::MAX as u32) as u16
+}
+
+impl MotionConfig {
+    /// This configuration with the schedule sized for the robot's stored speeds; a blank or
+    /// implausible byte keeps the corresponding rate as configured (the nominal 45°/s and
+    /// 10 mm/s by default), each on its own.
+    pub fn with_stored_rates(mut self, rates: StoredRates) -> Self {
+        if let Some(t) = rates.turn() {
+            self.turn_ticks_per_step_q8 = turn_ticks_q8(t);
+        }
+        if let Some(f) = rates.forward() {
+            self.forward_ticks_per_step_q8 = forward_ticks_q8(f);
+        }
+        self
+    }
+}
+
 /// What the motors do during one phase.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[repr(u8)]
@@ -184,5 +256,88 @@ impl MotorSchedule {
             Some((Phase::Forward, true)) => (255, 255),
             Some((Phase::Forward, false)) => (cal.straight_left, cal.straight_right),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn nominal_rates_give_the_default_schedule() {
+        assert_eq!(
+            turn_ticks_q8(45),
+            MotionConfig::DEFAULT.turn_ticks_per_step_q8
+        );
+        assert_eq!(
+            forward_ticks_q8(100),
+            MotionConfig::DEFAULT.forward_ticks_per_step_q8
+        );
+        let stored = StoredRates {
+            turn_deg_s: 45,
+            forward_tenth_mm_s: 100,
+        };
+        assert_eq!(
+            MotionConfig::DEFAULT.with_stored_rates(stored),
+            MotionConfig::DEFAULT
+        );
+    }
+
+    #[test]
+    fn a_slow_robot_turns_and_drives_for_longer() {
+        let slow = MotionConfig::DEFAULT.with_stored_rates(StoredRates {
+            turn_deg_s: 15,
+            forward_tenth_mm_s: 50,
+        });
+        // Three times slower turning, half the speed: three times and twice the ticks.
+        assert_eq!(slow.turn_ticks_per_step_q8, 750);
+        assert_eq!(slow.forward_ticks_per_step_q8, 219);
+        let action = ActionQ { r: 127, phi: -127 };
+        let (a, b) = (
+            MotorSchedule::plan(action, &MotionConfig::DEFAULT),
+            MotorSchedule::plan(action, &slow),
+        );
+        assert_eq!(a.turn_ticks(), 124);
+        assert_eq!(b.turn_ticks(), 372);
+        assert_eq!((a.forward_ticks(), b.forward_ticks()), (54, 109));
+    }
+
+    #[test]
+    fn blank_or_implausible_bytes_keep_the_configured_rates() {
+        let custom = MotionConfig {
+            turn_ticks_per_step_q8: 300,
+            forward_ticks_per_step_q8: 120,
+            ..MotionConfig::DEFAULT
+        };
+        for (t, f) in [(0xFF, 0xFF), (0, 0), (4, 19), (181, 251), (255, 0)] {
+            let stored = StoredRates {
+                turn_deg_s: t,
+                forward_tenth_mm_s: f,
+            };
+            assert_eq!(custom.with_stored_rates(stored), custom, "{t} {f}");
+        }
+        assert_eq!(custom.with_stored_rates(StoredRates::BLANK), custom);
+        // Each rate on its own: a good turn byte with a blank forward byte.
+        let half = custom.with_stored_rates(StoredRates {
+            turn_deg_s: 90,
+            forward_tenth_mm_s: 0xFF,
+        });
+        assert_eq!(half.turn_ticks_per_step_q8, 125);
+        assert_eq!(half.forward_ticks_per_step_q8, 120);
+    }
+
+    #[test]
+    fn every_byte_gives_a_schedule_without_overflow() {
+        for t in 0..=255u8 {
+            for f in [0u8, 1, 20, 100, 250, 255] {
+                let cfg = MotionConfig::DEFAULT.with_stored_rates(StoredRates {
+                    turn_deg_s: t,
+                    forward_tenth_mm_s: f,
+                });
+                let s = MotorSchedule::plan(ActionQ { r: 127, phi: 127 }, &cfg);
+                assert!(s.duration() > 0 && s.duration() < 2_000, "{t} {f}");
+            }
+        }
+        assert!(turn_ticks_q8(0) > 0 && forward_ticks_q8(0) > 0);
     }
 }

@@ -17,10 +17,12 @@ pub struct Robot<H, S, const N: usize, const HIST: usize, const W: usize> {
 impl<H: Hal, S: WeightStore, const N: usize, const HIST: usize, const W: usize>
     Robot<H, S, N, HIST, W>
 {
-    /// Validates the image and seeds the controller from the HAL's randomness.
+    /// Validates the image, seeds the controller from the HAL's randomness and sizes the
+    /// motor schedule for the robot's stored speeds (where it has them).
     pub fn new(mut hal: H, image: S, mut config: ControllerConfig) -> Self {
         let seed = u16::from_le_bytes([hal.random_u8(), hal.random_u8()]);
         config.seed ^= seed;
+        config.motion = config.motion.with_stored_rates(hal.stored_rates());
         let controller = Controller::new(image, config);
         hal.set_outgoing(&controller.outgoing());
         Robot { hal, controller }

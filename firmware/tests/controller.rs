@@ -241,3 +241,66 @@ fn a_standing_policy_still_waits_one_period_between_steps() {
         "one control step per 16-tick period"
     );
 }
+
+/// A HAL whose EEPROM holds `rates` at the rate cells.
+struct RatesHal(FakeHal, firmware::motion::StoredRates);
+
+impl Hal for RatesHal {
+    fn ticks(&mut self) -> u32 {
+        self.0.ticks()
+    }
+    fn set_motors(&mut self, left: u8, right: u8) {
+        self.0.set_motors(left, right)
+    }
+    fn set_led(&mut self, led: Led) {
+        self.0.set_led(led)
+    }
+    fn set_outgoing(&mut self, msg: &KiloMessage) {
+        self.0.set_outgoing(msg)
+    }
+    fn random_u8(&mut self) -> u8 {
+        self.0.random_u8()
+    }
+    fn stored_rates(&mut self) -> firmware::motion::StoredRates {
+        self.1
+    }
+}
+
+#[test]
+fn a_robot_sizes_its_schedule_from_its_stored_rates_and_ignores_bad_ones() {
+    use firmware::motion::{MotionConfig, StoredRates};
+    let bytes = image(TaskKind::Graph, &[16]);
+    let boot = |rates| {
+        let robot: Robot<RatesHal, &[u8], 8, 260, 64> = Robot::new(
+            RatesHal(FakeHal::default(), rates),
+            &bytes[..],
+            ControllerConfig::default(),
+        );
+        robot.controller.config().motion
+    };
+    let slow = boot(StoredRates {
+        turn_deg_s: 15,
+        forward_tenth_mm_s: 50,
+    });
+    assert_eq!(
+        (slow.turn_ticks_per_step_q8, slow.forward_ticks_per_step_q8),
+        (750, 219)
+    );
+    for bad in [
+        StoredRates::BLANK,
+        StoredRates {
+            turn_deg_s: 0,
+            forward_tenth_mm_s: 0,
+        },
+        StoredRates {
+            turn_deg_s: 250,
+            forward_tenth_mm_s: 3,
+        },
+    ] {
+        assert_eq!(boot(bad), MotionConfig::DEFAULT, "{bad:?}");
+    }
+    // The default HAL method reads blank cells: nominal rates.
+    let plain: Robot<FakeHal, &[u8], 8, 260, 64> =
+        Robot::new(FakeHal::default(), &bytes[..], ControllerConfig::default());
+    assert_eq!(plain.controller.config().motion, MotionConfig::DEFAULT);
+}

@@ -12,7 +12,7 @@
 use crate::reg;
 use core::ptr::{addr_of, addr_of_mut};
 use firmware::message::{KiloMessage, MESSAGE_LEN};
-use firmware::motion::Calibration;
+use firmware::motion::{Calibration, StoredRates, EEPROM_FORWARD_SPEED, EEPROM_TURN_RATE};
 use firmware::{Hal, Led};
 
 const DDRB: *mut u8 = 0x24 as *mut u8;
@@ -225,6 +225,14 @@ impl Hal for KiloHal {
             | pins(bit(5), 1 << 4);
         reg::write(DDRD, (reg::read(DDRD) & !0b0011_0000) | d);
         reg::write(DDRC, (reg::read(DDRC) & !0b0011_1100) | c);
+    }
+
+    fn stored_rates(&mut self) -> StoredRates {
+        // Raw bytes: the firmware treats blank (0xFF) or implausible cells as "none stored".
+        StoredRates {
+            turn_deg_s: eeprom_byte(EEPROM_TURN_RATE),
+            forward_tenth_mm_s: eeprom_byte(EEPROM_FORWARD_SPEED),
+        }
     }
 
     fn set_outgoing(&mut self, msg: &KiloMessage) {
