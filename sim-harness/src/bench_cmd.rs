@@ -11,8 +11,8 @@ use super::{ArenaArg, Failure, TaskArg};
 use policy_format::TaskKind;
 use serde::Serialize;
 use sim_harness::kilobot::{
-    hex_layout, layout::random_layout, read_layout_csv, side_for_density, Arena, Boundary,
-    KilobotConfig, Layout, SharedImage, StepTimes, Units, World, PAPER_DENSITY, TICKS_PER_SECOND,
+    hex_layout, layout::random_layout, read_layout_csv, side_for_density, Arena, KilobotConfig,
+    Layout, SharedImage, StepTimes, Units, World, PAPER_DENSITY, TICKS_PER_SECOND,
 };
 use std::path::PathBuf;
 use std::time::Instant;
@@ -143,10 +143,7 @@ fn bench_row(
 ) -> Result<BenchRow, Failure> {
     let task = TaskKind::from(args.task);
     let mut config = KilobotConfig::default();
-    config.arena.boundary = match args.arena {
-        ArenaArg::Box => Boundary::Walls,
-        ArenaArg::Torus => Boundary::Torus,
-    };
+    config.arena.boundary = args.arena.into();
     let setup = Instant::now();
     let counted = match &args.positions {
         Some(path) => {
@@ -166,7 +163,7 @@ fn bench_row(
     let units = Units::default();
     let arena = Arena {
         boundary: config.arena.boundary,
-        side_mm: config.arena.side_for(task, &units),
+        side_mm: config.arena.side_for(task, &units, counted),
     };
     let layout = layout_for(args, &arena, task, &config, counted)?;
     let mut world = World::with_layout(image, &config, task, &layout, args.seed)

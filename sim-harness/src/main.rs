@@ -65,12 +65,33 @@ enum ArenaArg {
     Box,
     /// The paper's torus.
     Torus,
+    /// An open table: no walls, no wrap; robots start in a square of the paper's density.
+    Open,
+}
+
+impl From<ArenaArg> for Boundary {
+    fn from(a: ArenaArg) -> Self {
+        match a {
+            ArenaArg::Box => Boundary::Walls,
+            ArenaArg::Torus => Boundary::Torus,
+            ArenaArg::Open => Boundary::Open,
+        }
+    }
 }
 
 fn probability(s: &str) -> Result<f64, String> {
     match s.parse::<f64>() {
         Ok(p) if (0.0..=1.0).contains(&p) => Ok(p),
         _ => Err(format!("`{s}` is not a probability in [0, 1]")),
+    }
+}
+
+/// `V` or `LO..HI`: a positive, finite range.
+fn rate_range(s: &str) -> Result<(f64, f64), String> {
+    let (lo, hi) = s.split_once("..").unwrap_or((s, s));
+    match (lo.trim().parse::<f64>(), hi.trim().parse::<f64>()) {
+        (Ok(lo), Ok(hi)) if lo > 0.0 && hi >= lo && hi.is_finite() => Ok((lo, hi)),
+        _ => Err(format!("`{s}` is not a positive rate or range LO..HI")),
     }
 }
 
@@ -116,6 +137,17 @@ struct RunArgs {
     /// Turn off IR contention.
     #[arg(long)]
     no_contention: bool,
+    /// Each robot's actual turn rate, °/s: one value, or LO..HI drawn per robot (default:
+    /// the nominal 45 with the per-robot spread).
+    #[arg(long, value_name = "DEG_S[..HI]", value_parser = rate_range)]
+    turn_rate: Option<(f64, f64)>,
+    /// Each robot's actual forward speed, mm/s: one value, or LO..HI per robot (default 10).
+    #[arg(long, value_name = "MM_S[..HI]", value_parser = rate_range)]
+    forward_rate: Option<(f64, f64)>,
+    /// Each robot's EEPROM holds its measured rates, and its firmware plans with them
+    /// (default: blank cells, the nominal 45°/s and 10 mm/s schedule).
+    #[arg(long)]
+    rates_stored: bool,
     /// Ideal world: no motor spread or noise, no loss, no corruption, exact distances, no
     /// contention (explicit flags still apply on top).
     #[arg(long)]
@@ -185,10 +217,7 @@ fn base_config(ideal: bool, arena: ArenaArg) -> KilobotConfig {
     } else {
         KilobotConfig::default()
     };
-    config.arena.boundary = match arena {
-        ArenaArg::Box => Boundary::Walls,
-        ArenaArg::Torus => Boundary::Torus,
-    };
+    config.arena.boundary = arena.into();
     config
 }
 
@@ -207,6 +236,9 @@ fn config_for(args: &RunArgs) -> KilobotConfig {
     if args.no_contention {
         config.channel.contention = false;
     }
+    config.motors.turn_rate_range_deg_s = args.turn_rate;
+    config.motors.forward_speed_range_mm_s = args.forward_rate;
+    config.motors.rates_stored = args.rates_stored;
     config.episode_steps = args.episode_steps;
     config
 }
@@ -296,10 +328,7 @@ fn check(args: &CheckArgs) -> Result<(), Failure> {
 }
 
 fn print_summary(r: &EvalReport) {
-    let boundary = match r.boundary {
-        Boundary::Walls => "box",
-        Boundary::Torus => "torus",
-    };
+    let boundary = r.boundary.name();
     println!(
         "Kilobot world: {:?}, {} robots, {} episodes x {} control steps, seed {} ({} {:.0} mm, 1 u = {:.2} mm)",
         r.task, r.agents, r.episodes, r.episode_steps, r.seed, boundary, r.arena_side_mm, r.mm_per_unit

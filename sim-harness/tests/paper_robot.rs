@@ -125,3 +125,71 @@ fn a_bad_model_is_refused() {
     };
     assert!(BatchEnv::new(spec(bad, 4), 1, 0).is_err());
 }
+
+#[test]
+fn the_open_arena_starts_at_paper_density_and_never_wraps() {
+    use sim_harness::paper::robot_model::open_start_side;
+    let model = RobotModel {
+        open_arena: true,
+        ..RobotModel::NONE
+    };
+    let agents = 4;
+    let mut env = BatchEnv::new(spec(model, agents), 1, 3).unwrap();
+    env.reset();
+    let half = open_start_side(agents) / 2.0;
+    let v = env.agent_view(0);
+    assert!(v.x.iter().chain(v.y).all(|c| c.abs() <= half), "{:?}", v.x);
+    // Straight ahead for 30 full steps: 30 u from where each agent started, past the paper
+    // torus's seam, distances plain.
+    env.set_state(
+        0,
+        &[9.0, 9.0, -9.0, 0.0],
+        &[0.0, 2.0, 0.0, 0.0],
+        &[0.0; 4],
+        None,
+    );
+    for _ in 0..30 {
+        env.step(&[1.0, 0.0, 1.0, 0.0, 1.0, 0.0, 0.0, 0.0]);
+    }
+    let v = env.agent_view(0);
+    assert!(
+        (v.x[0] - 39.0).abs() < 1e-3 && (v.x[2] - 21.0).abs() < 1e-3,
+        "{:?}",
+        v.x
+    );
+    // Agents 0 and 1 drove side by side 2 u apart: one edge; agent 3 stayed behind.
+    assert_eq!(env.edges()[0], 1);
+    // On the paper's torus the same moves wrap.
+    let mut torus = BatchEnv::new(spec(RobotModel::NONE, agents), 1, 3).unwrap();
+    torus.set_state(
+        0,
+        &[9.0, 9.0, -9.0, 0.0],
+        &[0.0, 2.0, 0.0, 0.0],
+        &[0.0; 4],
+        None,
+    );
+    torus.step(&[1.0, 0.0, 1.0, 0.0, 1.0, 0.0, 0.0, 0.0]);
+    assert!(torus.agent_view(0).x[0] < 0.0);
+}
+
+#[test]
+fn rate_scales_shrink_turns_and_moves_per_agent() {
+    let model = RobotModel {
+        turn_rate_scale: Some((0.5, 0.5)),
+        speed_scale: Some((0.25, 0.25)),
+        ..RobotModel::NONE
+    };
+    assert!(model.validate().is_ok());
+    let mut env = BatchEnv::new(spec(model, 1), 1, 1).unwrap();
+    env.reset();
+    env.set_state(0, &[0.0], &[0.0], &[0.0], None);
+    env.step(&[1.0, 1.0]);
+    let v = env.agent_view(0);
+    assert!((v.phi[0] - 0.5).abs() < 1e-5, "{}", v.phi[0]);
+    assert!(((v.x[0].powi(2) + v.y[0].powi(2)).sqrt() - 0.25).abs() < 1e-5);
+    let bad = RobotModel {
+        turn_rate_scale: Some((0.5, 0.2)),
+        ..RobotModel::NONE
+    };
+    assert!(bad.validate().is_err());
+}

@@ -8,6 +8,7 @@
 //! alone; that is the comparison a firmware-in-the-loop regression test wants.
 
 use super::hal::SharedImage;
+use crate::rng::{RngCore, WorldRng};
 use firmware::inference::{Actor, Scratch};
 use firmware::ActionQ;
 use policy_format::quant::{float_action, FloatMlp};
@@ -75,6 +76,54 @@ impl Actor<SharedImage> for FloatActor {
     }
 }
 
+/// A reference policy in the network's place, for the baselines a policy must beat: robots
+/// that stand still (every action zero), or that act uniformly at random over the encoded
+/// actions (`r` in `0..=127`, `phi` in `-127..=127`, the whole bounded action space).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Baseline {
+    /// Every action `[0, 0]`: the firmware re-decides once per period and never moves.
+    Still,
+    /// Uniform random actions.
+    Random,
+}
+
+impl Baseline {
+    /// The name reports use (`still`, `random`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Baseline::Still => "still",
+            Baseline::Random => "random",
+        }
+    }
+}
+
+/// What acts in the int8 network's place on every robot of a world.
+#[derive(Debug, Clone)]
+pub enum StandIn {
+    /// A float network ([`FloatActor`]).
+    Float(FloatActor),
+    /// A baseline, random draws from the world's own stream (robots in id order).
+    Baseline(Baseline, WorldRng),
+}
+
+impl Actor<SharedImage> for StandIn {
+    fn act<const W: usize>(
+        &mut self,
+        view: &PolicyView<SharedImage>,
+        history: (&[i8], &[i8]),
+        scratch: &mut Scratch<W>,
+    ) -> ActionQ {
+        match self {
+            StandIn::Float(actor) => actor.act(view, history, scratch),
+            StandIn::Baseline(Baseline::Still, _) => ActionQ { r: 0, phi: 0 },
+            StandIn::Baseline(Baseline::Random, rng) => ActionQ {
+                r: (rng.next_u32() % 128) as i8,
+                phi: ((rng.next_u32() % 255) as i32 - 127) as i8,
+            },
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -105,6 +154,26 @@ mod tests {
             .unwrap_err()
             .contains("outputs"));
         assert!(FloatActor::new(FloatMlp { layers: vec![] }, &meta).is_err());
+    }
+
+    #[test]
+    fn baselines_stand_still_or_cover_the_action_space() {
+        let (image, _) = image_and_mlp();
+        let view = PolicyView::parse(image).unwrap();
+        let mut scratch = Scratch::<64>::new();
+        let mut still = StandIn::Baseline(Baseline::Still, crate::rng::stream(1, 0));
+        let mut random = StandIn::Baseline(Baseline::Random, crate::rng::stream(1, 0));
+        let (mut lo, mut hi, mut r_max) = (0i8, 0i8, 0i8);
+        for _ in 0..2_000 {
+            assert_eq!(
+                still.act(&view, (&[], &[]), &mut scratch),
+                ActionQ { r: 0, phi: 0 }
+            );
+            let a = random.act(&view, (&[], &[]), &mut scratch);
+            assert!((0..=127).contains(&a.r) && (-127..=127).contains(&a.phi));
+            (lo, hi, r_max) = (lo.min(a.phi), hi.max(a.phi), r_max.max(a.r));
+        }
+        assert_eq!((lo, hi, r_max), (-127, 127, 127));
     }
 
     /// On the same history the float actor returns the float network's action, encoded, and

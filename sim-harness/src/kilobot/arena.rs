@@ -1,7 +1,8 @@
-//! Arena geometry and collisions: the square box or torus, distances in it, random placement,
-//! and the push-apart that keeps 33 mm bodies from overlapping.
+//! Arena geometry and collisions: the square box, torus or open table, distances in it, random
+//! placement, and the push-apart that keeps 33 mm bodies from overlapping.
 //!
-//! Positions are in mm with the origin at the arena's corner (`0..side` on both axes).
+//! Positions are in mm with the origin at the arena's corner (`0..side` on both axes); on the
+//! open table that square is where the robots start, and they may go anywhere from there.
 
 use super::config::Boundary;
 use crate::rng::{unit_f32, WorldRng};
@@ -13,7 +14,7 @@ pub type Point = Vector2<f64>;
 /// The arena's shape.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Arena {
-    /// Walls or torus.
+    /// Walls, torus or open.
     pub boundary: Boundary,
     /// Side length in mm.
     pub side_mm: f64,
@@ -78,13 +79,15 @@ impl Arena {
                 p.y = p.y.clamp(lo, hi);
                 *p != before
             }
+            Boundary::Open => false,
         }
     }
 
-    /// Whether a disc of `radius` at `p` touches a wall (within `margin`); never on a torus.
+    /// Whether a disc of `radius` at `p` touches a wall (within `margin`); never on a torus or
+    /// the open table.
     pub fn touches_wall(&self, p: Point, radius: f64, margin: f64) -> bool {
         match self.boundary {
-            Boundary::Torus => false,
+            Boundary::Torus | Boundary::Open => false,
             Boundary::Walls => {
                 let lo = radius + margin;
                 let hi = self.side_mm - radius - margin;
@@ -93,11 +96,12 @@ impl Arena {
         }
     }
 
-    /// A uniformly random centre for a disc of `radius` fully inside the arena.
+    /// A uniformly random centre for a disc of `radius` fully inside the arena (open: inside
+    /// the start square).
     pub fn random_point(&self, radius: f64, rng: &mut WorldRng) -> Point {
         let (lo, span) = match self.boundary {
             Boundary::Torus => (0.0, self.side_mm),
-            Boundary::Walls => (radius, (self.side_mm - 2.0 * radius).max(0.0)),
+            Boundary::Walls | Boundary::Open => (radius, (self.side_mm - 2.0 * radius).max(0.0)),
         };
         let x = lo + span * unit_f32(rng) as f64;
         let y = lo + span * unit_f32(rng) as f64;

@@ -61,6 +61,20 @@ pub enum Boundary {
     Walls,
     /// The paper's torus: positions and distances wrap.
     Torus,
+    /// An open table: no walls and no wrap, so a robot can leave the group for good. The
+    /// arena's side is only the square the robots start in.
+    Open,
+}
+
+impl Boundary {
+    /// The name the command lines and reports use: `box`, `torus` or `open`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Boundary::Walls => "box",
+            Boundary::Torus => "torus",
+            Boundary::Open => "open",
+        }
+    }
 }
 
 /// The arena.
@@ -68,8 +82,10 @@ pub enum Boundary {
 pub struct ArenaConfig {
     /// Walls (default) or torus.
     pub boundary: Boundary,
-    /// Side of the square arena in mm; `None` is the paper's side for the task scaled by the
-    /// unit bridge: 20 u = 350 mm for the graph task, 30 u = 525 mm for localization.
+    /// Side of the square arena in mm (open: of the start square); `None` is the paper's side
+    /// for the task scaled by the unit bridge: 20 u = 350 mm for the graph task, 30 u = 525 mm
+    /// for localization; in the open arena, the square that holds the swarm at the paper's
+    /// density (8 robots per 350 mm × 350 mm, [`super::layout::side_for_density`]).
     pub side_mm: Option<f64>,
 }
 
@@ -91,10 +107,12 @@ pub fn paper_side_units(task: TaskKind) -> f64 {
 }
 
 impl ArenaConfig {
-    /// The side in mm for `task` under `units`.
-    pub fn side_for(&self, task: TaskKind, units: &Units) -> f64 {
-        self.side_mm
-            .unwrap_or_else(|| units.to_mm(paper_side_units(task)))
+    /// The side in mm for `task` and a swarm of `agents` robots under `units`.
+    pub fn side_for(&self, task: TaskKind, units: &Units, agents: usize) -> f64 {
+        self.side_mm.unwrap_or_else(|| match self.boundary {
+            Boundary::Open => super::layout::side_for_density(agents, super::layout::PAPER_DENSITY),
+            Boundary::Walls | Boundary::Torus => units.to_mm(paper_side_units(task)),
+        })
     }
 }
 
@@ -114,6 +132,13 @@ impl ArenaConfig {
 /// `heading_noise_rad·N(0,1)`. Per robot, multipliers `speed`, `turn_left`, `turn_right` are
 /// drawn as `1 + spread·N(0,1)` (clamped to [0.3, 1.7]) and the best duties as the stored
 /// calibration plus `calibration_error_duty·N(0,1)`.
+///
+/// Robots whose actual rates are not the nominal ones: with `turn_rate_range_deg_s` and
+/// `forward_speed_range_mm_s`, each robot's rates are drawn uniformly from the ranges (after
+/// the multipliers, from the same stream; nothing is drawn without them) and its multipliers
+/// scaled by `rate / nominal`. The firmware still plans for the nominal 45°/s and 10 mm/s,
+/// unless `rates_stored`: then each robot's EEPROM holds the rates a calibration run would
+/// measure on it, and the firmware's schedule uses them ([`firmware::motion::StoredRates`]).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct MotorModel {
     /// Forward speed at the calibrated duties, mm/s (kilolib docs and the paper: about 1 cm/s).
@@ -142,6 +167,13 @@ pub struct MotorModel {
     /// Per-tick heading noise while moving, radians (sd, default 0.01: about 0.3 rad of
     /// drift over a full 180-tick step).
     pub heading_noise_rad: f64,
+    /// Per-robot actual turn rate range, °/s (default `None`: every robot at
+    /// `turn_rate_deg_s` times its multipliers).
+    pub turn_rate_range_deg_s: Option<(f64, f64)>,
+    /// Per-robot actual forward speed range, mm/s (default `None`).
+    pub forward_speed_range_mm_s: Option<(f64, f64)>,
+    /// Whether each robot's EEPROM holds its measured rates (default false: blank cells).
+    pub rates_stored: bool,
 }
 
 impl Default for MotorModel {
@@ -158,6 +190,9 @@ impl Default for MotorModel {
             calibration_error_duty: 0.0,
             speed_noise: 0.1,
             heading_noise_rad: 0.01,
+            turn_rate_range_deg_s: None,
+            forward_speed_range_mm_s: None,
+            rates_stored: false,
         }
     }
 }

@@ -13,13 +13,14 @@
 //! start jitter` ticks ends it otherwise (counted as truncated; the remaining steps score the
 //! last state).
 
+use super::actor::Baseline;
 use super::config::KilobotConfig;
 use super::eval_report::summarize;
 pub use super::eval_report::{EpisodeReport, EvalReport};
 use super::hal::{SharedImage, SimController};
 use super::world::{World, WorldError};
 use crate::rng::{stream, RngCore};
-use firmware::motion::MotorSchedule;
+use firmware::motion::{MotorSchedule, StoredRates};
 use firmware::ActionQ;
 use policy_format::quant::FloatMlp;
 use policy_format::{ActionSpec, FormatError, PolicyView, TaskKind};
@@ -81,11 +82,21 @@ pub enum Acting<'a> {
     Firmware,
     /// The float network (normally the checkpoint the image was exported from).
     Float(&'a FloatMlp),
+    /// A baseline in the network's place (the image still sets the observation and bounds).
+    Baseline(Baseline),
 }
 
-/// Longest schedule the firmware can plan, in ticks (full turn and full step).
+/// Longest schedule the firmware can plan, in ticks (full turn and full step; with stored
+/// rates, at the slowest rates a robot's EEPROM may hold).
 pub fn longest_schedule(config: &KilobotConfig) -> u32 {
-    let motion = &config.controller.motion;
+    let slowest = StoredRates {
+        turn_deg_s: *StoredRates::TURN_RANGE.start(),
+        forward_tenth_mm_s: *StoredRates::FORWARD_RANGE.start(),
+    };
+    let motion = &match config.motors.rates_stored {
+        true => config.controller.motion.with_stored_rates(slowest),
+        false => config.controller.motion,
+    };
     [127i8, -127]
         .iter()
         .map(|&phi| MotorSchedule::plan(ActionQ { r: 127, phi }, motion).duration())
@@ -278,10 +289,12 @@ pub fn run_episode_acting(
     observer: &mut dyn EpisodeObserver,
 ) -> Result<EpisodeReport, EvalError> {
     let mut world = World::new(image, config, task, agents, seed)?;
-    if let Acting::Float(mlp) = acting {
-        world
+    match acting {
+        Acting::Firmware => {}
+        Acting::Float(mlp) => world
             .use_float_actor(mlp.clone())
-            .map_err(EvalError::Actor)?;
+            .map_err(EvalError::Actor)?,
+        Acting::Baseline(b) => world.use_baseline(b),
     }
     observer.start(index, seed, &mut world);
     let steps = config.episode_steps;

@@ -148,7 +148,7 @@ pub(super) fn summarize(
         wall_contacts: reports.iter().map(|r| r.wall_contacts).sum(),
         max_overlap_mm: reports.iter().map(|r| r.max_overlap_mm).fold(0.0, f64::max),
         mm_per_unit: units.mm_per_unit,
-        arena_side_mm: config.arena.side_for(task, &units),
+        arena_side_mm: config.arena.side_for(task, &units, agents),
         boundary: config.arena.boundary,
     }
 }

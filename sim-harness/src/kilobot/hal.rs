@@ -6,6 +6,7 @@
 use crate::rng::{RngCore, WorldRng};
 use firmware::inference::WeightStore;
 use firmware::message::KiloMessage;
+use firmware::motion::StoredRates;
 use firmware::{Controller, Hal, Led, Robot};
 use policy_format::ImageStore;
 use std::sync::Arc;
@@ -102,6 +103,8 @@ pub struct SimHal {
     pub outgoing: KiloMessage,
     /// Times `set_outgoing` was called.
     pub outgoing_updates: u32,
+    /// What the robot's EEPROM holds at the rate cells (blank unless the world stores them).
+    pub stored_rates: StoredRates,
     rng: WorldRng,
 }
 
@@ -115,6 +118,7 @@ impl SimHal {
             led: Led::OFF,
             outgoing: KiloMessage([0; firmware::message::MESSAGE_LEN]),
             outgoing_updates: 0,
+            stored_rates: StoredRates::BLANK,
             rng,
         }
     }
@@ -141,5 +145,9 @@ impl Hal for SimHal {
 
     fn random_u8(&mut self) -> u8 {
         (self.rng.next_u32() >> 24) as u8
+    }
+
+    fn stored_rates(&mut self) -> StoredRates {
+        self.stored_rates
     }
 }

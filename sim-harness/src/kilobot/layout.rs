@@ -162,12 +162,14 @@ pub fn hex_layout(
     })
 }
 
-/// Whether a body centred at `p` lies inside the arena (walls: fully; torus: its centre in
-/// `0..side`).
+/// Whether a body centred at `p` lies inside the arena (walls and the open table's start
+/// square: fully; torus: its centre in `0..side`).
 pub fn inside(arena: &Arena, p: Point) -> bool {
     let side = arena.side_mm;
     let (lo, hi) = match arena.boundary {
-        super::config::Boundary::Walls => (BODY_RADIUS_MM - 1e-9, side - BODY_RADIUS_MM + 1e-9),
+        super::config::Boundary::Walls | super::config::Boundary::Open => {
+            (BODY_RADIUS_MM - 1e-9, side - BODY_RADIUS_MM + 1e-9)
+        }
         super::config::Boundary::Torus => (0.0, side),
     };
     p.x.is_finite() && p.y.is_finite() && p.x >= lo && p.y >= lo && p.x <= hi && p.y <= hi

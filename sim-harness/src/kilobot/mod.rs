@@ -45,7 +45,7 @@ mod pairs;
 mod threads;
 pub mod world;
 
-pub use actor::FloatActor;
+pub use actor::{Baseline, FloatActor};
 pub use arena::{Arena, Body, Point};
 pub use channel::{Channel, ChannelEvent, ChannelEventKind, ChannelStats, Node, Reception};
 pub use config::{

@@ -6,8 +6,8 @@
 
 use super::arena::Point;
 use super::config::{MotorModel, TICKS_PER_SECOND};
-use crate::rng::{normal_f32, WorldRng};
-use firmware::motion::Calibration;
+use crate::rng::{normal_f32, unit_f32, WorldRng};
+use firmware::motion::{Calibration, StoredRates};
 
 /// A body's pose: centre in mm, heading in radians (counter-clockwise from +x).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -29,6 +29,10 @@ pub struct RobotTraits {
     pub turn_right: f64,
     /// The duties at which this robot's motors work best (its true calibration).
     pub optimum: [f64; 4],
+    /// What its EEPROM holds at the rate cells: blank, or (with
+    /// [`MotorModel::rates_stored`]) its mean turn rate and its forward speed as a
+    /// calibration run would measure them.
+    pub stored_rates: StoredRates,
 }
 
 impl RobotTraits {
@@ -44,6 +48,7 @@ impl RobotTraits {
                 stored.straight_left as f64,
                 stored.straight_right as f64,
             ],
+            stored_rates: StoredRates::BLANK,
         }
     }
 
@@ -58,6 +63,24 @@ impl RobotTraits {
         t.turn_right = mult(model.turn_spread, rng);
         for o in &mut t.optimum {
             *o += model.calibration_error_duty * normal_f32(rng) as f64;
+        }
+        let rate = |(lo, hi): (f64, f64), nominal: f64, rng: &mut WorldRng| {
+            (lo + (hi - lo) * unit_f32(rng) as f64) / nominal.max(1e-9)
+        };
+        if let Some(range) = model.turn_rate_range_deg_s {
+            let k = rate(range, model.turn_rate_deg_s, rng);
+            t.turn_left *= k;
+            t.turn_right *= k;
+        }
+        if let Some(range) = model.forward_speed_range_mm_s {
+            t.speed *= rate(range, model.forward_speed_mm_s, rng);
+        }
+        if model.rates_stored {
+            let byte = |v: f64| v.round().clamp(0.0, 255.0) as u8;
+            t.stored_rates = StoredRates {
+                turn_deg_s: byte(model.turn_rate_deg_s * (t.turn_left + t.turn_right) / 2.0),
+                forward_tenth_mm_s: byte(10.0 * model.forward_speed_mm_s * t.speed),
+            };
         }
         t
     }

@@ -14,11 +14,20 @@ use super::config::Boundary;
 
 /// A uniform grid over the arena: cells at least `cell_mm` wide, so that two points within
 /// `cell_mm` of each other sit in the same or adjacent cells (wrapping on a torus).
+///
+/// The box and the torus have a side, so their grid is a dense square of cells. The open
+/// table has none: robots can be anywhere, so its cells are unbounded integer coordinates
+/// hashed into a fixed table of buckets (about `4 × expected` of them, as the dense grid).
+/// Two cells may share a bucket; that only adds candidates, which every caller filters by
+/// distance, and a bucket shared by two cells around a point is visited once.
 #[derive(Debug, Clone, Default)]
 pub struct PointGrid {
     cells_per_side: usize,
     width: f64,
     torus: bool,
+    /// Open table: `cells` are hash buckets, `bucket_mask + 1` of them.
+    open: bool,
+    bucket_mask: u64,
     side: f64,
     cells: Vec<Vec<u32>>,
     packed_start: Vec<u32>,
@@ -30,6 +39,21 @@ impl PointGrid {
     /// An empty grid for `arena` with cells at least `cell_mm` wide, and at most about
     /// `4 × expected` cells (a sparse swarm in a huge arena does not allocate a huge grid).
     pub fn new(arena: &Arena, cell_mm: f64, expected: usize) -> Self {
+        if arena.boundary == Boundary::Open {
+            let buckets = (4 * expected.max(1)).next_power_of_two().max(16);
+            return PointGrid {
+                cells_per_side: 0,
+                width: cell_mm.max(1e-9),
+                torus: false,
+                open: true,
+                bucket_mask: buckets as u64 - 1,
+                side: arena.side_mm,
+                cells: vec![Vec::new(); buckets],
+                packed_start: Vec::new(),
+                packed: Vec::new(),
+                cell_ids: Vec::new(),
+            };
+        }
         let side = arena.side_mm.max(1e-9);
         let limit = ((4 * expected.max(1)) as f64).sqrt().ceil().max(1.0);
         let torus = arena.boundary == Boundary::Torus;
@@ -44,6 +68,8 @@ impl PointGrid {
             cells_per_side,
             width,
             torus,
+            open: false,
+            bucket_mask: 0,
             side,
             cells: vec![Vec::new(); cells_per_side * cells_per_side],
             packed_start: Vec::new(),
@@ -70,16 +96,37 @@ impl PointGrid {
         (self.axis(p.x), self.axis(p.y))
     }
 
+    /// The open table's unbounded cell of `p` (NaN in cell 0, far points saturate).
+    fn open_cell(&self, p: Point) -> (i64, i64) {
+        let c = |v: f64| (v / self.width).floor() as i64;
+        (c(p.x), c(p.y))
+    }
+
+    /// The bucket of open cell `(cx, cy)`.
+    fn bucket(&self, (cx, cy): (i64, i64)) -> usize {
+        let h = (cx as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)
+            ^ (cy as u64).wrapping_mul(0xC2B2_AE3D_27D4_EB4F);
+        ((h ^ (h >> 31)) & self.bucket_mask) as usize
+    }
+
+    /// The index in `cells` of the cell (or bucket) holding `p`.
+    fn cell_index(&self, p: Point) -> usize {
+        if self.open {
+            return self.bucket(self.open_cell(p));
+        }
+        let (cx, cy) = self.cell_of(p);
+        cy * self.cells_per_side + cx
+    }
+
     /// Files all of `points` at once (indices in order), packed cell by cell into one array:
     /// what [`around_packed`](Self::around_packed) reads. Replaces what was filed.
     pub fn pack(&mut self, points: &[Point]) {
-        let cells = self.cells_per_side * self.cells_per_side;
+        let cells = self.cells.len();
         self.packed_start.clear();
         self.packed_start.resize(cells + 1, 0);
         self.cell_ids.clear();
         for p in points {
-            let (cx, cy) = self.cell_of(*p);
-            let c = cy * self.cells_per_side + cx;
+            let c = self.cell_index(*p);
             self.cell_ids.push(c as u32);
             self.packed_start[c + 1] += 1;
         }
@@ -113,8 +160,8 @@ impl PointGrid {
 
     /// Files point `index` at `p`.
     pub fn insert(&mut self, index: u32, p: Point) {
-        let (cx, cy) = self.cell_of(p);
-        self.cells[cy * self.cells_per_side + cx].push(index);
+        let c = self.cell_index(p);
+        self.cells[c].push(index);
     }
 
     /// Calls `visit` with every point filed in the cells around `p` (each cell once): a
@@ -126,6 +173,9 @@ impl PointGrid {
 
     /// Calls `visit` with each cell index around `p` once.
     fn cells_around(&self, p: Point, mut visit: impl FnMut(usize)) {
+        if self.open {
+            return self.buckets_around(p, visit);
+        }
         let n = self.cells_per_side as isize;
         let (cx, cy) = self.cell_of(p);
         let axis = |c: usize| -> ([isize; 3], usize) {
@@ -148,6 +198,26 @@ impl PointGrid {
                     (x, y)
                 };
                 visit((y * n + x) as usize);
+            }
+        }
+    }
+}
+
+impl PointGrid {
+    /// The open table's [`cells_around`](Self::cells_around): the buckets of the 3 × 3 cells
+    /// around `p`, each bucket once.
+    fn buckets_around(&self, p: Point, mut visit: impl FnMut(usize)) {
+        let (cx, cy) = self.open_cell(p);
+        let mut seen = [usize::MAX; 9];
+        let mut n = 0;
+        for dy in -1..=1i64 {
+            for dx in -1..=1i64 {
+                let b = self.bucket((cx.saturating_add(dx), cy.saturating_add(dy)));
+                if !seen[..n].contains(&b) {
+                    seen[n] = b;
+                    n += 1;
+                    visit(b);
+                }
             }
         }
     }

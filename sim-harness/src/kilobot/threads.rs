@@ -22,7 +22,7 @@ impl World {
     /// Whether every robot runs the host firmware as it ships (no external robot, no float
     /// actor): then robots are independent within a pass and may run on threads.
     pub(super) fn runs_plain_firmware(&self) -> bool {
-        self.float_actor.is_none() && self.externals.stats().robots.is_empty()
+        self.stand_in.is_none() && self.externals.stats().robots.is_empty()
     }
 
     pub(super) fn add_times(

@@ -8,7 +8,7 @@
 //! [`World::tick`] does all five; [`World::step_firmware`] and [`World::step_physics`] split it
 //! so an observer can sample the state the firmware acted on.
 
-use super::actor::FloatActor;
+use super::actor::{Baseline, FloatActor, StandIn};
 use super::arena::{Arena, Body, Point};
 use super::channel::{Channel, ChannelStats, Node};
 use super::config::{KilobotConfig, Units, BEACON_ID, BODY_DIAMETER_MM};
@@ -34,6 +34,7 @@ const STREAM_CHANNEL: u64 = 2;
 const STREAM_TRAITS: u64 = 3;
 const STREAM_MOTION: u64 = 1_000;
 const STREAM_HAL: u64 = 100_000;
+const STREAM_BASELINE: u64 = 4;
 
 /// The paper's edge band in world units: a pair at distance in `[1.5, 3]` is an edge.
 pub const EDGE_BAND_UNITS: (f64, f64) = (1.5, 3.0);
@@ -91,7 +92,9 @@ pub struct World {
     /// [`World::robots_mut`] handed them out).
     pub(super) index_fresh: bool,
     pub(super) externals: Externals,
-    pub(super) float_actor: Option<FloatActor>,
+    /// What acts in the int8 network's place, if anything (a float network or a baseline).
+    pub(super) stand_in: Option<StandIn>,
+    seed: u64,
     /// Threads over robots for the firmware and motor steps (`None`: this thread).
     pub(super) pool: Option<Arc<rayon::ThreadPool>>,
     pub(super) step_times: Option<StepTimes>,
@@ -118,7 +121,7 @@ impl World {
         let units = Units::from_obs(&image_obs(image.bytes(), task));
         let arena = Arena {
             boundary: config.arena.boundary,
-            side_mm: config.arena.side_for(task, &units),
+            side_mm: config.arena.side_for(task, &units, agents),
         };
         let layout = random_layout(&arena, task, agents, config, seed)?;
         World::with_layout(image, config, task, &layout, seed)
@@ -139,7 +142,7 @@ impl World {
         let units = Units::from_obs(&obs);
         let arena = Arena {
             boundary: config.arena.boundary,
-            side_mm: config.arena.side_for(task, &units),
+            side_mm: config.arena.side_for(task, &units, layout.robots.len()),
         };
         let mut traits_rng = stream(seed, STREAM_TRAITS);
         let robots: Vec<SimRobot> = layout
@@ -151,13 +154,15 @@ impl World {
                     robot_id: i as u16 + 1,
                     ..config.controller
                 };
-                let hal = SimHal::new(stream(seed, STREAM_HAL + i as u64));
-                let firmware = Box::new(SimFirmware::new(hal, image.clone(), controller));
                 let stored = config.controller.motion.calibration;
+                let traits = RobotTraits::draw(&config.motors, &stored, &mut traits_rng);
+                let mut hal = SimHal::new(stream(seed, STREAM_HAL + i as u64));
+                hal.stored_rates = traits.stored_rates;
+                let firmware = Box::new(SimFirmware::new(hal, image.clone(), controller));
                 SimRobot {
                     firmware,
                     pose: *pose,
-                    traits: RobotTraits::draw(&config.motors, &stored, &mut traits_rng),
+                    traits,
                     command: MotorCommand::default(),
                     motors: MotorState::default(),
                     rng: stream(seed, STREAM_MOTION + i as u64),
@@ -200,7 +205,8 @@ impl World {
             points: Vec::with_capacity(emitters),
             index_fresh: false,
             externals: Externals::new(layout.robots.len()),
-            float_actor: None,
+            stand_in: None,
+            seed,
             pool: None,
             step_times: None,
         };
@@ -268,7 +274,7 @@ impl World {
         }
         for (i, r) in self.robots.iter_mut().enumerate() {
             r.firmware.hal.now = now;
-            r.command = match &mut self.float_actor {
+            r.command = match &mut self.stand_in {
                 Some(actor) => r.firmware.tick_with(actor),
                 None => r.firmware.tick(),
             };
@@ -455,13 +461,20 @@ impl World {
             .and_then(|r| r.firmware.controller.policy())
             .map(|view| view.meta().clone())
             .ok_or("the robots have no valid policy image")?;
-        self.float_actor = Some(FloatActor::new(mlp, &meta)?);
+        self.stand_in = Some(StandIn::Float(FloatActor::new(mlp, &meta)?));
         Ok(())
     }
 
     /// Whether the robots run a float actor ([`use_float_actor`](Self::use_float_actor)).
     pub fn runs_float_actor(&self) -> bool {
-        self.float_actor.is_some()
+        matches!(self.stand_in, Some(StandIn::Float(_)))
+    }
+
+    /// Every robot's firmware acts as `baseline` in place of the image's network from now on
+    /// (random draws from the world's own stream, so a seed gives the same run).
+    pub fn use_baseline(&mut self, baseline: Baseline) {
+        let rng = stream(self.seed, STREAM_BASELINE);
+        self.stand_in = Some(StandIn::Baseline(baseline, rng));
     }
 
     /// Passes, receptions and mismatches of the external robots.

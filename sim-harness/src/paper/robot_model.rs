@@ -31,6 +31,16 @@
 //!    measured distance gets `distance_noise·N` (units). Edges, rewards and the critic's state
 //!    always use the true positions.
 //!
+//! 5. Other rates (optional): with `turn_rate_scale` / `speed_scale`, each agent's turn and
+//!    forward multipliers are also scaled by a factor drawn uniformly from the range per
+//!    episode: its actual rate over the rate its schedule assumes (a Kilobot turning at 13°/s
+//!    under the firmware's nominal 45°/s schedule turns `13/45` of each commanded angle).
+//! 6. Open arena (optional, `open_arena`): no torus and no walls. Agents start in a square of
+//!    the paper's density ([`open_start_side`]: 8 agents per 20 u × 20 u) and may go anywhere;
+//!    distances are plain, and the critic's coordinates are squashed
+//!    (`[tanh(2v/S), tanh(v/2S)]` per axis, `S` the start side) in place of circle
+//!    coordinates.
+//!
 //! The random draws come from the environment's own stream, after the placement draws; with
 //! [`RobotModel::NONE`] nothing is drawn, so the paper world is unchanged.
 
@@ -60,7 +70,28 @@ pub struct RobotModel {
     pub distance_noise: f32,
     /// Neighbours are heard at a random moment of their last move.
     pub sensing_lag: bool,
+    /// Per-episode range of each agent's actual turn rate over the schedule's (module docs,
+    /// step 5); `None`: 1.
+    #[serde(default)]
+    pub turn_rate_scale: Option<(f32, f32)>,
+    /// The same for the forward speed.
+    #[serde(default)]
+    pub speed_scale: Option<(f32, f32)>,
+    /// No torus: an open plane (module docs, step 6).
+    #[serde(default)]
+    pub open_arena: bool,
 }
+
+/// Side of the open arena's start square for `agents` agents, world units: the paper's 20 u
+/// graph torus holds 8 agents, so `20 · sqrt(M / 8)` keeps that density.
+pub fn open_start_side(agents: usize) -> f32 {
+    20.0 * (agents.max(1) as f32 / 8.0).sqrt()
+}
+
+/// The open arena is simulated as a torus far larger than any episode can span (its seam
+/// 2^19 u from the start, where f32 still resolves 1/16 u): wrapping and folding are then the
+/// identity, and the paper world's step runs unchanged.
+pub const OPEN_PLANE_SIDE: f32 = 1_048_576.0;
 
 impl Default for RobotModel {
     fn default() -> Self {
@@ -79,6 +110,9 @@ impl RobotModel {
         heading_noise: 0.0,
         distance_noise: 0.0,
         sensing_lag: false,
+        turn_rate_scale: None,
+        speed_scale: None,
+        open_arena: false,
     };
 
     /// The Kilobot world's defaults at `mm_per_unit` (17.5 at the 70 mm IR range): 33 mm
@@ -95,6 +129,9 @@ impl RobotModel {
             heading_noise: 0.05,
             distance_noise: 2.0 / mm_per_unit,
             sensing_lag: true,
+            turn_rate_scale: None,
+            speed_scale: None,
+            open_arena: false,
         }
     }
 
@@ -123,6 +160,17 @@ impl RobotModel {
             values.iter().all(|v| v.is_finite() && *v >= 0.0),
             "robot model values must be finite and >= 0"
         );
+        for (name, range) in [
+            ("turn_rate_scale", self.turn_rate_scale),
+            ("speed_scale", self.speed_scale),
+        ] {
+            if let Some((lo, hi)) = range {
+                anyhow::ensure!(
+                    lo > 0.0 && hi >= lo && hi.is_finite(),
+                    "robot model {name} must be a range 0 < lo <= hi"
+                );
+            }
+        }
         Ok(())
     }
 }
@@ -146,17 +194,29 @@ impl AgentTraits {
         turn_right: 1.0,
     };
 
-    /// Draws an agent for `model` (no draws when both spreads are zero).
+    /// Draws an agent for `model` (no draws when both spreads are zero and no rate range is
+    /// set).
     pub fn draw(model: &RobotModel, rng: &mut WorldRng) -> Self {
-        if model.speed_spread == 0.0 && model.turn_spread == 0.0 {
-            return Self::NOMINAL;
+        let mut t = if model.speed_spread == 0.0 && model.turn_spread == 0.0 {
+            Self::NOMINAL
+        } else {
+            let mut mult = |sd: f32| (1.0 + sd * normal_f32(rng)).clamp(0.3, 1.7);
+            AgentTraits {
+                speed: mult(model.speed_spread),
+                turn_left: mult(model.turn_spread),
+                turn_right: mult(model.turn_spread),
+            }
+        };
+        let mut scale = |(lo, hi): (f32, f32)| lo + (hi - lo) * crate::rng::unit_f32(rng);
+        if let Some(range) = model.turn_rate_scale {
+            let k = scale(range);
+            t.turn_left *= k;
+            t.turn_right *= k;
         }
-        let mut mult = |sd: f32| (1.0 + sd * normal_f32(rng)).clamp(0.3, 1.7);
-        AgentTraits {
-            speed: mult(model.speed_spread),
-            turn_left: mult(model.turn_spread),
-            turn_right: mult(model.turn_spread),
+        if let Some(range) = model.speed_scale {
+            t.speed *= scale(range);
         }
+        t
     }
 }
 

@@ -18,6 +18,8 @@ use firmware::ActionQ;
 pub(crate) struct Params {
     pub spec: WorldSpec,
     pub torus: Torus,
+    /// Side of the square agents start in (the torus side, or the open arena's start square).
+    pub start_side: f32,
     pub hist: HistogramSpec,
     pub radius_q8: u16,
     /// Squared distance beyond which nobody can be in range (a cheap pre-test before sqrt).
@@ -49,14 +51,25 @@ impl Params {
             NeighbourSearch::CellList => true,
             NeighbourSearch::Auto => spec.agents >= CELL_LIST_MIN_AGENTS,
         } && CellGrid::cells_for(spec.side, reach).is_some()
+            && !spec.robot.open_arena
             // The robot model measures every pair itself.
             && !spec.robot.alters_observation();
+        let open = spec.robot.open_arena;
         let scales = (0..spec.obs.input_len())
             .map(|j| spec.obs.feature_scale(j, &spec.action))
             .collect();
         Ok(Params {
             spec,
-            torus: Torus::new(spec.side),
+            torus: Torus::new(if open {
+                robot_model::OPEN_PLANE_SIDE
+            } else {
+                spec.side
+            }),
+            start_side: if open {
+                robot_model::open_start_side(spec.agents)
+            } else {
+                spec.side
+            },
             hist: HistogramSpec::new(&spec.obs),
             radius_q8,
             cull2: cull * cull,
@@ -71,6 +84,17 @@ impl Params {
 
     fn localization(&self) -> bool {
         self.spec.task == TaskKind::Localization
+    }
+
+    /// The critic's two numbers for coordinate `v`: circle coordinates on the torus, squashed
+    /// ones in the open arena (module docs of [`robot_model`]).
+    fn coord(&self, v: f32) -> [f32; 2] {
+        if self.spec.robot.open_arena {
+            let s = self.start_side;
+            [(2.0 * v / s).tanh(), (v / (2.0 * s)).tanh()]
+        } else {
+            self.torus.circle(v)
+        }
     }
 }
 
@@ -176,10 +200,11 @@ impl World {
         self.rng = stream(seed, env_index);
     }
 
-    /// Draws a new episode: positions uniform on the torus, headings uniform in `[-π, π)`,
-    /// then (localization) the target; clears histories and pushes the first frame.
+    /// Draws a new episode: positions uniform on the torus (open arena: in the start square),
+    /// headings uniform in `[-π, π)`, then (localization) the target; clears histories and
+    /// pushes the first frame.
     pub fn reset(&mut self, p: &Params) {
-        let side = p.spec.side;
+        let side = p.start_side;
         for i in 0..p.spec.agents {
             self.x[i] = p.torus.wrap((unit_f32(&mut self.rng) - 0.5) * side);
             self.y[i] = p.torus.wrap((unit_f32(&mut self.rng) - 0.5) * side);
@@ -398,8 +423,8 @@ impl World {
         let loc = p.localization();
         let per = if loc { 7 } else { 6 };
         for (i, o) in out.chunks_exact_mut(per).take(p.spec.agents).enumerate() {
-            let [cx, sx] = p.torus.circle(self.x[i]);
-            let [cy, sy] = p.torus.circle(self.y[i]);
+            let [cx, sx] = p.coord(self.x[i]);
+            let [cy, sy] = p.coord(self.y[i]);
             let (sp, cp) = self.phi[i].sin_cos();
             o[..6].copy_from_slice(&[cx, sx, cy, sy, cp, sp]);
             if loc {
@@ -408,8 +433,8 @@ impl World {
         }
         if loc {
             let at = per * p.spec.agents;
-            let [cx, sx] = p.torus.circle(self.target[0]);
-            let [cy, sy] = p.torus.circle(self.target[1]);
+            let [cx, sx] = p.coord(self.target[0]);
+            let [cy, sy] = p.coord(self.target[1]);
             out[at..at + 4].copy_from_slice(&[cx, sx, cy, sy]);
         }
         if p.spec.critic_state == super::CriticState::PosesAndDistances {

@@ -29,7 +29,7 @@ impl Scenario {
         let units = Units::from_obs(&image_obs(&[], self.task));
         let arena = Arena {
             boundary: self.config.arena.boundary,
-            side_mm: self.config.arena.side_for(self.task, &units),
+            side_mm: self.config.arena.side_for(self.task, &units, self.robots),
         };
         let layout = read_layout_csv(path.as_ref(), &arena)?;
         self.robots = layout.robots.len();

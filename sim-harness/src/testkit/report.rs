@@ -43,10 +43,7 @@ pub struct ScenarioSummary {
 
 impl core::fmt::Display for ScenarioSummary {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
-        let boundary = match self.boundary {
-            Boundary::Walls => "box",
-            Boundary::Torus => "torus",
-        };
+        let boundary = self.boundary.name();
         let stop = match self.stop {
             Stop::Steps(n) => format!("{n} control steps"),
             Stop::Ticks(n) => format!("{n} ticks"),

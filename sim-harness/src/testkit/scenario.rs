@@ -317,7 +317,11 @@ impl Scenario {
         let units = Units::from_obs(&image_obs(image, self.task));
         let arena = Arena {
             boundary: config.arena.boundary,
-            side_mm: config.arena.side_for(self.task, &units),
+            side_mm: config.arena.side_for(
+                self.task,
+                &units,
+                self.poses.as_ref().map_or(self.robots, Vec::len),
+            ),
         };
         let mut layout = match &self.poses {
             None if self.hex_spacing.is_some() => {
