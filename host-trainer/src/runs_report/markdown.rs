@@ -360,5 +360,23 @@ fn robustness(o: &mut String, s: &RunsReportSummary) {
             &rows,
         ));
         o.push('\n');
+        if !r.grid.is_empty() {
+            let _ = writeln!(
+                o,
+                "Off its training world: {} at t = {} in the walled box, the torus and the open \
+                 table (no walls, no wrap; the swarm starts at the paper's density), for robots \
+                 turning and driving at other rates than the 45 °/s and 10 mm/s the firmware's \
+                 schedule assumes (\"stored\": each robot's EEPROM holds its rates, and the \
+                 schedule uses them). Baselines on the same episodes: robots that stand still, \
+                 robots that act at random.\n",
+                match t {
+                    Task::Graph => "edges",
+                    Task::Localization => "the fraction localized",
+                },
+                super::off_world::REPORT_STEP
+            );
+            o.push_str(&super::off_world::markdown(t, &r.grid));
+            o.push('\n');
+        }
     }
 }

@@ -15,13 +15,16 @@
 //! 4. **Progressions** (Fig. 3): edges per step of 8 agents under the 3- and 6-agent graph
 //!    policies, next to the numbers the paper states.
 //! 5. **Robustness** ([`robustness`]): each policy image as firmware in the Kilobot world,
-//!    one factor changed at a time, next to the float policy's paper-world figures.
+//!    one factor changed at a time, next to the float policy's paper-world figures; and the
+//!    off-world grid ([`off_world`]): box, torus and open arena crossed with other turn and
+//!    forward rates, beside standing-still and random baselines.
 //! 6. **Wall-clock and machine** of every run, and the Markdown ([`markdown`]).
 
 pub mod charts;
 pub mod cross;
 pub mod discover;
 pub mod markdown;
+pub mod off_world;
 pub mod paper;
 pub mod plot;
 pub mod robustness;
@@ -330,8 +333,7 @@ pub fn write_runs_report(opts: &RunsReportOptions) -> anyhow::Result<RunsReportS
         for im in &images {
             // The firmware, and the float checkpoint in its place when known.
             let actors = 1 + im.checkpoint.is_some() as u64;
-            total += actors
-                * conditions
+            total += (actors * conditions + off_world::actors_per_image())
                 * opts.robustness_episodes as u64
                 * robustness::episode_steps(im)? as u64;
         }

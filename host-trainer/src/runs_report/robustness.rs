@@ -7,7 +7,9 @@
 //! The images are the `*.kpol` files of a folder (each may have `<stem>.manifest.json` from
 //! `export`, which names the source checkpoint and the agents it was exported for); without
 //! any, the report exports every group's best checkpoint with [`crate::export::export`].
-//! Every condition runs the same episode seeds, so the rows differ by the factor alone.
+//! Every condition runs the same episode seeds, so the rows differ by the factor alone. Each
+//! table also carries the off-world grid ([`super::off_world`]): every arena crossed with
+//! other turn and forward rates, beside standing-still and random baselines.
 
 use super::cross::{self, LoadedPolicy};
 use crate::export::measure::{int8_episodes, StepBar};
@@ -238,6 +240,8 @@ pub struct RobustnessTable {
     pub paper_episodes: usize,
     /// One row per condition.
     pub rows: Vec<RobustnessRow>,
+    /// The off-world grid: arenas × rates, with baselines.
+    pub grid: Vec<super::off_world::GridRow>,
 }
 
 /// The horizon and checkpoint config of an image (the paper's 500 steps without one).
@@ -296,6 +300,9 @@ pub fn evaluate(
         episode_steps: steps,
         ..KilobotConfig::default()
     };
+    let grid =
+        super::off_world::evaluate_grid(&bytes, task, base, (image.agents, episodes, seed), bar)
+            .map_err(|e| anyhow::anyhow!("{}: {e}", image.image.display()))?;
     let mut rows = Vec::new();
     for c in conditions(base) {
         let run = (image.agents, episodes, seed);
@@ -333,6 +340,7 @@ pub fn evaluate(
         int8_paper,
         paper_episodes,
         rows,
+        grid,
     })
 }
 
