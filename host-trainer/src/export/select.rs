@@ -9,6 +9,8 @@
 //! image as firmware on every robot of the Kilobot world, on validation episodes of their own
 //! salted seed (disjoint from the export's held-out and Kilobot episodes, so the export's
 //! figures stay unbiased). The highest mean return wins; the earlier candidate among equals.
+//! A run with `[robot_worlds]` scores each candidate over held-out draws of that mix
+//! ([`crate::train::config::mix::WorldMix::draw`]) instead of the default world alone.
 
 use super::measure::{self, Bars};
 use super::{export_world, kilobot_for, quantize_actor, CALIBRATION_SALT, SAMPLE_HISTORIES};
@@ -67,6 +69,31 @@ pub fn best_trial(trials: &[CandidateTrial]) -> Option<usize> {
     })
 }
 
+/// Held-out draws of a run's `[robot_worlds]` the selection scores each candidate on.
+pub const SELECTION_DRAWS: usize = 10;
+
+/// The selection's worlds for `cfg` as (world, episodes, seed): with a mix, [`SELECTION_DRAWS`]
+/// held-out draws (their own seeds, from the selection seed) sharing `episodes`; else `base`
+/// alone.
+fn selection_worlds(
+    cfg: &crate::train::config::TrainConfig,
+    base: KilobotConfig,
+    episodes: usize,
+    seed: u64,
+) -> Vec<(KilobotConfig, usize, u64)> {
+    let Some(mix) = &cfg.robot_worlds else {
+        return vec![(base, episodes, seed)];
+    };
+    let draws = SELECTION_DRAWS.min(episodes).max(1);
+    (0..draws)
+        .map(|k| {
+            let n = episodes / draws + usize::from(k < episodes % draws);
+            let world = mix.draw(base, seed, k as u64);
+            (world, n, seed.wrapping_add(k as u64))
+        })
+        .collect()
+}
+
 /// Measures every candidate of `candidates` (`(episode, checkpoint)`, as
 /// [`crate::train::checkpoint::candidates`] lists them), each calibrated on `calibration_episodes` paper-world
 /// episodes, on `episodes` Kilobot-world episodes of seed `seed ^ SELECTION_SALT` and picks the
@@ -107,19 +134,23 @@ pub fn select_for_robot(
         )?;
         let image = quantize_actor(&actor, &spec, &histories, true)?;
         let kilobot = kilobot_for(KilobotConfig::default(), &spec)?;
-        let figures = measure::kilobot_episodes(
-            &image,
-            Acting::Firmware,
-            &kilobot,
-            spec,
-            (episodes, selection_seed),
-            &quiet.kilobot("select", episodes, kilobot.episode_steps)?,
-        )?;
+        let mut sum = 0.0;
+        for (world, n, seed) in selection_worlds(cfg, kilobot, episodes, selection_seed) {
+            let figures = measure::kilobot_episodes(
+                &image,
+                Acting::Firmware,
+                &world,
+                spec,
+                (n, seed),
+                &quiet.kilobot("select", n, world.episode_steps)?,
+            )?;
+            sum += figures.mean_return * n as f64;
+        }
         trials.push(CandidateTrial {
             episode: *episode,
             checkpoint: path.clone(),
             run_eval: state.evals.last().map_or(f64::NAN, |r| r.eval.headline()),
-            kilobot_return: figures.mean_return,
+            kilobot_return: sum / episodes as f64,
         });
         bar.inc(1);
     }
@@ -131,4 +162,30 @@ pub fn select_for_robot(
         trials,
         chosen,
     }))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::train::config::{Preset, Task, TrainConfig};
+
+    #[test]
+    fn a_mix_shares_the_selection_episodes_over_held_out_draws() {
+        let base = KilobotConfig::default();
+        let plain = TrainConfig::preset(Preset::Firmware, Task::Graph, 4);
+        assert_eq!(selection_worlds(&plain, base, 25, 7), vec![(base, 25, 7)]);
+        let mixed = TrainConfig {
+            robot_worlds: Some(toml::from_str("arenas = [\"open\", \"box\"]").unwrap()),
+            ..plain
+        };
+        let worlds = selection_worlds(&mixed, base, 25, 7);
+        assert_eq!(worlds.len(), SELECTION_DRAWS);
+        assert_eq!(worlds.iter().map(|w| w.1).sum::<usize>(), 25);
+        let seeds: std::collections::BTreeSet<u64> = worlds.iter().map(|w| w.2).collect();
+        assert_eq!(seeds.len(), SELECTION_DRAWS);
+        assert!(worlds
+            .iter()
+            .any(|w| w.0.arena.boundary != base.arena.boundary));
+        assert_eq!(selection_worlds(&mixed, base, 3, 7).len(), 3);
+    }
 }

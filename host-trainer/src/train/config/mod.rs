@@ -1,9 +1,10 @@
 //! A training run's configuration: the schema with every hyperparameter documented
 //! ([`schema`]), the preset values ([`presets`]), TOML and command-line layering ([`layers`]),
-//! validation ([`validate`]), what the config implies for the world ([`world`]) and the default
-//! run folder ([`run_dir`]). The resolved config is saved as `config.toml` in the run directory.
+//! validation ([`validate`]), what the config implies for the world ([`world`]), the robot
+//! stage's distribution of worlds ([`mix`]) and the default run folder ([`run_dir`]). The resolved config is saved as `config.toml` in the run directory.
 
 pub mod layers;
+pub mod mix;
 pub mod presets;
 pub mod run_dir;
 pub mod schema;

@@ -62,6 +62,7 @@ impl TrainConfig {
             robot_selection_candidates: 0,
             eval_agents: 0,
             twin_critics: false,
+            robot_worlds: None,
         };
         match preset {
             Preset::Firmware => firmware,

@@ -218,6 +218,12 @@ pub struct TrainConfig {
     /// smaller target value in the bootstrap; false: the paper's single critic.
     #[serde(default)]
     pub twin_critics: bool,
+    /// The worlds the robot stage trains and selects over (`[robot_worlds]`, see
+    /// [`super::mix::WorldMix`]): arenas, turn and forward rates, IR loss, distance noise.
+    /// Absent: the robot model's defaults for training, the default Kilobot world for the
+    /// selection.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub robot_worlds: Option<super::mix::WorldMix>,
 }
 
 /// The default of `actor_every` for configs written before it existed.

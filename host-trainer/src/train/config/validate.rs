@@ -54,6 +54,9 @@ impl TrainConfig {
         if self.minutes < 0.0 || !self.minutes.is_finite() {
             return bad("minutes must be a finite number >= 0");
         }
+        if let Some(mix) = &self.robot_worlds {
+            mix.validate()?;
+        }
         Ok(())
     }
 }

@@ -35,7 +35,15 @@ impl TrainConfig {
                 CriticInput::StateAndDistances => CriticState::PosesAndDistances,
                 CriticInput::State | CriticInput::Histories => CriticState::Poses,
             },
-            robot: self.world.robot_model(&paper.obs),
+            robot: {
+                let model = self.world.robot_model(&paper.obs);
+                match (&self.robot_worlds, self.world) {
+                    (Some(mix), TrainWorld::RobotModel) => {
+                        mix.robot_model(model, Units::from_obs(&paper.obs).mm_per_unit as f32)
+                    }
+                    _ => model,
+                }
+            },
             ..paper
         }
     }
