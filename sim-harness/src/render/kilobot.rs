@@ -83,11 +83,23 @@ fn scene(world: &World, look: &Look, step: usize) -> (Scene, FrameStats) {
     } else {
         format!("localized: {localized}/{agents}")
     };
+    // The open table has no edge: the frame holds the start square and every robot.
+    let (lo, hi) = match arena.boundary {
+        Boundary::Open => world
+            .robots()
+            .iter()
+            .fold((0.0_f64, arena.side_mm), |(lo, hi), r| {
+                let p = r.pose.pos;
+                let m = BODY_RADIUS_MM * 2.0;
+                (lo.min(p.x - m).min(p.y - m), hi.max(p.x + m).max(p.y + m))
+            }),
+        Boundary::Walls | Boundary::Torus => (0.0, arena.side_mm),
+    };
     let s = Scene {
-        lo: 0.0,
-        hi: arena.side_mm,
+        lo,
+        hi,
         torus,
-        walls: !torus,
+        walls: arena.boundary == Boundary::Walls,
         unit: "mm",
         comm_radius: comm_mm,
         band: graph.then(|| {
@@ -111,7 +123,7 @@ fn scene(world: &World, look: &Look, step: usize) -> (Scene, FrameStats) {
         }),
         title: format!(
             "Kilobot {} {:.0} mm, {}, {agents} robots, seed {seed}",
-            if torus { "torus" } else { "box" },
+            arena.boundary.name(),
             arena.side_mm,
             if graph { "graph" } else { "localization" },
         ),
