@@ -30,6 +30,10 @@ pub struct ReportArgs {
     /// Print a summary as one JSON object on stdout.
     #[arg(long)]
     pub json: bool,
+    /// Leave out the off-world grid (box, torus, open arena x turn and forward rates, with
+    /// still and random baselines) beside each robustness table.
+    #[arg(long)]
+    pub no_off_world: bool,
 }
 
 impl ReportArgs {
@@ -43,6 +47,7 @@ impl ReportArgs {
             policies: self.policies.clone(),
             seed: self.seed,
             progress: true,
+            off_world: !self.no_off_world,
         }
     }
 }

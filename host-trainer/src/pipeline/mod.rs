@@ -331,6 +331,8 @@ fn write_run_report(
         policies: Some(run_dir.to_path_buf()),
         seed: 0,
         progress,
+        // The run's own report keeps to its robustness table; `report` adds the grid.
+        off_world: false,
     };
     match crate::runs_report::write_runs_report(&opts) {
         Ok(summary) => Some(summary.report),

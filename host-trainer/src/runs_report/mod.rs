@@ -69,6 +69,8 @@ pub struct RunsReportOptions {
     pub seed: u64,
     /// Progress bars on stderr.
     pub progress: bool,
+    /// With the robustness tables, the off-world grid ([`off_world`]) per image too.
+    pub off_world: bool,
 }
 
 /// One experiment in the summary.
@@ -333,7 +335,12 @@ pub fn write_runs_report(opts: &RunsReportOptions) -> anyhow::Result<RunsReportS
         for im in &images {
             // The firmware, and the float checkpoint in its place when known.
             let actors = 1 + im.checkpoint.is_some() as u64;
-            total += (actors * conditions + off_world::actors_per_image())
+            let grid = if opts.off_world {
+                off_world::actors_per_image()
+            } else {
+                0
+            };
+            total += (actors * conditions + grid)
                 * opts.robustness_episodes as u64
                 * robustness::episode_steps(im)? as u64;
         }
@@ -341,7 +348,7 @@ pub fn write_runs_report(opts: &RunsReportOptions) -> anyhow::Result<RunsReportS
         for im in &images {
             let paper_episodes = opts.cross_episodes.max(opts.robustness_episodes);
             let run = (opts.robustness_episodes, paper_episodes, opts.seed);
-            robustness.push(robustness::evaluate(im, run, &b)?);
+            robustness.push(robustness::evaluate(im, run, opts.off_world, &b)?);
         }
         b.finish_and_clear();
         t.robustness_s = s.elapsed().as_secs_f64();

@@ -260,10 +260,12 @@ pub fn episode_steps(image: &PolicyImage) -> anyhow::Result<u32> {
 
 /// Runs every condition on `image`: `episodes` Kilobot episodes each of the firmware and (with
 /// a known checkpoint) of the float checkpoint in its place, and `paper_episodes` paper-world
-/// episodes of the float checkpoint and the int8 image.
+/// episodes of the float checkpoint and the int8 image; with `off_world`, the off-world grid
+/// too, `episodes` per actor and cell.
 pub fn evaluate(
     image: &PolicyImage,
     (episodes, paper_episodes, seed): (usize, usize, u64),
+    off_world: bool,
     bar: &ProgressBar,
 ) -> anyhow::Result<RobustnessTable> {
     let bytes = std::fs::read(&image.image)
@@ -300,9 +302,13 @@ pub fn evaluate(
         episode_steps: steps,
         ..KilobotConfig::default()
     };
-    let grid =
-        super::off_world::evaluate_grid(&bytes, task, base, (image.agents, episodes, seed), bar)
-            .map_err(|e| anyhow::anyhow!("{}: {e}", image.image.display()))?;
+    let grid = if off_world {
+        let run = (image.agents, episodes, seed);
+        super::off_world::evaluate_grid(&bytes, task, base, run, bar)
+            .map_err(|e| anyhow::anyhow!("{}: {e}", image.image.display()))?
+    } else {
+        Vec::new()
+    };
     let mut rows = Vec::new();
     for c in conditions(base) {
         let run = (image.agents, episodes, seed);

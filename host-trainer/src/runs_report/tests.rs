@@ -286,6 +286,7 @@ fn options(runs: &Path, out: &Path) -> RunsReportOptions {
         policies: None,
         seed: 3,
         progress: false,
+        off_world: true,
     }
 }
 
