@@ -15,13 +15,16 @@
 //! 4. **Progressions** (Fig. 3): edges per step of 8 agents under the 3- and 6-agent graph
 //!    policies, next to the numbers the paper states.
 //! 5. **Robustness** ([`robustness`]): each policy image as firmware in the Kilobot world,
-//!    one factor changed at a time, next to the float policy's paper-world figures.
+//!    one factor changed at a time, next to the float policy's paper-world figures; and the
+//!    off-world grid ([`off_world`]): box, torus and open arena crossed with other turn and
+//!    forward rates, beside standing-still and random baselines.
 //! 6. **Wall-clock and machine** of every run, and the Markdown ([`markdown`]).
 
 pub mod charts;
 pub mod cross;
 pub mod discover;
 pub mod markdown;
+pub mod off_world;
 pub mod paper;
 pub mod plot;
 pub mod robustness;
@@ -66,6 +69,8 @@ pub struct RunsReportOptions {
     pub seed: u64,
     /// Progress bars on stderr.
     pub progress: bool,
+    /// With the robustness tables, the off-world grid ([`off_world`]) per image too.
+    pub off_world: bool,
 }
 
 /// One experiment in the summary.
@@ -330,8 +335,12 @@ pub fn write_runs_report(opts: &RunsReportOptions) -> anyhow::Result<RunsReportS
         for im in &images {
             // The firmware, and the float checkpoint in its place when known.
             let actors = 1 + im.checkpoint.is_some() as u64;
-            total += actors
-                * conditions
+            let grid = if opts.off_world {
+                off_world::actors_per_image()
+            } else {
+                0
+            };
+            total += (actors * conditions + grid)
                 * opts.robustness_episodes as u64
                 * robustness::episode_steps(im)? as u64;
         }
@@ -339,7 +348,7 @@ pub fn write_runs_report(opts: &RunsReportOptions) -> anyhow::Result<RunsReportS
         for im in &images {
             let paper_episodes = opts.cross_episodes.max(opts.robustness_episodes);
             let run = (opts.robustness_episodes, paper_episodes, opts.seed);
-            robustness.push(robustness::evaluate(im, run, &b)?);
+            robustness.push(robustness::evaluate(im, run, opts.off_world, &b)?);
         }
         b.finish_and_clear();
         t.robustness_s = s.elapsed().as_secs_f64();

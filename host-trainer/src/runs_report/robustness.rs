@@ -7,7 +7,9 @@
 //! The images are the `*.kpol` files of a folder (each may have `<stem>.manifest.json` from
 //! `export`, which names the source checkpoint and the agents it was exported for); without
 //! any, the report exports every group's best checkpoint with [`crate::export::export`].
-//! Every condition runs the same episode seeds, so the rows differ by the factor alone.
+//! Every condition runs the same episode seeds, so the rows differ by the factor alone. Each
+//! table also carries the off-world grid ([`super::off_world`]): every arena crossed with
+//! other turn and forward rates, beside standing-still and random baselines.
 
 use super::cross::{self, LoadedPolicy};
 use crate::export::measure::{int8_episodes, StepBar};
@@ -259,6 +261,8 @@ pub struct RobustnessTable {
     pub paper_episodes: usize,
     /// One row per condition.
     pub rows: Vec<RobustnessRow>,
+    /// The off-world grid: arenas × rates, with baselines.
+    pub grid: Vec<super::off_world::GridRow>,
 }
 
 /// The horizon and checkpoint config of an image (the paper's 500 steps without one).
@@ -277,10 +281,12 @@ pub fn episode_steps(image: &PolicyImage) -> anyhow::Result<u32> {
 
 /// Runs every condition on `image`: `episodes` Kilobot episodes each of the firmware and (with
 /// a known checkpoint) of the float checkpoint in its place, and `paper_episodes` paper-world
-/// episodes of the float checkpoint and the int8 image.
+/// episodes of the float checkpoint and the int8 image; with `off_world`, the off-world grid
+/// too, `episodes` per actor and cell.
 pub fn evaluate(
     image: &PolicyImage,
     (episodes, paper_episodes, seed): (usize, usize, u64),
+    off_world: bool,
     bar: &ProgressBar,
 ) -> anyhow::Result<RobustnessTable> {
     let bytes =
@@ -316,6 +322,13 @@ pub fn evaluate(
     let base = KilobotConfig {
         episode_steps: steps,
         ..KilobotConfig::default()
+    };
+    let grid = if off_world {
+        let run = (image.agents, episodes, seed);
+        super::off_world::evaluate_grid(&bytes, task, base, run, bar)
+            .map_err(|e| anyhow::anyhow!("{}: {e}", image.image.display()))?
+    } else {
+        Vec::new()
     };
     let mut rows = Vec::new();
     for c in conditions(base) {
@@ -354,6 +367,7 @@ pub fn evaluate(
         int8_paper,
         paper_episodes,
         rows,
+        grid,
     })
 }
 

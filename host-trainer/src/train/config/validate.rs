@@ -159,6 +159,9 @@ impl TrainConfig {
             )
             .into());
         }
+        if let Some(mix) = &self.robot_worlds {
+            mix.validate()?;
+        }
         Ok(())
     }
 }
