@@ -2,9 +2,11 @@
 //! vectors (lengths 0..=512, random flash offsets, all-extreme and random inputs; each whole
 //! and split in two pieces at a random point; the one-row kernel, and the pair kernel on two
 //! rows at random distances, the same row twice included; the flash store's pair and one-row
-//! calls, rows reaching past its end included), then `kernel n=... cycles=...` for
-//! one row and `two_rows n=... cycles=...` for a pair of rows, each one call over a few
-//! lengths.
+//! calls, rows reaching past its end included; the pair kernel on rows of -128 and of 127
+//! with inputs that overflow its 16-bit partial sums, upwards and downwards), then
+//! `kernel n=... cycles=...` for one row and `two_rows n=... cycles=...` for a pair of rows,
+//! each one call over a few lengths, and `two_rows_worst n=... cycles=...` for a pair on the
+//! overflowing inputs.
 #![no_std]
 #![no_main]
 #![feature(abi_avr_interrupt)]
@@ -15,6 +17,64 @@ use robot_avr::{cycles, dot, reg, stack, two_row_dot, uart};
 robot_avr::cycle_counter_vector!();
 
 robot_avr::progmem!(static IMAGE = robot_avr::DEFAULT_IMAGE;);
+
+/// Rows of the extreme weights: 256 of -128, then 256 of 127.
+const EXTREME_WEIGHTS: [u8; 512] = {
+    let mut w = [0x7Fu8; 512];
+    let mut i = 0;
+    while i < 256 {
+        w[i] = 0x80;
+        i += 1;
+    }
+    w
+};
+robot_avr::progmem!(static EXTREMES = &EXTREME_WEIGHTS;);
+
+/// Inputs that make every 16-bit partial sum of a -128 row overflow, upwards and downwards
+/// in turn (-128, -128, then 127 and -128 alternating): the pair kernel's slowest input.
+fn overflowing_inputs(x: &mut [i8]) {
+    for (i, v) in x.iter_mut().enumerate() {
+        *v = if i < 2 || i % 2 == 1 { -128 } else { 127 };
+    }
+}
+
+/// The pair kernel on the extreme rows (each -128 row, each 127 row, and one reaching from
+/// the -128s into the 127s) over extreme, overflowing and random inputs, whole and split;
+/// returns the failures.
+#[inline(never)]
+fn extremes_selftest(x: &mut [i8; 512], next: &mut impl FnMut() -> u32) -> u32 {
+    let store = EXTREMES.store();
+    let mut fails = 0u32;
+    for case in 0..64u32 {
+        let n = match case % 4 {
+            0 => 256 - (case / 4) as usize % 3,
+            1 => (case / 4) as usize,
+            _ => (next() % 257) as usize,
+        };
+        match case % 8 {
+            0 | 1 => x.fill(-128),
+            2 | 3 => x.fill(127),
+            4 | 5 => overflowing_inputs(x),
+            _ => x.iter_mut().for_each(|v| *v = next() as i8),
+        }
+        let xs = x.get(..n).unwrap_or(&[]);
+        let split = (next() as usize) % (n + 1);
+        let (a, b) = xs.split_at_checked(split).unwrap_or((xs, &[]));
+        let (first, stride) = match case % 3 {
+            0 => (0usize, 0usize),
+            1 => (0, 256),
+            _ => (128, 256 - n.min(128)),
+        };
+        let want = [
+            dot::dot_reference(store.addr(first), xs),
+            dot::dot_reference(store.addr(first + stride), xs),
+        ];
+        if two_row_dot::dot2_two_rows_fitting(store.addr(first), stride as u16, a, b) != want {
+            fails += 1;
+        }
+    }
+    fails
+}
 
 #[inline(never)]
 fn selftest() {
@@ -28,6 +88,7 @@ fn selftest() {
         seed
     };
     let (cases, mut fails) = (400u32, 0u32);
+    let extreme_fails = extremes_selftest(&mut x, &mut next);
     for case in 0..cases {
         // Every length near the kernel's limit and the block edges comes up, besides random.
         let n = match case % 8 {
@@ -88,13 +149,14 @@ fn selftest() {
             fails += 1;
         }
     }
-    uart::str(if fails == 0 {
+    uart::str(if fails == 0 && extreme_fails == 0 {
         "dot_selftest=PASS "
     } else {
         "dot_selftest=FAIL "
     });
     uart::field("cases", cases);
     uart::field("fails", fails);
+    uart::field("extreme_fails", extreme_fails);
     uart::newline();
     let o = cycles::overhead();
     for n in [8usize, 48, 230, 504] {
@@ -115,6 +177,24 @@ fn selftest() {
         ));
         let t1 = cycles::now();
         uart::str("two_rows ");
+        uart::field("n", n as u32);
+        uart::field("cycles", t1.wrapping_sub(t0).wrapping_sub(o));
+        uart::newline();
+    }
+    // The slowest input: every partial sum of both rows overflows its 16 bits.
+    let extremes = EXTREMES.store();
+    overflowing_inputs(&mut x);
+    for n in [48usize, 230] {
+        let xs = x.get(..n).unwrap_or(&[]);
+        let t0 = cycles::now();
+        core::hint::black_box(two_row_dot::dot2_two_rows_fitting(
+            extremes.addr(0),
+            0,
+            core::hint::black_box(xs),
+            &[],
+        ));
+        let t1 = cycles::now();
+        uart::str("two_rows_worst ");
         uart::field("n", n as u32);
         uart::field("cycles", t1.wrapping_sub(t0).wrapping_sub(o));
         uart::newline();
