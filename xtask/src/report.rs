@@ -23,7 +23,7 @@
 //! - no symbol containing "panic" in any ELF;
 //! - the kernel self-test passed and the bench reported its figures;
 //! - `step_cycles` (the worst control step of the bench, everything included) ≤ 200000;
-//! - `cycles_per_mac` ≤ 12.
+//! - `cycles_per_mac` ≤ 10.5 (the pair kernel measures 10.14 with the built-in image).
 //!
 //! `cycles_per_mac` is the cycles spent inside the dot products of one control step (each
 //! `WeightStore::dot2_i8_two_rows` and `dot2_i8` call timed with Timer1, the timer's own cost
@@ -46,7 +46,7 @@ const BOOTLOADER_ADDR: u64 = 0x7000;
 const KILOLIB_ROOM_BUDGET: u64 = 2048;
 const RAM_BUDGET: u64 = 1024;
 const STEP_CYCLES_BUDGET: u64 = 200_000;
-const CYCLES_PER_MAC_BUDGET: f64 = 12.0;
+const CYCLES_PER_MAC_BUDGET: f64 = 10.5;
 
 /// Builds, measures, prints; true when every budget holds.
 pub fn avr_report(json: bool) -> Result<bool, Failure> {
@@ -239,7 +239,8 @@ pub fn avr_report(json: bool) -> Result<bool, Failure> {
     let ok = broken.is_empty();
 
     // `kernel n=N cycles=C` lines: cycles of one dot product of N inputs, call included;
-    // `two_rows n=N cycles=C`: two rows over the same N inputs in one call.
+    // `two_rows n=N cycles=C`: two rows over the same N inputs in one call;
+    // `two_rows_worst n=N cycles=C`: the same on inputs that overflow every 16-bit partial sum.
     let cycles_by_len = |prefix: &str| -> Map<String, Value> {
         kernel_text
             .lines()
@@ -252,6 +253,7 @@ pub fn avr_report(json: bool) -> Result<bool, Failure> {
     };
     let kernel_cycles = cycles_by_len("kernel ");
     let two_row_cycles = cycles_by_len("two_rows ");
+    let two_row_worst_cycles = cycles_by_len("two_rows_worst ");
     let report = json!({
         "code_bytes": code,
         "policy_region_addr": CODE_BUDGET,
@@ -286,6 +288,7 @@ pub fn avr_report(json: bool) -> Result<bool, Failure> {
         "kilopolicy_abi_test": abi_test,
         "kernel_cycles_by_len": kernel_cycles,
         "two_row_kernel_cycles_by_len": two_row_cycles,
+        "two_row_kernel_worst_cycles_by_len": two_row_worst_cycles,
         "elf": robot.display().to_string(),
         "kilolib_example_elf": example.elf.display().to_string(),
         "bench_elf": bench.display().to_string(),
