@@ -14,6 +14,7 @@ use crate::inference::{ActionQ, Actor, Int8Network, Scratch, WeightStore};
 use crate::message::{KiloMessage, Payload, FLAG_LOCALIZED, FLAG_SEES_TARGET, FLAG_TARGET_BEACON};
 use crate::motion::{MotionConfig, MotorSchedule};
 use crate::neighbours::NeighbourTable;
+use crate::streaming;
 use policy_format::{Capacity, FormatError, PolicyView, TaskKind};
 
 /// Longest frame the controller builds (3 task features + bins + 2 action features).
@@ -132,7 +133,10 @@ pub struct Controller<S, const N: usize, const HIST: usize, const W: usize> {
     config: ControllerConfig,
     policy: Slot<S>,
     fault: Fault,
+    /// η frames (dense actor) or η frame codes (streaming actor).
     history: History<HIST>,
+    /// A streaming actor's newest frame, built here and then encoded into the ring.
+    frame: [i8; MAX_FRAME],
     scratch: Scratch<W>,
     histogram: HistogramSpec,
     neighbours: NeighbourTable<N>,
@@ -172,6 +176,7 @@ impl<S: WeightStore, const N: usize, const HIST: usize, const W: usize> Controll
             policy: Slot::Empty,
             fault: Fault::MissingImage,
             history: History::empty(),
+            frame: [0; MAX_FRAME],
             scratch: Scratch::new(),
             histogram: HistogramSpec::ZERO,
             neighbours: NeighbourTable::new(),
@@ -233,7 +238,14 @@ impl<S: WeightStore, const N: usize, const HIST: usize, const W: usize> Controll
         let view = PolicyView::parse_into(image, slot)?;
         view.check_capacity(&Self::CAPACITY)?;
         let obs = view.meta().obs;
-        self.history.reset(obs.frame_len(), obs.history as usize)?;
+        match streaming::code_len(view) {
+            0 => self.history.reset(obs.frame_len(), obs.history as usize)?,
+            code => {
+                self.history.reset(code, obs.history as usize)?;
+                streaming::fill_with_zero_frame_code(view, self.history.slots_mut());
+            }
+        }
+        self.frame = [0; MAX_FRAME];
         self.histogram = HistogramSpec::new(&obs);
         Ok(())
     }
@@ -254,9 +266,19 @@ impl<S: WeightStore, const N: usize, const HIST: usize, const W: usize> Controll
         }
     }
 
-    /// The history the network saw at the last control step (oldest first).
+    /// The history the network saw at the last control step (oldest first): frames, or for
+    /// a streaming image the frames' codes.
     pub fn history(&self) -> Option<&History<HIST>> {
         self.policy().map(|_| &self.history)
+    }
+
+    /// The frame built at the last control step (zeros before the first).
+    pub fn newest_frame(&self) -> Option<&[i8]> {
+        let view = self.policy()?;
+        if streaming::code_len(view) == 0 {
+            return Some(self.history.newest());
+        }
+        self.frame.get(..view.meta().obs.frame_len())
     }
 
     /// The action of the last control step.
@@ -426,17 +448,42 @@ impl<S: WeightStore, const N: usize, const HIST: usize, const W: usize> Controll
         } else {
             None
         };
-        // The frame is built straight into the ring slot it will occupy: no copy, no buffer.
-        build_frame(
-            &obs,
-            &self.histogram,
-            swarm.map(|n| mm_to_q8(n.distance_mm, &obs)),
-            sense.as_ref(),
-            self.action,
-            self.history.next_frame_mut(),
-        );
-        self.history.advance();
-        self.action = actor.act(view, self.history.as_slices(), &mut self.scratch);
+        let distances = swarm.map(|n| mm_to_q8(n.distance_mm, &obs));
+        if streaming::code_len(view) > 0 {
+            // Streaming: the frame is built aside, and only its code goes into the ring.
+            let frame = self.frame.get_mut(..obs.frame_len()).unwrap_or(&mut []);
+            build_frame(
+                &obs,
+                &self.histogram,
+                distances,
+                sense.as_ref(),
+                self.action,
+                frame,
+            );
+            streaming::encode(view, frame, self.history.next_frame_mut());
+            self.history.advance();
+            let first = self.steps == 0;
+            self.action = actor.act_on_codes(
+                view,
+                self.history.as_slices(),
+                frame,
+                first,
+                &mut self.scratch,
+            );
+        } else {
+            // The frame is built straight into the ring slot it will occupy: no copy, no buffer.
+            let slot = self.history.next_frame_mut();
+            build_frame(
+                &obs,
+                &self.histogram,
+                distances,
+                sense.as_ref(),
+                self.action,
+                slot,
+            );
+            self.history.advance();
+            self.action = actor.act(view, self.history.as_slices(), &mut self.scratch);
+        }
         self.schedule = MotorSchedule::plan(self.action, &self.config.motion);
         self.steps = self.steps.wrapping_add(1);
     }

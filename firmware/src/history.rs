@@ -1,4 +1,5 @@
-//! The history ring: the last η frames, oldest first, as the network's input.
+//! The history ring: the last η frames, oldest first, as the network's input (for a streaming
+//! actor, the last η frames' codes: see [`crate::streaming`]).
 
 use policy_format::FormatError;
 
@@ -127,6 +128,13 @@ impl<const CAP: usize> History<CAP> {
         };
         let start = slot * self.frame_len;
         self.buf.get(start..start + self.frame_len).unwrap_or(&[])
+    }
+
+    /// Every slot, oldest-first order aside (filling the empty history with something other
+    /// than zeros: a streaming actor's ring starts with the zero frame's code in every slot).
+    pub fn slots_mut(&mut self) -> &mut [i8] {
+        let len = self.len().min(CAP);
+        &mut self.buf[..len]
     }
 
     /// Back to all zeros.

@@ -217,7 +217,12 @@ impl Channels {
 /// for ELU layers. The last layer (linear, the action) goes through here too: clamping its
 /// accumulators to int8 first changes nothing, as the action bounds lie inside int8.
 #[inline(never)]
-fn run_layer<S: WeightStore>(store: &S, layer: &LayerRef<'_>, x: (&[i8], &[i8]), out: &mut [i8]) {
+pub(crate) fn run_layer<S: WeightStore>(
+    store: &S,
+    layer: &LayerRef<'_>,
+    x: (&[i8], &[i8]),
+    out: &mut [i8],
+) {
     let mut channels = Channels::new(layer);
     // The ELU table follows the shifts.
     let lut = channels.shift + layer.desc.outputs as usize;
@@ -247,6 +252,25 @@ pub trait Actor<S> {
         history: (&[i8], &[i8]),
         scratch: &mut Scratch<W>,
     ) -> ActionQ;
+
+    /// The action of a streaming image ([`crate::streaming`]): `codes` are the η codes the
+    /// controller keeps (oldest first, the newest frame's already encoded), `frame` the
+    /// newest frame, `first` true on the first step since the image was loaded. The default
+    /// runs the image's layers over the codes; a host reference that needs the frames keeps
+    /// them itself from `frame`.
+    fn act_on_codes<const W: usize>(
+        &mut self,
+        view: &PolicyView<S>,
+        codes: (&[i8], &[i8]),
+        _frame: &[i8],
+        _first: bool,
+        scratch: &mut Scratch<W>,
+    ) -> ActionQ
+    where
+        S: WeightStore,
+    {
+        crate::streaming::forward_codes(view, codes, scratch)
+    }
 }
 
 /// The image's int8 network ([`forward`]): the robot's actor.
@@ -270,16 +294,33 @@ impl<S: WeightStore> Actor<S> for Int8Network {
 ///
 /// The view must have passed `check_capacity` with `width <= W`; if it did not, missing
 /// activations read as zero rather than panicking.
+///
+/// For a streaming image `input` is still the frame history: every frame is encoded, then
+/// the layers over the codes run ([`crate::streaming::forward_history`]).
 pub fn forward<S: WeightStore, const W: usize>(
     view: &PolicyView<S>,
+    input: (&[i8], &[i8]),
+    scratch: &mut Scratch<W>,
+) -> ActionQ {
+    if view.meta().layout == policy_format::ActorLayout::Streaming {
+        return crate::streaming::forward_history(view, input, scratch);
+    }
+    forward_from(view, 0, input, scratch)
+}
+
+/// Layers `first..` of the image, layer `first` reading `input` (two slices that
+/// concatenate), into the action clamped to its bounds.
+pub(crate) fn forward_from<S: WeightStore, const W: usize>(
+    view: &PolicyView<S>,
+    first: usize,
     input: (&[i8], &[i8]),
     scratch: &mut Scratch<W>,
 ) -> ActionQ {
     let store = view.store();
     let Scratch { a, b } = scratch;
     let (mut src, mut dst): (&mut [i8; W], &mut [i8; W]) = (a, b);
-    for layer in view.layers() {
-        let x: (&[i8], &[i8]) = if layer.index == 0 {
+    for layer in view.layers().skip(first) {
+        let x: (&[i8], &[i8]) = if layer.index == first {
             input
         } else {
             (src.get(..layer.desc.inputs as usize).unwrap_or(&[]), &[])

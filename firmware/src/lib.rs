@@ -4,7 +4,8 @@
 //! motors": the kilolib message layout ([`message`]), the neighbour table ([`neighbours`]), the
 //! distance histogram ([`histogram`]), the frame the network sees ([`frame`]), the history
 //! ring ([`history`]), int8 inference over a
-//! policy image ([`inference`]), the action-to-motor schedule ([`motion`]) and the
+//! policy image ([`inference`]; a streaming actor's frame encoder and code ring in
+//! [`streaming`]), the action-to-motor schedule ([`motion`]) and the
 //! [`Controller`] that ties them together behind a small hardware trait ([`hal::Hal`]; [`Robot`]
 //! wires the two).
 //!
@@ -28,6 +29,7 @@ pub mod message;
 pub mod motion;
 pub mod neighbours;
 pub mod robot;
+pub mod streaming;
 
 pub use controller::{Controller, ControllerConfig, Fault, Status};
 pub use hal::{Hal, Led, MotorCommand};

@@ -59,7 +59,7 @@ fn corrupt_images_stop_the_robot_with_their_code() {
     ));
     assert_eq!(f.code(), 4);
     let mut bad_version = good.clone();
-    bad_version[4] = 2;
+    bad_version[4] = 3;
     assert_eq!(run_faulted(&bad_version).code(), 3);
     assert_eq!(run_faulted(&good[..good.len() - 1]).code(), 5);
     assert_eq!(run_faulted(b"not a policy image at all").code(), 2);

@@ -10,14 +10,15 @@
 //! It must not do inference (that is the `firmware` crate's), allocate or use floats in the
 //! no_std reading path, or panic on any input bytes.
 //!
-//! # Layout (format version 1)
+//! # Layout (format versions 1 and 2)
 //! ```text
 //! offset  size  field
 //! 0       4     magic  b"KPOL"
 //! 4       2     format version, u16 LE
 //! 6       2     metadata length M, u16 LE
 //! 8       4     blob length B, u32 LE
-//! 12      M     postcard(ImageMeta), then 12 bytes of postcard(LayerScales) per layer
+//! 12      M     postcard(ImageMeta); version 2 only: the actor layout, one byte (0 dense,
+//!               1 streaming); then 12 bytes of postcard(LayerScales) per layer
 //! 12+M    B     blob: per layer, in order: weights [out*in] i8 row-major per output channel,
 //!               bias [out] i32 LE, multiplier [out] i32 LE, shift [out] i8,
 //!               and for ELU layers a 256-entry i8 lookup table
@@ -26,11 +27,21 @@
 //! The blob is raw little-endian arrays rather than postcard varints so that weights can be
 //! read in place, from flash, with fixed offsets.
 //!
+//! A streaming actor ([`ActorLayout::Streaming`]) has the same layer records; only their
+//! shapes differ: layer 0 is the frame encoder (`frame_len` inputs, `C` outputs) and layer 1
+//! reads `history * C` inputs, the codes of the η frames, oldest first.
+//!
 //! # Versioning rule
 //! Any change to the bytes a version-1 reader would see (field order, a new metadata field,
 //! blob order, the meaning of a number) bumps [`FORMAT_VERSION`]. A reader accepts exactly the
 //! versions it lists in [`SUPPORTED_VERSIONS`]; the golden-image test keeps old images readable
 //! as long as their version is listed.
+//!
+//! Compatibility of versions 1 and 2: version 2 adds the layout byte and nothing else. The
+//! writer writes each image as the oldest version that describes it, so a dense actor is a
+//! version 1 image, byte for byte what earlier writers made; only a streaming actor is
+//! version 2. Readers accept both; a version 1 reader refuses a version 2 image
+//! (`UnsupportedVersion`: motors off) rather than misreading it.
 #![cfg_attr(not(feature = "std"), no_std)]
 #![deny(missing_docs)]
 
@@ -52,8 +63,8 @@ mod writer;
 pub use checksum::{crc32_of_store, Crc32};
 pub use error::FormatError;
 pub use meta::{
-    ActionSpec, Activation, ImageMeta, LayerDesc, LayerScales, ObservationSpec, TaskKind,
-    MAX_LAYERS, MAX_META_LEN, SCALES_LEN,
+    ActionSpec, Activation, ActorLayout, ImageMeta, LayerDesc, LayerScales, ObservationSpec,
+    TaskKind, MAX_LAYERS, MAX_META_LEN, SCALES_LEN,
 };
 pub use store::ImageStore;
 pub use view::{Capacity, LayerRef, PolicyView};
@@ -62,10 +73,11 @@ pub use writer::{LayerData, PolicyImage};
 
 /// The four bytes every image starts with.
 pub const MAGIC: [u8; 4] = *b"KPOL";
-/// The version this crate writes.
-pub const FORMAT_VERSION: u16 = 1;
+/// The newest version this crate writes (an image is written as the oldest version that can
+/// describe it, [`ActorLayout::min_version`]: a dense actor is still version 1, byte for byte).
+pub const FORMAT_VERSION: u16 = 2;
 /// The versions this crate reads.
-pub const SUPPORTED_VERSIONS: &[u16] = &[1];
+pub const SUPPORTED_VERSIONS: &[u16] = &[1, 2];
 /// Bytes before the metadata.
 pub const HEADER_LEN: usize = 12;
 /// Bytes of the trailing CRC.

@@ -217,6 +217,40 @@ impl LayerDesc {
     }
 }
 
+/// How the actor's layers read the history.
+///
+/// `Dense`: layer 0 reads the whole history (η frames) at once. `Streaming`: layer 0 is a
+/// frame encoder (`frame_len` inputs, `C` code values) applied with the same weights to
+/// every frame, and layer 1 reads the η codes, oldest first (`η * C` inputs); the robot
+/// encodes only the newest frame per step and keeps the codes of the older ones.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ActorLayout {
+    /// Every layer dense over its whole input (all format versions).
+    #[default]
+    Dense,
+    /// A frame encoder shared over the history, then dense layers (format version 2).
+    Streaming,
+}
+
+impl ActorLayout {
+    /// The oldest format version that can describe this layout.
+    pub const fn min_version(self) -> u16 {
+        match self {
+            ActorLayout::Dense => 1,
+            ActorLayout::Streaming => 2,
+        }
+    }
+
+    /// The layout's name in configs and reports (`dense`, `streaming`).
+    pub const fn name(self) -> &'static str {
+        match self {
+            ActorLayout::Dense => "dense",
+            ActorLayout::Streaming => "streaming",
+        }
+    }
+}
+
 /// Everything in an image except the blob.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ImageMeta {
@@ -228,4 +262,41 @@ pub struct ImageMeta {
     pub action: ActionSpec,
     /// Layers, input first.
     pub layers: heapless::Vec<LayerDesc, MAX_LAYERS>,
+    /// How layer 0 reads the history. Not part of the postcard struct: version 1 images are
+    /// dense, version 2 writes it as one variant byte right after the struct.
+    #[serde(skip)]
+    pub layout: ActorLayout,
+}
+
+impl ImageMeta {
+    /// Multiply-accumulates of one control step: every layer once, the frame encoder of a
+    /// streaming actor on the newest frame only (the codes of the older frames are kept).
+    pub fn macs_per_step(&self) -> usize {
+        self.layers
+            .iter()
+            .map(|l| l.inputs as usize * l.outputs as usize)
+            .sum()
+    }
+
+    /// Multiply-accumulates of a forward pass over a whole history (what the trainer and a
+    /// reader without the codes compute: the encoder on all η frames).
+    pub fn macs_per_history(&self) -> usize {
+        let encoder_repeats = match (self.layout, self.layers.first()) {
+            (ActorLayout::Streaming, Some(l)) => {
+                (self.obs.history as usize).saturating_sub(1)
+                    * l.inputs as usize
+                    * l.outputs as usize
+            }
+            _ => 0,
+        };
+        self.macs_per_step() + encoder_repeats
+    }
+
+    /// Bytes of int8 history the robot keeps: η frames (dense) or η codes (streaming).
+    pub fn history_bytes(&self) -> usize {
+        match (self.layout, self.layers.first()) {
+            (ActorLayout::Streaming, Some(l)) => self.obs.history as usize * l.outputs as usize,
+            _ => self.obs.input_len(),
+        }
+    }
 }

@@ -8,7 +8,8 @@
 //! folded into the first layer's weights, so the robot feeds the ring buffer in unchanged.
 
 use crate::meta::{
-    ActionSpec, Activation, ImageMeta, LayerDesc, LayerScales, ObservationSpec, TaskKind,
+    ActionSpec, Activation, ActorLayout, ImageMeta, LayerDesc, LayerScales, ObservationSpec,
+    TaskKind,
 };
 use crate::{FormatError, LayerData, PolicyImage, LUT_LEN};
 
@@ -33,6 +34,10 @@ pub struct FloatLayer {
 /// A float multi-layer perceptron: the reference the int8 path is measured against.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FloatMlp {
+    /// How layer 0 reads the input: the whole history, or each frame with shared weights
+    /// (streaming: layer 0 has one frame's inputs and its outputs for every frame, oldest
+    /// first, are layer 1's input).
+    pub layout: ActorLayout,
     /// Layers, input first.
     pub layers: Vec<FloatLayer>,
 }
@@ -68,21 +73,41 @@ impl FloatLayer {
 impl FloatMlp {
     /// Forward pass.
     pub fn forward(&self, x: &[f32]) -> Vec<f32> {
-        self.layers
-            .iter()
-            .fold(x.to_vec(), |h, l| l.activate(&l.affine(&h)))
+        self.trace(x).pop().map(|(_, y)| y).unwrap_or_default()
+    }
+
+    /// Layer `index`'s pre-activation over `h`: a streaming actor's encoder runs on each
+    /// frame of `h` and returns the frames' pre-activations one after another.
+    pub fn layer_affine(&self, index: usize, h: &[f32]) -> Vec<f32> {
+        let l = &self.layers[index];
+        if index == 0 && self.layout == ActorLayout::Streaming && l.inputs > 0 {
+            h.chunks(l.inputs)
+                .flat_map(|frame| l.affine(frame))
+                .collect()
+        } else {
+            l.affine(h)
+        }
     }
 
     /// Forward pass keeping each layer's (pre-activation, output).
     pub fn trace(&self, x: &[f32]) -> Vec<(Vec<f32>, Vec<f32>)> {
         let mut h = x.to_vec();
         let mut out = Vec::with_capacity(self.layers.len());
-        for l in &self.layers {
-            let pre = l.affine(&h);
+        for (i, l) in self.layers.iter().enumerate() {
+            let pre = self.layer_affine(i, &h);
             h = l.activate(&pre);
             out.push((pre, h.clone()));
         }
         out
+    }
+
+    /// Inputs of one forward pass: η frames of layer 0's inputs when streaming over `frames`.
+    pub fn input_len(&self, frames: usize) -> usize {
+        let first = self.layers.first().map_or(0, |l| l.inputs);
+        match self.layout {
+            ActorLayout::Dense => first,
+            ActorLayout::Streaming => first * frames,
+        }
     }
 }
 
@@ -346,6 +371,7 @@ pub(crate) fn quantize_layers(
         obs,
         action,
         layers: heapless::Vec::new(),
+        layout: mlp.layout,
     };
     for l in &layers {
         meta.layers
@@ -362,6 +388,38 @@ pub(crate) fn quantize_layers(
 /// A seeded random network of the given hidden sizes for `obs` (tests and benchmarks).
 /// Uses the paper's initialisation ranges so its activations look like an untrained actor's.
 pub fn random_mlp(obs: &ObservationSpec, hidden: &[usize], seed: u64) -> FloatMlp {
+    FloatMlp {
+        layout: ActorLayout::Dense,
+        layers: random_layers(obs.input_len(), hidden, obs.action_features as usize, seed),
+    }
+}
+
+/// A seeded random streaming actor for `obs`: a frame encoder of `code` values per frame, then
+/// `hidden` dense layers over the η codes and the action layer (tests and benchmarks, with
+/// [`random_mlp`]'s ranges).
+pub fn random_streaming_mlp(
+    obs: &ObservationSpec,
+    code: usize,
+    hidden: &[usize],
+    seed: u64,
+) -> FloatMlp {
+    let mut layers = random_layers(obs.frame_len(), &[code], 1, seed);
+    layers.truncate(1);
+    let codes = obs.history as usize * code;
+    layers.extend(random_layers(
+        codes,
+        hidden,
+        obs.action_features as usize,
+        seed ^ 0xC0DE,
+    ));
+    FloatMlp {
+        layout: ActorLayout::Streaming,
+        layers,
+    }
+}
+
+/// Seeded random layers `inputs → hidden… → outputs`, ELU but the last (linear).
+fn random_layers(inputs: usize, hidden: &[usize], outputs: usize, seed: u64) -> Vec<FloatLayer> {
     let mut state = seed ^ 0x9E37_79B9_7F4A_7C15;
     let mut next = move || {
         // splitmix64: small, good enough for test weights.
@@ -371,10 +429,10 @@ pub fn random_mlp(obs: &ObservationSpec, hidden: &[usize], seed: u64) -> FloatMl
         z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
         ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
     };
-    let mut sizes = vec![obs.input_len()];
+    let mut sizes = vec![inputs];
     sizes.extend_from_slice(hidden);
-    sizes.push(obs.action_features as usize);
-    let layers = sizes
+    sizes.push(outputs);
+    sizes
         .windows(2)
         .enumerate()
         .map(|(i, w)| {
@@ -396,8 +454,7 @@ pub fn random_mlp(obs: &ObservationSpec, hidden: &[usize], seed: u64) -> FloatMl
                 },
             }
         })
-        .collect();
-    FloatMlp { layers }
+        .collect()
 }
 
 /// The robot builds' built-in image (robot-avr's benchmark, robot-cortexm's firmware): a
@@ -406,8 +463,23 @@ pub fn random_mlp(obs: &ObservationSpec, hidden: &[usize], seed: u64) -> FloatMl
 /// `seed`, so every build carries the same bytes.
 pub fn builtin_image(task: TaskKind, hidden: &[usize], seed: u64) -> Result<Vec<u8>, FormatError> {
     let obs = ObservationSpec::paper(task);
+    builtin_image_of(task, &random_mlp(&obs, hidden, seed), seed)
+}
+
+/// [`builtin_image`] for a streaming actor: a frame encoder of `code` values, then `hidden`.
+pub fn builtin_streaming_image(
+    task: TaskKind,
+    code: usize,
+    hidden: &[usize],
+    seed: u64,
+) -> Result<Vec<u8>, FormatError> {
+    let obs = ObservationSpec::paper(task);
+    builtin_image_of(task, &random_streaming_mlp(&obs, code, hidden, seed), seed)
+}
+
+fn builtin_image_of(task: TaskKind, mlp: &FloatMlp, seed: u64) -> Result<Vec<u8>, FormatError> {
+    let obs = ObservationSpec::paper(task);
     let action = ActionSpec::PAPER;
-    let mlp = random_mlp(&obs, hidden, seed);
     let mut state = seed;
     let inputs: Vec<Vec<f32>> = (0..64)
         .map(|_| {
@@ -422,6 +494,6 @@ pub fn builtin_image(task: TaskKind, hidden: &[usize], seed: u64) -> Result<Vec<
             dequantize_input(&obs, &action, &q)
         })
         .collect();
-    let calibration = Calibration::record(&mlp, inputs.iter().map(|v| v.as_slice()));
-    quantize(&mlp, task, obs, action, &calibration)?.to_bytes()
+    let calibration = Calibration::record(mlp, inputs.iter().map(|v| v.as_slice()));
+    quantize(mlp, task, obs, action, &calibration)?.to_bytes()
 }

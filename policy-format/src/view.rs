@@ -1,7 +1,9 @@
 //! A validated view of an image: parsing checks everything once, after which every accessor
 //! is infallible and reads weights in place from the store.
 
-use crate::meta::{Activation, ImageMeta, LayerDesc, LayerScales, MAX_LAYERS, SCALES_LEN};
+use crate::meta::{
+    Activation, ActorLayout, ImageMeta, LayerDesc, LayerScales, MAX_LAYERS, SCALES_LEN,
+};
 use crate::{
     crc32_of_store, FormatError, ImageStore, CRC_LEN, FORMAT_VERSION, HEADER_LEN, MAGIC,
     SUPPORTED_VERSIONS,
@@ -128,6 +130,7 @@ impl<S: ImageStore> PolicyView<S> {
                 obs: crate::ObservationSpec::paper(crate::TaskKind::Graph),
                 action: crate::ActionSpec::PAPER,
                 layers: heapless::Vec::new(),
+                layout: ActorLayout::Dense,
             },
             layer_starts: [0; MAX_LAYERS],
             scales_at: 0,
@@ -194,7 +197,8 @@ impl<S: ImageStore> PolicyView<S> {
         // The layer scales after the metadata are fixed-size and only checked for length
         // (the robot never reads them).
         let meta_end = HEADER_LEN + meta_len;
-        let Some(used) = crate::wire::decode_meta_into(store, HEADER_LEN, meta_end, &mut self.meta)
+        let Some(used) =
+            crate::wire::decode_meta_into(store, HEADER_LEN, meta_end, version, &mut self.meta)
         else {
             return Err(malformed());
         };
@@ -212,7 +216,8 @@ impl<S: ImageStore> PolicyView<S> {
         if layers > cap.layers {
             return Err(exceeded("layers", layers, cap.layers));
         }
-        let input = meta.obs.input_len();
+        // The history ring: η frames, or η codes of a streaming actor.
+        let input = meta.history_bytes();
         if input > cap.input {
             return Err(exceeded("network input", input, cap.input));
         }
@@ -290,13 +295,10 @@ impl<S: ImageStore> PolicyView<S> {
         self.store.byte(layer.lut() + (q as u8 ^ 0x80) as usize) as i8
     }
 
-    /// Total MACs of one forward pass.
+    /// MACs of one control step ([`ImageMeta::macs_per_step`]; for a dense actor, one
+    /// forward pass).
     pub fn macs(&self) -> usize {
-        self.meta
-            .layers
-            .iter()
-            .map(|l| l.inputs as usize * l.outputs as usize)
-            .sum()
+        self.meta.macs_per_step()
     }
 }
 
@@ -335,7 +337,16 @@ fn check_shapes(
     let Some(last) = meta.layers.last() else {
         return Err(mismatch(0, 1, 0));
     };
-    let mut expected_inputs = obs.input_len();
+    let streaming = meta.layout == ActorLayout::Streaming;
+    // A streaming actor needs its encoder and at least one layer over the codes.
+    if streaming && meta.layers.len() < 2 {
+        return Err(mismatch(0, 2, meta.layers.len()));
+    }
+    let mut expected_inputs = if streaming {
+        obs.frame_len()
+    } else {
+        obs.input_len()
+    };
     // Blob bytes in u32 (saturating): on a 16-bit target `usize` products of u16 shapes
     // would wrap, and a wrapped sum could match the blob length.
     let mut offset = 0u32;
@@ -354,7 +365,12 @@ fn check_shapes(
         // Per output: a weight row, bias and multiplier (4 bytes each), a shift byte.
         let len = layer.outputs as u32 * (layer.inputs as u32 + 9) + lut;
         offset = offset.saturating_add(len);
-        expected_inputs = layer.outputs as usize;
+        expected_inputs = if streaming && i == 0 {
+            // Layer 1 reads every frame's code; u16 shapes, so no overflow in usize.
+            obs.history as usize * layer.outputs as usize
+        } else {
+            layer.outputs as usize
+        };
     }
     let final_index = meta.layers.len() - 1;
     if last.outputs as usize != obs.action_features as usize {

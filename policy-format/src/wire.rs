@@ -9,7 +9,9 @@
 //! tests hold it equal to postcard's own decoder on every image and never accepting bytes
 //! postcard would decode differently.
 
-use crate::meta::{ActionSpec, Activation, ImageMeta, LayerDesc, ObservationSpec, TaskKind};
+use crate::meta::{
+    ActionSpec, Activation, ActorLayout, ImageMeta, LayerDesc, ObservationSpec, TaskKind,
+};
 use crate::ImageStore;
 
 /// A position in a store, bounded by `end`.
@@ -69,17 +71,20 @@ pub(crate) fn decode_meta<S: ImageStore + ?Sized>(
         obs: ObservationSpec::paper(TaskKind::Graph),
         action: ActionSpec::PAPER,
         layers: heapless::Vec::new(),
+        layout: ActorLayout::Dense,
     };
-    let used = decode_meta_into(store, start, end, &mut meta)?;
+    let used = decode_meta_into(store, start, end, 1, &mut meta)?;
     Some((meta, used))
 }
 
-/// Decodes the metadata at `start..end` of `store` into `meta`; returns the bytes it used.
+/// Decodes the metadata of a `version` image at `start..end` of `store` into `meta` (for
+/// version 2, the layout byte after the struct too); returns the bytes it used.
 /// On `None`, `meta` holds whatever was decoded so far.
 pub(crate) fn decode_meta_into<S: ImageStore + ?Sized>(
     store: &S,
     start: usize,
     end: usize,
+    version: u16,
     meta: &mut ImageMeta,
 ) -> Option<usize> {
     let mut c = Cursor {
@@ -120,6 +125,14 @@ pub(crate) fn decode_meta_into<S: ImageStore + ?Sized>(
         };
         meta.layers.push(layer).ok()?;
     }
+    meta.layout = if version >= 2 {
+        match c.small(2)? {
+            0 => ActorLayout::Dense,
+            _ => ActorLayout::Streaming,
+        }
+    } else {
+        ActorLayout::Dense
+    };
     Some(c.at - start)
 }
 

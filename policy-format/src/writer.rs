@@ -1,9 +1,7 @@
 //! Writing images (host only).
 
 use crate::meta::{Activation, ImageMeta, LayerDesc, LayerScales};
-use crate::{
-    checksum::IMAGE_CRC, FormatError, PolicyView, FORMAT_VERSION, HEADER_LEN, LUT_LEN, MAGIC,
-};
+use crate::{checksum::IMAGE_CRC, FormatError, PolicyView, HEADER_LEN, LUT_LEN, MAGIC};
 
 /// One layer's arrays, owned.
 #[derive(Debug, Clone, PartialEq)]
@@ -49,6 +47,10 @@ impl PolicyImage {
                 })?;
         }
         let mut meta_bytes = postcard::to_stdvec(&meta).map_err(|_| FormatError::MalformedMeta)?;
+        let version = meta.layout.min_version();
+        if version >= 2 {
+            meta_bytes.push(meta.layout as u8);
+        }
         for l in &self.layers {
             let scales = postcard::to_stdvec(&l.scales).map_err(|_| FormatError::MalformedMeta)?;
             meta_bytes.extend_from_slice(&scales);
@@ -86,7 +88,7 @@ impl PolicyImage {
         }
         let mut out = Vec::with_capacity(HEADER_LEN + meta_bytes.len() + blob.len() + 4);
         out.extend_from_slice(&MAGIC);
-        out.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
+        out.extend_from_slice(&version.to_le_bytes());
         out.extend_from_slice(&(meta_bytes.len() as u16).to_le_bytes());
         out.extend_from_slice(&(blob.len() as u32).to_le_bytes());
         out.extend_from_slice(&meta_bytes);

@@ -259,6 +259,8 @@ fn arb_meta() -> impl Strategy<Value = policy_format::ImageMeta> {
                 phi_max_mrad: w[4],
             },
             layers: layers.into_iter().collect(),
+            // Not in the postcard struct (version 2 writes it after it).
+            layout: policy_format::ActorLayout::Dense,
         })
 }
 
@@ -280,4 +282,39 @@ proptest! {
             prop_assert_eq!(used, bytes.len() - rest.len());
         }
     }
+}
+
+/// A streaming actor is a version 2 image with its layout byte; a dense actor is still
+/// version 1, so images made before version 2 existed are written byte for byte again.
+#[test]
+fn streaming_actors_are_version_2_and_dense_ones_stay_version_1() {
+    use policy_format::quant::{builtin_image, builtin_streaming_image};
+    use policy_format::ActorLayout;
+    let dense = builtin_image(TaskKind::Graph, &[32, 16], 1).unwrap();
+    assert_eq!(u16::from_le_bytes([dense[4], dense[5]]), 1);
+    let view = PolicyView::parse(dense.as_slice()).unwrap();
+    assert_eq!(view.meta().layout, ActorLayout::Dense);
+    assert_eq!(view.macs(), 230 * 32 + 32 * 16 + 16 * 2);
+    assert_eq!(view.meta().history_bytes(), 230);
+
+    let streaming = builtin_streaming_image(TaskKind::Graph, 8, &[32, 16], 1).unwrap();
+    assert_eq!(u16::from_le_bytes([streaming[4], streaming[5]]), 2);
+    let view = PolicyView::parse(streaming.as_slice()).unwrap();
+    let meta = view.meta();
+    assert_eq!(meta.layout, ActorLayout::Streaming);
+    let shapes: Vec<_> = meta.layers.iter().map(|l| (l.inputs, l.outputs)).collect();
+    assert_eq!(shapes, [(23, 8), (80, 32), (32, 16), (16, 2)]);
+    assert_eq!(view.macs(), 23 * 8 + 80 * 32 + 32 * 16 + 16 * 2);
+    assert_eq!(
+        meta.macs_per_history(),
+        230 * 8 + 80 * 32 + 32 * 16 + 16 * 2
+    );
+    assert_eq!(meta.history_bytes(), 80);
+    // Written back from the view, it is the same image.
+    assert_eq!(PolicyImage::from_view(&view).to_bytes().unwrap(), streaming);
+    // The sizes follow from the shapes alone: 8,951 B dense, 4,681 B streaming (52 %, of
+    // which 768 B are the three ELU tables).
+    assert_eq!((dense.len(), streaming.len()), (8951, 4681));
+    let narrow = builtin_streaming_image(TaskKind::Graph, 7, &[32, 16], 1).unwrap();
+    assert_eq!(narrow.len(), 4329);
 }

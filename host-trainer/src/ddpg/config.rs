@@ -3,7 +3,7 @@
 
 use super::bounds::{ActionBounds, ACTION_DIM};
 use super::critic_input::critic_state_dim;
-use crate::nn::MlpSpec;
+use crate::nn::{FrameEncoder, MlpSpec};
 use crate::train::config::{ACTOR_OUTPUT_INIT, CRITIC_OUTPUT_INIT};
 use crate::train::{CriticInput, TrainConfig};
 
@@ -19,6 +19,8 @@ pub struct DdpgConfig {
     pub history_dim: usize,
     /// Actor hidden widths.
     pub actor_hidden: Vec<usize>,
+    /// The streaming actor's frame encoder, `None` for the dense actor.
+    pub actor_frame_encoder: Option<FrameEncoder>,
     /// Critic hidden widths.
     pub critic_hidden: Vec<usize>,
     /// Discount γ.
@@ -62,6 +64,13 @@ impl DdpgConfig {
             state_dim: critic_state_dim(train.critic_input, state_dim, train.agents, history_dim),
             history_dim,
             actor_hidden: train.actor_hidden.clone(),
+            actor_frame_encoder: match train.actor_layout {
+                policy_format::ActorLayout::Dense => None,
+                policy_format::ActorLayout::Streaming => Some(FrameEncoder {
+                    frames: train.world_spec(train.agents).obs.history as usize,
+                    code: train.actor_code_width,
+                }),
+            },
             critic_hidden: train.critic_hidden.clone(),
             gamma: train.gamma,
             tau: train.tau,
@@ -86,6 +95,7 @@ impl DdpgConfig {
             hidden: self.actor_hidden.clone(),
             outputs: ACTION_DIM,
             output_init: self.actor_output_init,
+            frame_encoder: self.actor_frame_encoder,
         }
     }
 
@@ -96,6 +106,7 @@ impl DdpgConfig {
             hidden: self.critic_hidden.clone(),
             outputs: 1,
             output_init: self.critic_output_init,
+            frame_encoder: None,
         }
     }
 }

@@ -234,10 +234,10 @@ pub fn quantize_actor(
 ) -> anyhow::Result<Vec<u8>> {
     let float = actor.to_float_mlp();
     let len = spec.input_len();
+    let reads = float.input_len(spec.obs.history as usize);
     anyhow::ensure!(
-        float.layers.first().map(|l| l.inputs) == Some(len),
-        "the actor takes {:?} inputs, the world's history has {len}",
-        float.layers.first().map(|l| l.inputs)
+        reads == len,
+        "the actor takes {reads} inputs, the world's history has {len}"
     );
     let calibration = Calibration::record(&float, histories.chunks_exact(len));
     let image = if bias_correction {

@@ -12,6 +12,9 @@ use rand_xoshiro::Xoshiro256PlusPlus;
 fn reference_loss(net: &Mlp, params: &[f64], x: &[f64], rows: usize, c: &[f32]) -> f64 {
     let mut h: Vec<f64> = x.to_vec();
     for layer in net.layers() {
+        // A frame encoder is the same layer on each of `shared_over` slices of a row: as
+        // rows, those slices are a batch `shared_over` times longer.
+        let rows = rows * layer.shared_over;
         let mut out = vec![0.0; rows * layer.outputs];
         for r in 0..rows {
             for o in 0..layer.outputs {
@@ -49,6 +52,17 @@ fn assert_close(what: &str, analytic: &[f32], numeric: &[f64]) {
 }
 
 fn check_shape(inputs: usize, hidden: &[usize], outputs: usize, rows: usize, seed: u64) {
+    check_spec(inputs, hidden, outputs, None, rows, seed);
+}
+
+fn check_spec(
+    inputs: usize,
+    hidden: &[usize],
+    outputs: usize,
+    frame_encoder: Option<FrameEncoder>,
+    rows: usize,
+    seed: u64,
+) {
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
     let spec = MlpSpec {
         inputs,
@@ -56,6 +70,7 @@ fn check_shape(inputs: usize, hidden: &[usize], outputs: usize, rows: usize, see
         outputs,
         // A large output init so the output layer carries real gradient to earlier layers.
         output_init: 0.5,
+        frame_encoder,
     };
     let net = Mlp::new(&spec, &mut rng);
     let x = random_vec(&mut rng, rows * inputs, 2.0);
@@ -131,6 +146,19 @@ fn gradients_match_finite_differences_on_several_shapes() {
     check_shape(33, &[40, 17], 2, 11, 5);
 }
 
+/// The streaming actor's frame encoder: one weight matrix serves every frame, so its gradient
+/// is the sum over frames; finite differences of the reference see the sharing directly.
+#[test]
+fn shared_frame_encoder_gradients_match_finite_differences() {
+    let encoder = |frames, code| Some(FrameEncoder { frames, code });
+    // η = 3 frames of 5 inputs, a 4-value code, then dense layers over the 12 codes.
+    check_spec(15, &[6], 2, encoder(3, 4), 5, 11);
+    // No hidden layer after the codes; a code wider than the frame.
+    check_spec(8, &[], 2, encoder(2, 5), 3, 12);
+    // The robot's shape, scaled down in rows: η = 10 frames of 23, code 8, then 32, 16.
+    check_spec(230, &[32, 16], 2, encoder(10, 8), 2, 13);
+}
+
 #[test]
 fn initialisation_follows_the_paper_and_the_seed() {
     let spec = MlpSpec {
@@ -138,6 +166,7 @@ fn initialisation_follows_the_paper_and_the_seed() {
         hidden: vec![64, 32],
         outputs: 2,
         output_init: 3e-3,
+        frame_encoder: None,
     };
     let a = Mlp::new(&spec, &mut Xoshiro256PlusPlus::seed_from_u64(9));
     let b = Mlp::new(&spec, &mut Xoshiro256PlusPlus::seed_from_u64(9));
@@ -166,6 +195,7 @@ fn soft_update_blends_parameters() {
         hidden: vec![4],
         outputs: 1,
         output_init: 0.1,
+        frame_encoder: None,
     };
     let source = Mlp::new(&spec, &mut Xoshiro256PlusPlus::seed_from_u64(1));
     let mut target = Mlp::new(&spec, &mut Xoshiro256PlusPlus::seed_from_u64(2));
@@ -185,6 +215,7 @@ fn passes_are_deterministic_and_reuse_the_workspace() {
         hidden: vec![32, 16],
         outputs: 2,
         output_init: 0.1,
+        frame_encoder: None,
     };
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(3);
     let net = Mlp::new(&spec, &mut rng);

@@ -8,9 +8,11 @@
 use super::gemm::{Compute, MatMut, MatRef};
 use super::kernels;
 use policy_format::quant::{FloatLayer, FloatMlp};
-use policy_format::Activation;
+use policy_format::{Activation, ActorLayout};
 use rand_core::RngCore;
 use std::ops::Range;
+
+mod shared;
 
 /// The shape of a network: hidden layers use ELU, the output layer is linear.
 #[derive(Debug, Clone, PartialEq)]
@@ -24,13 +26,31 @@ pub struct MlpSpec {
     /// Output layer weights and biases start uniform in `[-output_init, output_init]`
     /// (paper: 3e-4 for the critic, 3e-3 for the actor), so first estimates are near zero.
     pub output_init: f32,
+    /// `Some`: the first layer is a frame encoder shared over the history (the streaming
+    /// actor); `None`: every layer is dense over its whole input.
+    pub frame_encoder: Option<FrameEncoder>,
+}
+
+/// A first layer applied to each of `frames` equal slices of the input with the same weights
+/// (one dense ELU layer per frame, `inputs / frames` in, `code` out); the next layer reads
+/// the `frames * code` codes, oldest frame first.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct FrameEncoder {
+    /// Frames in the input (the history length η).
+    pub frames: usize,
+    /// Code values per frame.
+    pub code: usize,
 }
 
 impl MlpSpec {
-    /// Widths of every layer boundary, input first, output last.
+    /// Widths of every layer boundary, input first, output last (with a frame encoder, the
+    /// second is the `frames * code` codes of a whole history).
     pub fn widths(&self) -> Vec<usize> {
-        let mut w = Vec::with_capacity(self.hidden.len() + 2);
+        let mut w = Vec::with_capacity(self.hidden.len() + 3);
         w.push(self.inputs);
+        if let Some(e) = self.frame_encoder {
+            w.push(e.frames * e.code);
+        }
         w.extend_from_slice(&self.hidden);
         w.push(self.outputs);
         w
@@ -50,6 +70,9 @@ pub struct LayerShape {
     pub bias: Range<usize>,
     /// Applied after the affine map.
     pub activation: Activation,
+    /// Slices of the input this layer is applied to with the same weights: 1 for a dense
+    /// layer, η for a frame encoder (its `inputs` and `outputs` are then per frame).
+    pub shared_over: usize,
 }
 
 /// Uniform `[-bound, bound)` from the top 24 bits of a `u32` (exact in `f32`).
@@ -76,10 +99,19 @@ impl Mlp {
             widths.iter().all(|&w| w > 0),
             "layer widths must be positive"
         );
+        if let Some(e) = spec.frame_encoder {
+            assert!(
+                e.frames > 0 && spec.inputs.is_multiple_of(e.frames),
+                "the input must split into whole frames"
+            );
+        }
         let mut layers = Vec::with_capacity(widths.len() - 1);
         let mut offset = 0;
         for (l, pair) in widths.windows(2).enumerate() {
-            let (inputs, outputs) = (pair[0], pair[1]);
+            let (mut inputs, mut outputs, mut shared_over) = (pair[0], pair[1], 1);
+            if let (0, Some(e)) = (l, spec.frame_encoder) {
+                (inputs, outputs, shared_over) = (spec.inputs / e.frames, e.code, e.frames);
+            }
             let weights = offset..offset + inputs * outputs;
             let bias = weights.end..weights.end + outputs;
             offset = bias.end;
@@ -95,6 +127,7 @@ impl Mlp {
                 weights,
                 bias,
                 activation,
+                shared_over,
             });
         }
         let mut params = vec![0.0; offset];
@@ -158,6 +191,10 @@ impl Mlp {
     /// The float reference network the exporter quantizes.
     pub fn to_float_mlp(&self) -> FloatMlp {
         FloatMlp {
+            layout: match self.spec.frame_encoder {
+                None => ActorLayout::Dense,
+                Some(_) => ActorLayout::Streaming,
+            },
             layers: (0..self.layers.len())
                 .map(|l| FloatLayer {
                     inputs: self.layers[l].inputs,
@@ -191,6 +228,11 @@ impl Mlp {
             } else {
                 &before[l - 1][..]
             };
+            if layer.shared_over > 1 {
+                let y_t = &mut after[0][..layer.outputs * layer.shared_over * rows];
+                self.forward_shared(compute, l, x_t, y_t, rows);
+                continue;
+            }
             let y_t = &mut after[0][..layer.outputs * rows];
             // Yᵀ = W Xᵀ, feature-major.
             compute.matmul(
@@ -245,6 +287,13 @@ impl Mlp {
         kernels::transpose(delta, d_output, rows, self.spec.outputs);
         for l in (0..self.layers.len()).rev() {
             let layer = &self.layers[l];
+            if layer.shared_over > 1 {
+                let x_t = &input_t[..layer.inputs * layer.shared_over * rows];
+                let d_input = d_input.take();
+                let grads = grads.as_deref_mut();
+                self.backward_shared(compute, l, x_t, (delta, delta_next), grads, d_input);
+                break;
+            }
             let d_t = MatRef::row_major(&delta[..layer.outputs * rows], layer.outputs, rows);
             let x_t = if l == 0 {
                 &input_t[..layer.inputs * rows]
@@ -328,7 +377,7 @@ impl Workspace {
             activations: net
                 .layers
                 .iter()
-                .map(|l| vec![0.0; max_rows * l.outputs])
+                .map(|l| vec![0.0; max_rows * l.outputs * l.shared_over])
                 .collect(),
             output: vec![0.0; max_rows * net.spec.outputs],
             delta: vec![0.0; max_rows * widest],

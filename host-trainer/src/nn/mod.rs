@@ -11,7 +11,7 @@ mod gradcheck;
 
 pub use adam::{Adam, AdamConfig};
 pub use gemm::{Compute, MatMut, MatRef};
-pub use mlp::{LayerShape, Mlp, MlpSpec, Workspace};
+pub use mlp::{FrameEncoder, LayerShape, Mlp, MlpSpec, Workspace};
 
 /// `target ← τ·source + (1 − τ)·target`, element by element (the DDPG target update).
 pub fn soft_update(target: &mut Mlp, source: &Mlp, tau: f32) {

@@ -9,7 +9,7 @@
 //! encoding.
 
 use super::{quantize_layers, Calibration, FloatMlp, QuantizedLayer};
-use crate::meta::{ActionSpec, ObservationSpec, TaskKind};
+use crate::meta::{ActionSpec, ActorLayout, ObservationSpec, TaskKind};
 use crate::{FormatError, LayerData, PolicyImage};
 
 /// [`super::quantize`] followed, layer by layer, by bias correction over `inputs` (float
@@ -48,21 +48,32 @@ pub fn quantize_bias_corrected<'a>(
                 return Ok(());
             }
             let outputs = layer.data.desc.outputs as usize;
+            // A streaming actor's encoder sees each frame of an input as one sample.
+            let per_sample = match (i, mlp.layout) {
+                (0, ActorLayout::Streaming) => layer.data.desc.inputs as usize,
+                _ => usize::MAX,
+            };
             let mut offset = vec![0.0f64; outputs];
+            let mut n = 0.0;
             for (x, trace) in activations.iter().zip(&traces) {
-                let float_pre = &trace[i].0;
-                for (o, sum) in offset.iter_mut().enumerate() {
-                    let acc = accumulator(&layer.data, o, x);
-                    *sum += acc as f64 - float_pre[o] as f64 / layer.acc_step[o];
+                for (k, sample) in x.chunks(per_sample).enumerate() {
+                    let float_pre = &trace[i].0[k * outputs..];
+                    for (o, sum) in offset.iter_mut().enumerate() {
+                        let acc = accumulator(&layer.data, o, sample);
+                        *sum += acc as f64 - float_pre[o] as f64 / layer.acc_step[o];
+                    }
+                    n += 1.0;
                 }
             }
-            let n = activations.len() as f64;
             for (b, sum) in layer.data.bias.iter_mut().zip(offset) {
                 let corrected = *b as f64 - (sum / n).round();
                 *b = corrected.clamp(i32::MIN as f64, i32::MAX as f64) as i32;
             }
             for x in activations.iter_mut() {
-                *x = run_layer(&layer.data, x);
+                *x = x
+                    .chunks(per_sample)
+                    .flat_map(|sample| run_layer(&layer.data, sample))
+                    .collect();
             }
             Ok(())
         },

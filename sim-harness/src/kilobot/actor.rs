@@ -20,6 +20,10 @@ use policy_format::{ImageMeta, PolicyView};
 pub struct FloatActor {
     mlp: FloatMlp,
     input: Vec<f32>,
+    /// For a streaming image, whose ring holds codes: each robot's last η frames, oldest
+    /// first (all zeros at the start, as the trainer's history is).
+    frames: Vec<Vec<i8>>,
+    robot: usize,
 }
 
 impl FloatActor {
@@ -27,13 +31,16 @@ impl FloatActor {
     /// the image's frame) and writes a 2-element action.
     pub fn new(mlp: FloatMlp, meta: &ImageMeta) -> Result<Self, String> {
         let input = meta.obs.input_len();
-        let (Some(first), Some(last)) = (mlp.layers.first(), mlp.layers.last()) else {
+        let (Some(_), Some(last)) = (mlp.layers.first(), mlp.layers.last()) else {
             return Err("the float network has no layers".into());
         };
-        if first.inputs != input {
+        let reads = mlp.input_len(meta.obs.history as usize);
+        if reads != input || mlp.layout != meta.layout {
             return Err(format!(
-                "the float network reads {} inputs but the image's history has {input}",
-                first.inputs
+                "the float network ({}) reads {reads} inputs but the image's history ({}) has \
+                 {input}",
+                mlp.layout.name(),
+                meta.layout.name()
             ));
         }
         if last.outputs != 2 {
@@ -45,7 +52,27 @@ impl FloatActor {
         Ok(FloatActor {
             mlp,
             input: Vec::with_capacity(input),
+            frames: Vec::new(),
+            robot: 0,
         })
+    }
+
+    /// The robot the next step is for (a streaming image's frames are kept per robot).
+    pub fn select_robot(&mut self, robot: usize) {
+        self.robot = robot;
+    }
+
+    fn act_on_frames(&mut self, meta: &ImageMeta, (older, newer): (&[i8], &[i8])) -> ActionQ {
+        self.input.clear();
+        self.input.extend(
+            older
+                .iter()
+                .chain(newer)
+                .enumerate()
+                .map(|(j, &q)| q as f32 * meta.obs.feature_scale(j, &meta.action)),
+        );
+        let [a_r, a_phi] = float_action(&self.mlp, &meta.action, &self.input);
+        ActionQ::from_real(a_r, a_phi, &meta.action)
     }
 
     /// The network.
@@ -61,17 +88,35 @@ impl Actor<SharedImage> for FloatActor {
         (older, newer): (&[i8], &[i8]),
         _scratch: &mut Scratch<W>,
     ) -> ActionQ {
+        self.act_on_frames(view.meta(), (older, newer))
+    }
+
+    /// A streaming image's ring holds int8 codes; the float network reads the frames, so
+    /// this robot's last η frames are kept here, from `frame` at each step.
+    fn act_on_codes<const W: usize>(
+        &mut self,
+        view: &PolicyView<SharedImage>,
+        _codes: (&[i8], &[i8]),
+        frame: &[i8],
+        first: bool,
+        _scratch: &mut Scratch<W>,
+    ) -> ActionQ {
         let meta = view.meta();
-        self.input.clear();
-        self.input.extend(
-            older
-                .iter()
-                .chain(newer)
-                .enumerate()
-                .map(|(j, &q)| q as f32 * meta.obs.feature_scale(j, &meta.action)),
-        );
-        let [a_r, a_phi] = float_action(&self.mlp, &meta.action, &self.input);
-        ActionQ::from_real(a_r, a_phi, &meta.action)
+        let len = meta.obs.input_len();
+        if self.frames.len() <= self.robot {
+            self.frames.resize(self.robot + 1, Vec::new());
+        }
+        let mut frames = std::mem::take(&mut self.frames[self.robot]);
+        if first || frames.len() != len {
+            frames.clear();
+            frames.resize(len, 0);
+        }
+        frames.rotate_left(frame.len().min(len));
+        let newest = len - frame.len().min(len);
+        frames[newest..].copy_from_slice(&frame[..len - newest]);
+        let action = self.act_on_frames(meta, (&frames, &[]));
+        self.frames[self.robot] = frames;
+        action
     }
 }
 
@@ -104,7 +149,14 @@ mod tests {
         assert!(FloatActor::new(wide, &meta)
             .unwrap_err()
             .contains("outputs"));
-        assert!(FloatActor::new(FloatMlp { layers: vec![] }, &meta).is_err());
+        assert!(FloatActor::new(
+            FloatMlp {
+                layout: policy_format::ActorLayout::Dense,
+                layers: vec![]
+            },
+            &meta
+        )
+        .is_err());
     }
 
     /// On the same history the float actor returns the float network's action, encoded, and

@@ -269,7 +269,10 @@ impl World {
         for (i, r) in self.robots.iter_mut().enumerate() {
             r.firmware.hal.now = now;
             r.command = match &mut self.float_actor {
-                Some(actor) => r.firmware.tick_with(actor),
+                Some(actor) => {
+                    actor.select_robot(i);
+                    r.firmware.tick_with(actor)
+                }
                 None => r.firmware.tick(),
             };
             let hal = &mut r.firmware.hal;

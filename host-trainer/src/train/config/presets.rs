@@ -27,6 +27,8 @@ impl TrainConfig {
             envs: 8,
             horizon: 500,
             actor_hidden: policy_format::FIRMWARE_ACTOR_HIDDEN.to_vec(),
+            actor_layout: policy_format::ActorLayout::Dense,
+            actor_code_width: super::schema::DEFAULT_CODE_WIDTH,
             critic_hidden: vec![256, 256],
             lr_actor: 3e-4,
             lr_critic: 1e-3,

@@ -122,6 +122,18 @@ pub struct TrainConfig {
     /// Actor hidden widths (the paper: 1024, 512, 256, 128 with ELU; the firmware preset:
     /// [`policy_format::FIRMWARE_ACTOR_HIDDEN`], what a Kilobot holds).
     pub actor_hidden: Vec<usize>,
+    /// How the actor reads the history (not in the paper): `dense`, every hidden layer over
+    /// the whole history; `streaming`, a frame encoder of `actor_code_width` values shared
+    /// over the η frames, then `actor_hidden` over the η codes (the robot encodes one frame
+    /// per step and keeps the codes of the others).
+    #[serde(default, skip_serializing_if = "is_dense")]
+    pub actor_layout: policy_format::ActorLayout,
+    /// Code values per frame of the streaming actor's frame encoder.
+    #[serde(
+        default = "default_code_width",
+        skip_serializing_if = "is_default_code_width"
+    )]
+    pub actor_code_width: usize,
     /// Critic hidden widths (the paper: 512, 256, 128 with ELU).
     pub critic_hidden: Vec<usize>,
     /// Actor Adam learning rate (the paper: 1e-4).
@@ -218,6 +230,22 @@ pub struct TrainConfig {
     /// smaller target value in the bootstrap; false: the paper's single critic.
     #[serde(default)]
     pub twin_critics: bool,
+}
+
+/// The streaming actor's default code width: 8 values per frame (the η = 10 codes are then 80
+/// inputs for the first dense layer, against the dense actor's 230).
+pub const DEFAULT_CODE_WIDTH: usize = 8;
+
+fn default_code_width() -> usize {
+    DEFAULT_CODE_WIDTH
+}
+
+fn is_default_code_width(width: &usize) -> bool {
+    *width == DEFAULT_CODE_WIDTH
+}
+
+fn is_dense(layout: &policy_format::ActorLayout) -> bool {
+    *layout == policy_format::ActorLayout::Dense
 }
 
 /// The default of `actor_every` for configs written before it existed.

@@ -19,6 +19,10 @@ impl TrainConfig {
         if self.actor_hidden.contains(&0) || self.critic_hidden.contains(&0) {
             return bad("hidden widths must be positive");
         }
+        if self.actor_layout == policy_format::ActorLayout::Streaming && self.actor_code_width == 0
+        {
+            return bad("actor_code_width must be at least 1 for a streaming actor");
+        }
         if !(self.threads == 1 || self.threads == 2) {
             return bad("threads must be 1 or 2");
         }
