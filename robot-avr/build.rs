@@ -8,6 +8,8 @@ use std::path::PathBuf;
 /// Hidden layers of the default firmware-size actor.
 const HIDDEN: [usize; 2] = policy_format::FIRMWARE_ACTOR_HIDDEN;
 const SEED: u64 = 0x4B50_4F4C_0001;
+/// Code values per frame of the streaming built-in image's frame encoder.
+const STREAMING_CODE: usize = 8;
 
 fn main() {
     println!("cargo:rerun-if-changed=build.rs");
@@ -15,4 +17,12 @@ fn main() {
     let bytes = policy_format::quant::builtin_image(TaskKind::Graph, &HIDDEN, SEED)
         .expect("the built-in image is quantizable");
     std::fs::write(out.join("default.kpol"), bytes).expect("OUT_DIR is writable");
+    let streaming = policy_format::quant::builtin_streaming_image(
+        TaskKind::Graph,
+        STREAMING_CODE,
+        &HIDDEN,
+        SEED,
+    )
+    .expect("the built-in streaming image is quantizable");
+    std::fs::write(out.join("streaming.kpol"), streaming).expect("OUT_DIR is writable");
 }

@@ -133,10 +133,8 @@ pub struct Controller<S, const N: usize, const HIST: usize, const W: usize> {
     config: ControllerConfig,
     policy: Slot<S>,
     fault: Fault,
-    /// η frames (dense actor) or η frame codes (streaming actor).
+    /// η frames (dense actor), or η frame codes and, past them, the newest frame (streaming).
     history: History<HIST>,
-    /// A streaming actor's newest frame, built here and then encoded into the ring.
-    frame: [i8; MAX_FRAME],
     scratch: Scratch<W>,
     histogram: HistogramSpec,
     neighbours: NeighbourTable<N>,
@@ -176,7 +174,6 @@ impl<S: WeightStore, const N: usize, const HIST: usize, const W: usize> Controll
             policy: Slot::Empty,
             fault: Fault::MissingImage,
             history: History::empty(),
-            frame: [0; MAX_FRAME],
             scratch: Scratch::new(),
             histogram: HistogramSpec::ZERO,
             neighbours: NeighbourTable::new(),
@@ -241,11 +238,11 @@ impl<S: WeightStore, const N: usize, const HIST: usize, const W: usize> Controll
         match streaming::code_len(view) {
             0 => self.history.reset(obs.frame_len(), obs.history as usize)?,
             code => {
+                // The capacity check counted the codes and the newest frame past them.
                 self.history.reset(code, obs.history as usize)?;
                 streaming::fill_with_zero_frame_code(view, self.history.slots_mut());
             }
         }
-        self.frame = [0; MAX_FRAME];
         self.histogram = HistogramSpec::new(&obs);
         Ok(())
     }
@@ -278,7 +275,7 @@ impl<S: WeightStore, const N: usize, const HIST: usize, const W: usize> Controll
         if streaming::code_len(view) == 0 {
             return Some(self.history.newest());
         }
-        self.frame.get(..view.meta().obs.frame_len())
+        self.history.spare().get(..view.meta().obs.frame_len())
     }
 
     /// The action of the last control step.
@@ -449,37 +446,31 @@ impl<S: WeightStore, const N: usize, const HIST: usize, const W: usize> Controll
             None
         };
         let distances = swarm.map(|n| mm_to_q8(n.distance_mm, &obs));
+        // Without the feature the reader refused streaming images: the branch compiles away.
         if streaming::code_len(view) > 0 {
-            // Streaming: the frame is built aside, and only its code goes into the ring.
-            let frame = self.frame.get_mut(..obs.frame_len()).unwrap_or(&mut []);
-            build_frame(
-                &obs,
-                &self.histogram,
+            self.action = streaming_step(
+                StepInputs {
+                    view,
+                    obs: &obs,
+                    histogram: &self.histogram,
+                    sense: sense.as_ref(),
+                    action: self.action,
+                    first: self.steps == 0,
+                },
                 distances,
-                sense.as_ref(),
-                self.action,
-                frame,
-            );
-            streaming::encode(view, frame, self.history.next_frame_mut());
-            self.history.advance();
-            let first = self.steps == 0;
-            self.action = actor.act_on_codes(
-                view,
-                self.history.as_slices(),
-                frame,
-                first,
+                &mut self.history,
+                actor,
                 &mut self.scratch,
             );
         } else {
             // The frame is built straight into the ring slot it will occupy: no copy, no buffer.
-            let slot = self.history.next_frame_mut();
             build_frame(
                 &obs,
                 &self.histogram,
                 distances,
                 sense.as_ref(),
                 self.action,
-                slot,
+                self.history.next_frame_mut(),
             );
             self.history.advance();
             self.action = actor.act(view, self.history.as_slices(), &mut self.scratch);
@@ -487,6 +478,44 @@ impl<S: WeightStore, const N: usize, const HIST: usize, const W: usize> Controll
         self.schedule = MotorSchedule::plan(self.action, &self.config.motion);
         self.steps = self.steps.wrapping_add(1);
     }
+}
+
+/// What a control step's frame is made of, for [`streaming_step`].
+struct StepInputs<'a, S> {
+    view: &'a PolicyView<S>,
+    obs: &'a policy_format::ObservationSpec,
+    histogram: &'a HistogramSpec,
+    sense: Option<&'a TargetSense>,
+    action: ActionQ,
+    first: bool,
+}
+
+/// A streaming image's step: the frame is built past the ring, only its code goes into the
+/// ring, and the layers over the codes run. Out of line (and compiled away without the
+/// `streaming` feature), so the dense step stays what it was.
+#[inline(never)]
+fn streaming_step<S: WeightStore, A: Actor<S>, const HIST: usize, const W: usize>(
+    step: StepInputs<'_, S>,
+    distances: impl Iterator<Item = u16>,
+    history: &mut History<HIST>,
+    actor: &mut A,
+    scratch: &mut Scratch<W>,
+) -> ActionQ {
+    let len = step.obs.frame_len();
+    let (next, spare) = history.next_and_spare_mut();
+    let frame = spare.get_mut(..len).unwrap_or(&mut []);
+    build_frame(
+        step.obs,
+        step.histogram,
+        distances,
+        step.sense,
+        step.action,
+        frame,
+    );
+    streaming::encode(step.view, frame, next);
+    history.advance();
+    let frame = history.spare().get(..len).unwrap_or(&[]);
+    actor.act_on_codes(step.view, history.as_slices(), frame, step.first, scratch)
 }
 
 /// Red blinks: `code` flashes of 8 ticks on / 8 off, then a 32-tick pause.

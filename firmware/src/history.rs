@@ -137,6 +137,22 @@ impl<const CAP: usize> History<CAP> {
         &mut self.buf[..len]
     }
 
+    /// The buffer past the ring (`CAP - len()` bytes): a streaming actor builds its newest
+    /// frame there, beside the codes, so it needs no buffer of its own.
+    pub fn spare(&self) -> &[i8] {
+        self.buf.get(self.len()..).unwrap_or(&[])
+    }
+
+    /// The slot the next entry goes into and the spare bytes past the ring, both writable.
+    pub fn next_and_spare_mut(&mut self) -> (&mut [i8], &mut [i8]) {
+        let (start, len) = (self.head * self.frame_len, self.len().min(CAP));
+        let (ring, spare) = self.buf.split_at_mut(len);
+        let next = ring
+            .get_mut(start..start + self.frame_len)
+            .unwrap_or(&mut []);
+        (next, spare)
+    }
+
     /// Back to all zeros.
     pub fn clear(&mut self) {
         self.buf.fill(0);

@@ -296,13 +296,15 @@ impl<S: WeightStore> Actor<S> for Int8Network {
 /// activations read as zero rather than panicking.
 ///
 /// For a streaming image `input` is still the frame history: every frame is encoded, then
-/// the layers over the codes run ([`crate::streaming::forward_history`]).
+/// the layers over the codes run ([`crate::streaming::forward_history`]; a build without
+/// the `streaming` feature never holds a view of one).
 pub fn forward<S: WeightStore, const W: usize>(
     view: &PolicyView<S>,
     input: (&[i8], &[i8]),
     scratch: &mut Scratch<W>,
 ) -> ActionQ {
-    if view.meta().layout == policy_format::ActorLayout::Streaming {
+    // Without the feature the reader refuses streaming images: no branch is compiled.
+    if cfg!(feature = "streaming") && view.meta().layout == policy_format::ActorLayout::Streaming {
         return crate::streaming::forward_history(view, input, scratch);
     }
     forward_from(view, 0, input, scratch)
@@ -310,6 +312,7 @@ pub fn forward<S: WeightStore, const W: usize>(
 
 /// Layers `first..` of the image, layer `first` reading `input` (two slices that
 /// concatenate), into the action clamped to its bounds.
+#[inline(always)]
 pub(crate) fn forward_from<S: WeightStore, const W: usize>(
     view: &PolicyView<S>,
     first: usize,
@@ -319,7 +322,10 @@ pub(crate) fn forward_from<S: WeightStore, const W: usize>(
     let store = view.store();
     let Scratch { a, b } = scratch;
     let (mut src, mut dst): (&mut [i8; W], &mut [i8; W]) = (a, b);
-    for layer in view.layers().skip(first) {
+    for layer in view.layers() {
+        if layer.index < first {
+            continue;
+        }
         let x: (&[i8], &[i8]) = if layer.index == first {
             input
         } else {

@@ -23,7 +23,11 @@ pub const MAX_FRAME: usize = 32;
 pub const MAX_CODES: usize = 256;
 
 /// Code values per frame of a streaming image (its layer 0's outputs); 0 for a dense image.
+/// Always 0 without the `streaming` feature (such a build's reader refuses streaming images).
 pub fn code_len<S: WeightStore>(view: &PolicyView<S>) -> usize {
+    if !cfg!(feature = "streaming") {
+        return 0;
+    }
     match (view.meta().layout, view.layer(0)) {
         (ActorLayout::Streaming, Some(l)) => l.desc.outputs as usize,
         _ => 0,
@@ -43,32 +47,28 @@ pub fn encode<S: WeightStore>(view: &PolicyView<S>, frame: &[i8], code: &mut [i8
 
 /// Writes the code of the all-zero frame into every `code_len`-byte slot of `ring`: what
 /// the empty history is, in codes.
+#[inline(never)]
 pub fn fill_with_zero_frame_code<S: WeightStore>(view: &PolicyView<S>, ring: &mut [i8]) {
     let code = code_len(view);
     let frame_len = view.meta().obs.frame_len();
-    if code == 0 || frame_len > MAX_FRAME {
-        return;
-    }
     let zero = [0i8; MAX_FRAME];
-    let mut slots = ring.chunks_exact_mut(code);
-    let Some(first) = slots.next() else {
+    let (Some(frame), Some(first)) = (zero.get(..frame_len), ring.get_mut(..code)) else {
         return;
     };
-    encode(view, &zero[..frame_len], first);
-    let first: &[i8] = first;
-    let mut value = [0i8; MAX_FRAME];
-    for (v, &c) in value.iter_mut().zip(first) {
-        *v = c;
-    }
-    for slot in slots {
-        for (d, &s) in slot.iter_mut().zip(&value) {
-            *d = s;
+    encode(view, frame, first);
+    // Every later byte copies the one a code earlier (no chunking: no zero-size panic path).
+    for i in code..ring.len() {
+        if let Some(&v) = ring.get(i - code) {
+            if let Some(d) = ring.get_mut(i) {
+                *d = v;
+            }
         }
     }
 }
 
 /// The layers over the codes (layer 1 on) on `codes`, the η codes oldest first as two
 /// slices that concatenate: the action of a control step.
+#[inline(always)]
 pub fn forward_codes<S: WeightStore, const W: usize>(
     view: &PolicyView<S>,
     codes: (&[i8], &[i8]),
@@ -79,7 +79,8 @@ pub fn forward_codes<S: WeightStore, const W: usize>(
 
 /// A streaming image's action on a frame history (oldest first, two slices): every frame
 /// encoded, then [`forward_codes`]. The reference the robot's incremental path matches; a
-/// history of more than [`MAX_CODES`] code bytes gets the zero action.
+/// history of more than [`MAX_CODES`] code bytes or frames over [`MAX_FRAME`] gets the
+/// zero action.
 #[inline(never)]
 pub fn forward_history<S: WeightStore, const W: usize>(
     view: &PolicyView<S>,
@@ -89,17 +90,23 @@ pub fn forward_history<S: WeightStore, const W: usize>(
     let code = code_len(view);
     let frame_len = view.meta().obs.frame_len();
     let frames = view.meta().obs.history as usize;
-    if code == 0 || frame_len == 0 || frame_len > MAX_FRAME || code * frames > MAX_CODES {
-        return ActionQ::default();
-    }
     let mut codes = [0i8; MAX_CODES];
     let mut frame = [0i8; MAX_FRAME];
+    let used = code.saturating_mul(frames);
+    if code == 0 || frame_len > MAX_FRAME || used > MAX_CODES {
+        return ActionQ::default();
+    }
     let mut elements = older.iter().chain(newer);
-    for slot in codes[..code * frames].chunks_exact_mut(code) {
-        for v in frame[..frame_len].iter_mut() {
+    let mut at = 0;
+    while at < used {
+        for v in frame.iter_mut().take(frame_len) {
             *v = elements.next().copied().unwrap_or(0);
         }
-        encode(view, &frame[..frame_len], slot);
+        let (Some(f), Some(slot)) = (frame.get(..frame_len), codes.get_mut(at..at + code)) else {
+            break;
+        };
+        encode(view, f, slot);
+        at += code;
     }
-    forward_codes(view, (&codes[..code * frames], &[]), scratch)
+    forward_codes(view, (codes.get(..used).unwrap_or(&[]), &[]), scratch)
 }

@@ -147,8 +147,8 @@ fn inconsistent_streaming_images_stop_the_robot() {
     short[layer1_inputs] = 79;
     reseal(&mut short);
     assert_eq!(run_faulted(&short).code(), 7);
-    // A streaming image with too many codes for this build's ring (η × 27 > 260).
-    let wide = streaming_image(TaskKind::Graph, 27, &[16], 8);
+    // A streaming image with too many codes for this build's ring (η × 24 + 23 > 260).
+    let wide = streaming_image(TaskKind::Graph, 24, &[16], 8);
     let f = run_faulted(&wide);
     assert!(
         matches!(f, Fault::BadImage(FormatError::CapacityExceeded { .. })),

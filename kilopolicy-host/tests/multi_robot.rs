@@ -102,9 +102,31 @@ fn header_robot_size_matches_the_library() {
 #[test]
 fn ten_robots_in_one_process_act_as_ten_separate_firmware_robots() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let image_path = root.join("../policies/graph-6-robot.kpol");
-    let image: &'static [u8] = Box::leak(std::fs::read(&image_path).expect("policy").into());
-    let dir = std::env::temp_dir().join(format!("kilopolicy-host-{}", std::process::id()));
+    ten_robots(&root.join("../policies/graph-6-robot.kpol"), "dense");
+}
+
+/// The same with a streaming actor (format version 2): the library's robots keep codes in
+/// their rings, each its own.
+#[test]
+fn ten_robots_run_a_streaming_image_as_the_firmware_does() {
+    let bytes = policy_format::quant::builtin_streaming_image(
+        policy_format::TaskKind::Graph,
+        8,
+        &policy_format::FIRMWARE_ACTOR_HIDDEN,
+        21,
+    )
+    .expect("a streaming image");
+    let dir = std::env::temp_dir().join(format!("kilopolicy-host-s-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let path = dir.join("streaming.kpol");
+    std::fs::write(&path, bytes).expect("write the image");
+    ten_robots(&path, "streaming");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+fn ten_robots(image_path: &Path, name: &str) {
+    let image: &'static [u8] = Box::leak(std::fs::read(image_path).expect("policy").into());
+    let dir = std::env::temp_dir().join(format!("kilopolicy-host-{name}-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("temp dir");
     let bin = compile_c(&dir);
 
@@ -166,7 +188,7 @@ fn ten_robots_in_one_process_act_as_ten_separate_firmware_robots() {
     );
 
     let mut child = Command::new(&bin)
-        .arg(&image_path)
+        .arg(image_path)
         .arg(ROBOTS.to_string())
         .stdin(Stdio::piped())
         .stdout(Stdio::piped())

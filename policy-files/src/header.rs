@@ -18,12 +18,19 @@ pub fn c_header(image: &[u8], summary: &ImageSummary) -> String {
         .map(|l| format!("{}->{} {}", l.inputs, l.outputs, l.activation))
         .collect();
     let mut s = String::with_capacity(n * 6 + 1024);
+    // Dense images keep the header they always had; a streaming one says what its layers are.
+    let layout = if summary.layout == "streaming" {
+        "\n * Streaming actor: layer 0 is a frame encoder shared over the history (the robot keeps\n\
+         \x20* the older frames' codes); the MACs are one step's."
+    } else {
+        ""
+    };
     let _ = write!(
         s,
         "/* A Kilobot policy image (kpol format version {version}), written by host-trainer {tool}\n\
          \x20* `export`. Task: {task}; observation: K = {bins} bins, history of {hist} frames of {frame}\n\
          \x20* ({inputs} int8 inputs); actions a_r in [0, {r}], a_phi in [-{phi:.4}, {phi:.4}].\n\
-         \x20* Layers: {shapes}. {n} bytes, {macs} MACs per control step, CRC-32 {crc}.\n\
+         \x20* Layers: {shapes}. {n} bytes, {macs} MACs per control step, CRC-32 {crc}.{layout}\n\
          \x20* Flash policy.hex at the policy region instead, or compile this array into the firmware;\n\
          \x20* read it with pgm_read_byte (it lives in program memory on the AVR). */\n",
         version = summary.format_version,

@@ -77,6 +77,18 @@ pub struct LayerSummary {
     pub blob_bytes: usize,
 }
 
+/// RAM an image needs in the firmware, by part.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RamNeed {
+    /// History bytes: η × frame length (dense), or η × code width plus the newest frame
+    /// (streaming).
+    pub history: usize,
+    /// Activation buffers: twice the widest layer.
+    pub activations: usize,
+    /// The sum.
+    pub total: usize,
+}
+
 /// Where the image would sit on a Kilobot.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct RegionFit {
@@ -120,8 +132,18 @@ pub struct ImageSummary {
     pub layers: Vec<LayerSummary>,
     /// Image bytes.
     pub bytes: usize,
-    /// Multiply-accumulates per forward pass (one control step).
+    /// How the actor reads the history: `dense` or `streaming` (a frame encoder shared over
+    /// the history; format version 2).
+    pub layout: &'static str,
+    /// Multiply-accumulates of one control step (a streaming actor encodes only the newest
+    /// frame).
     pub macs_per_step: usize,
+    /// Multiply-accumulates of a forward pass over a whole history (the trainer's; equal to
+    /// `macs_per_step` for a dense actor).
+    pub macs_per_history: usize,
+    /// RAM the image's network needs on a robot: the history ring (η frames, or η codes),
+    /// (η codes and the newest frame) and the two activation buffers (twice the widest layer).
+    pub ram_bytes: RamNeed,
     /// The stored CRC-32 (ISO-HDLC), hex.
     pub crc32: String,
     /// The Kilobot policy region.
@@ -163,6 +185,17 @@ pub fn summarize(bytes: &[u8]) -> Result<ImageSummary, FormatError> {
     let n = bytes.len();
     let crc = u32::from_le_bytes(bytes[n - CRC_LEN..].try_into().expect("4 bytes"));
     let refused = view.check_capacity(&KILOBOT_CAPACITY).err();
+    let widest = meta
+        .layers
+        .iter()
+        .map(|l| l.outputs as usize)
+        .max()
+        .unwrap_or(0);
+    let ram = RamNeed {
+        history: meta.history_bytes(),
+        activations: 2 * widest,
+        total: meta.history_bytes() + 2 * widest,
+    };
     Ok(ImageSummary {
         format_version: u16::from_le_bytes([bytes[4], bytes[5]]),
         task: task_name(meta.task),
@@ -183,7 +216,10 @@ pub fn summarize(bytes: &[u8]) -> Result<ImageSummary, FormatError> {
         },
         layers,
         bytes: n,
+        layout: meta.layout.name(),
         macs_per_step: view.macs(),
+        macs_per_history: meta.macs_per_history(),
+        ram_bytes: ram,
         crc32: format!("{crc:#010x}"),
         kilobot_region: RegionFit {
             address: format!("{KILOBOT_POLICY_ADDR:#06x}"),
@@ -199,4 +235,43 @@ pub fn summarize(bytes: &[u8]) -> Result<ImageSummary, FormatError> {
             refused: refused.map(|e| e.to_string()),
         },
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use policy_format::quant::{builtin_image, builtin_streaming_image};
+
+    /// The summary tells the two layouts apart: a step's MACs, the history pass's, the RAM.
+    #[test]
+    fn summaries_give_each_layouts_cost() {
+        let hidden = policy_format::FIRMWARE_ACTOR_HIDDEN;
+        let dense = summarize(&builtin_image(TaskKind::Graph, &hidden, 1).unwrap()).unwrap();
+        assert_eq!((dense.layout, dense.format_version), ("dense", 1));
+        assert_eq!((dense.macs_per_step, dense.macs_per_history), (7904, 7904));
+        assert_eq!(
+            (dense.ram_bytes.history, dense.ram_bytes.activations),
+            (230, 64)
+        );
+        let image = builtin_streaming_image(TaskKind::Graph, 8, &hidden, 1).unwrap();
+        let streaming = summarize(&image).unwrap();
+        assert_eq!(
+            (streaming.layout, streaming.format_version),
+            ("streaming", 2)
+        );
+        assert_eq!(streaming.macs_per_step, 23 * 8 + 80 * 32 + 32 * 16 + 16 * 2);
+        assert_eq!(
+            streaming.macs_per_history,
+            230 * 8 + 80 * 32 + 32 * 16 + 16 * 2
+        );
+        // 10 codes of 8 and the newest frame of 23.
+        assert_eq!(streaming.ram_bytes.history, 103);
+        assert_eq!(streaming.ram_bytes.total, 103 + 64);
+        assert_eq!(streaming.bytes, 4681);
+        assert!(streaming.robot_firmware.fits);
+        let header = crate::header::c_header(&image, &streaming);
+        assert!(header.contains("Streaming actor"), "{header}");
+        let dense_header = crate::header::c_header(&image, &dense);
+        assert!(!dense_header.contains("Streaming"));
+    }
 }

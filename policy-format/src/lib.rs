@@ -76,8 +76,14 @@ pub const MAGIC: [u8; 4] = *b"KPOL";
 /// The newest version this crate writes (an image is written as the oldest version that can
 /// describe it, [`ActorLayout::min_version`]: a dense actor is still version 1, byte for byte).
 pub const FORMAT_VERSION: u16 = 2;
-/// The versions this crate reads.
+/// The versions this crate reads: with the `streaming` feature (on with `std`) version 2 as
+/// well; a reader without it (the kilolib library) refuses version 2 images.
+#[cfg(feature = "streaming")]
 pub const SUPPORTED_VERSIONS: &[u16] = &[1, 2];
+/// The versions this crate reads: with the `streaming` feature (on with `std`) version 2 as
+/// well; a reader without it (the kilolib library) refuses version 2 images.
+#[cfg(not(feature = "streaming"))]
+pub const SUPPORTED_VERSIONS: &[u16] = &[1];
 /// Bytes before the metadata.
 pub const HEADER_LEN: usize = 12;
 /// Bytes of the trailing CRC.

@@ -292,10 +292,13 @@ impl ImageMeta {
         self.macs_per_step() + encoder_repeats
     }
 
-    /// Bytes of int8 history the robot keeps: η frames (dense) or η codes (streaming).
+    /// Bytes of int8 history the robot keeps: η frames (dense), or η codes and the newest
+    /// frame they are encoded from (streaming).
     pub fn history_bytes(&self) -> usize {
         match (self.layout, self.layers.first()) {
-            (ActorLayout::Streaming, Some(l)) => self.obs.history as usize * l.outputs as usize,
+            (ActorLayout::Streaming, Some(l)) if cfg!(feature = "streaming") => {
+                self.obs.history as usize * l.outputs as usize + self.obs.frame_len()
+            }
             _ => self.obs.input_len(),
         }
     }

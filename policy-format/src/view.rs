@@ -337,7 +337,8 @@ fn check_shapes(
     let Some(last) = meta.layers.last() else {
         return Err(mismatch(0, 1, 0));
     };
-    let streaming = meta.layout == ActorLayout::Streaming;
+    // Without the feature no version 2 image got this far.
+    let streaming = cfg!(feature = "streaming") && meta.layout == ActorLayout::Streaming;
     // A streaming actor needs its encoder and at least one layer over the codes.
     if streaming && meta.layers.len() < 2 {
         return Err(mismatch(0, 2, meta.layers.len()));

@@ -125,7 +125,7 @@ pub(crate) fn decode_meta_into<S: ImageStore + ?Sized>(
         };
         meta.layers.push(layer).ok()?;
     }
-    meta.layout = if version >= 2 {
+    meta.layout = if cfg!(feature = "streaming") && version >= 2 {
         match c.small(2)? {
             0 => ActorLayout::Dense,
             _ => ActorLayout::Streaming,

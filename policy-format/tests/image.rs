@@ -309,7 +309,7 @@ fn streaming_actors_are_version_2_and_dense_ones_stay_version_1() {
         meta.macs_per_history(),
         230 * 8 + 80 * 32 + 32 * 16 + 16 * 2
     );
-    assert_eq!(meta.history_bytes(), 80);
+    assert_eq!(meta.history_bytes(), 80 + 23);
     // Written back from the view, it is the same image.
     assert_eq!(PolicyImage::from_view(&view).to_bytes().unwrap(), streaming);
     // The sizes follow from the shapes alone: 8,951 B dense, 4,681 B streaming (52 %, of

@@ -71,6 +71,11 @@ pub fn tick<H: Hal, S: WeightStore>(
 pub const DEFAULT_IMAGE: &[u8; include_bytes!(concat!(env!("OUT_DIR"), "/default.kpol")).len()] =
     include_bytes!(concat!(env!("OUT_DIR"), "/default.kpol"));
 
+/// The streaming built-in image (`build.rs`): the same hidden layers over the codes of a
+/// frame encoder of 8 values per frame, for the bench's streaming figures.
+pub const STREAMING_IMAGE: &[u8; include_bytes!(concat!(env!("OUT_DIR"), "/streaming.kpol"))
+     .len()] = include_bytes!(concat!(env!("OUT_DIR"), "/streaming.kpol"));
+
 #[panic_handler]
 fn panic(_: &core::panic::PanicInfo) -> ! {
     // Never linked in a correct build: `cargo xtask avr-report` fails if any panic symbol

@@ -218,3 +218,62 @@ fn float_evaluation_is_reproducible_and_refuses_a_network_that_does_not_fit() {
         other => panic!("expected an actor error, got {other:?}"),
     }
 }
+
+/// The same for a streaming image, whose firmware ring holds int8 codes: the float actor
+/// keeps each robot's frames itself, so its action is the float network's on the frames that
+/// robot built (zeros before it had η of them); the int8 action is the full recomputation's.
+/// The two agree as closely as the dense image's do.
+#[test]
+fn a_float_actor_runs_a_streaming_image_on_the_frames_each_robot_built() {
+    use firmware::inference::Scratch;
+    use firmware::streaming::forward_history;
+    use policy_format::quant::{dequantize_input, float_action, random_streaming_mlp};
+    use policy_format::{ActorLayout, ObservationSpec, PolicyView};
+    use sim_harness::kilobot::image::image_from_mlp;
+
+    let obs = ObservationSpec::paper(TaskKind::Graph);
+    let mlp = random_streaming_mlp(&obs, 8, &[24, 16], 5);
+    let bytes = image_from_mlp(&mlp, TaskKind::Graph, 5).unwrap();
+    let image = SharedImage::new(&bytes);
+    let view = PolicyView::parse(bytes.as_slice()).unwrap();
+    let meta = view.meta().clone();
+    assert_eq!(meta.layout, ActorLayout::Streaming);
+    let config = small_world_config();
+    let (mut differs, mut worst, mut checked) = (false, 0i32, 0);
+    for float in [false, true] {
+        let mut world = World::new(&image, &config, TaskKind::Graph, 6, 9).unwrap();
+        if float {
+            world.use_float_actor(mlp.clone()).unwrap();
+        }
+        let mut frames = vec![vec![0i8; obs.input_len()]; 6];
+        let mut seen = [0u32; 6];
+        let mut scratch = Scratch::<64>::new();
+        for _ in 0..600 {
+            world.tick();
+            for (i, r) in world.robots().iter().enumerate() {
+                let c = &r.firmware.controller;
+                if c.control_steps() == seen[i] {
+                    continue;
+                }
+                seen[i] = c.control_steps();
+                let frame = c.newest_frame().unwrap();
+                let h = &mut frames[i];
+                h.rotate_left(frame.len());
+                let n = h.len();
+                h[n - frame.len()..].copy_from_slice(frame);
+                let x = dequantize_input(&meta.obs, &meta.action, h);
+                let [a_r, a_phi] = float_action(&mlp, &meta.action, &x);
+                let float_q = firmware::ActionQ::from_real(a_r, a_phi, &meta.action);
+                let int8_q = forward_history(&view, (h, &[]), &mut scratch);
+                let expected = if float { float_q } else { int8_q };
+                assert_eq!(c.action(), expected, "float actor: {float}, robot {i}");
+                differs |= float_q != int8_q;
+                worst = worst.max((float_q.phi as i32 - int8_q.phi as i32).abs());
+                checked += 1;
+            }
+        }
+    }
+    assert!(checked > 50, "only {checked} control steps");
+    assert!(differs, "the float and int8 networks never disagreed");
+    assert!(worst <= 16, "int8 and float differ by {worst} steps");
+}

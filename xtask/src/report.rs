@@ -21,7 +21,11 @@
 //! - no symbol containing "panic" in any ELF;
 //! - the kernel self-test passed and the bench reported its figures;
 //! - `step_cycles` (the worst control step of the bench, everything included) ≤ 200000;
-//! - `cycles_per_mac` ≤ 12.
+//! - `cycles_per_mac` ≤ 12;
+//! - the streaming actor (the `bench_streaming` ELF: a frame encoder of 8 codes per frame,
+//!   then 32 → 16 → 2, built with `robot-avr`'s `streaming` feature): its step within the
+//!   step budget. A step above 90000 cycles, or static RAM and its stack peak above 1024 B,
+//!   are listed in `goals_missed` (the streaming build is opt-in).
 //!
 //! `cycles_per_mac` is the cycles spent inside the dot products of one control step (each
 //! `WeightStore::dot2_i8` call timed with Timer1, the timer's own cost taken out) divided by
@@ -44,6 +48,9 @@ const KILOLIB_ROOM_BUDGET: u64 = 2048;
 const RAM_BUDGET: u64 = 1024;
 const STEP_CYCLES_BUDGET: u64 = 200_000;
 const CYCLES_PER_MAC_BUDGET: f64 = 12.0;
+/// What the streaming actor's step aims at (reported in `goals_missed`, not a budget: the
+/// step's non-MAC work, about 84,000 cycles, is the same as the dense actor's).
+const STREAMING_STEP_CYCLES_GOAL: u64 = 90_000;
 
 /// Builds, measures, prints; true when every budget holds.
 pub fn avr_report(json: bool) -> Result<bool, Failure> {
@@ -53,6 +60,7 @@ pub fn avr_report(json: bool) -> Result<bool, Failure> {
     let kernel_text = simavr(kernel)?;
     let kernel_out = fields(&kernel_text);
     let bench_out = fields(&simavr(bench)?);
+    let streaming_out = fields(&simavr(&art.bench_streaming_elf)?);
     let archive = check_archive(&art.kilopolicy_lib)?;
     eprintln!(
         "libkilopolicy.a: {} defined symbols checked, {} interrupt vectors or kilolib names{}",
@@ -68,6 +76,7 @@ pub fn avr_report(json: bool) -> Result<bool, Failure> {
     for (elf, vector) in [
         (robot, "__vector_14"),
         (bench, "__vector_13"),
+        (&art.bench_streaming_elf, "__vector_13"),
         (kernel, "__vector_13"),
     ] {
         if !defines_symbol(elf, vector)? {
@@ -107,7 +116,14 @@ pub fn avr_report(json: bool) -> Result<bool, Failure> {
     let abi = fields(&run_abi_test(&art)?);
     let abi_test = abi.get("abi_test").cloned();
     let mut panics = Vec::new();
-    for elf in [robot, bench, kernel, &art.fitl_elf, &example.elf] {
+    for elf in [
+        robot,
+        bench,
+        &art.bench_streaming_elf,
+        kernel,
+        &art.fitl_elf,
+        &example.elf,
+    ] {
         panics.extend(panic_symbols(elf)?);
     }
     let policy_bytes = std::fs::metadata(&art.default_policy)
@@ -126,6 +142,16 @@ pub fn avr_report(json: bool) -> Result<bool, Failure> {
         _ => None,
     };
     let selftest = kernel_out.get("dot_selftest").cloned();
+    let streaming_step = number(&streaming_out, "step_cycles");
+    let streaming_stack = number(&streaming_out, "stack_peak");
+    let streaming_bytes = policy_format::quant::builtin_streaming_image(
+        policy_format::TaskKind::Graph,
+        8,
+        &policy_format::FIRMWARE_ACTOR_HIDDEN,
+        0x4B50_4F4C_0001,
+    )
+    .map(|b| b.len())
+    .ok();
 
     let mut broken = Vec::new();
     if code > CODE_BUDGET {
@@ -226,6 +252,28 @@ pub fn avr_report(json: bool) -> Result<bool, Failure> {
         Some(_) => {}
         None => broken.push("bench did not report dot_cycles and macs".to_string()),
     }
+    let mut goals_missed = Vec::new();
+    if let Some(c) = streaming_step.filter(|&c| c > STREAMING_STEP_CYCLES_GOAL) {
+        goals_missed.push(format!(
+            "streaming_step_cycles {c} > {STREAMING_STEP_CYCLES_GOAL} (goal)"
+        ));
+    }
+    // The streaming build is opt-in (`robot-avr --features streaming`): its RAM is a goal
+    // until it fits, its step must keep the step budget.
+    if let Some(st) = streaming_stack.filter(|&st| ram_static + st > RAM_BUDGET) {
+        goals_missed.push(format!(
+            "streaming bench RAM {ram_static} B static + {st} B stack > {RAM_BUDGET} B (goal)"
+        ));
+    }
+    match streaming_step {
+        Some(c) if c > STEP_CYCLES_BUDGET => {
+            broken.push(format!("streaming_step_cycles {c} > {STEP_CYCLES_BUDGET}"))
+        }
+        Some(_) => {}
+        None => broken.push(format!(
+            "the streaming bench did not report its figures (output: {streaming_out:?})"
+        )),
+    }
     let ok = broken.is_empty();
 
     // `kernel n=N cycles=C` lines: cycles of one dot product of N inputs, call included.
@@ -237,7 +285,17 @@ pub fn avr_report(json: bool) -> Result<bool, Failure> {
             Some((f.get("n")?.clone(), json!(number(&f, "cycles")?)))
         })
         .collect();
-    let report = json!({
+    let streaming = json!({
+        "history_bytes": number(&bench_out, "history_bytes"),
+        "streaming_policy_bytes": streaming_bytes,
+        "streaming_step_cycles": streaming_step,
+        "streaming_step_cycles_mean": number(&streaming_out, "step_cycles_mean"),
+        "streaming_macs": number(&streaming_out, "macs"),
+        "streaming_dot_cycles": number(&streaming_out, "dot_cycles"),
+        "streaming_stack_peak_bytes": streaming_stack,
+        "streaming_history_bytes": number(&streaming_out, "history_bytes"),
+    });
+    let mut report = json!({
         "code_bytes": code,
         "policy_region_addr": CODE_BUDGET,
         "default_policy_bytes": policy_bytes,
@@ -277,10 +335,12 @@ pub fn avr_report(json: bool) -> Result<bool, Failure> {
         "panic_symbols": panics.len(),
         "budgets_ok": ok,
         "budget_failures": broken,
-        // Kept for consumers of the JSON: the cycle goals are budgets now, so nothing is
-        // ever only "missed".
-        "goals_missed": Vec::<String>::new(),
+        // Goals that are not budgets: the streaming step's cycles.
+        "goals_missed": goals_missed,
     });
+    if let (Value::Object(all), Value::Object(extra)) = (&mut report, streaming) {
+        all.extend(extra);
+    }
     if json {
         println!("{report}");
     } else {
@@ -288,6 +348,9 @@ pub fn avr_report(json: bool) -> Result<bool, Failure> {
     }
     for b in &broken {
         eprintln!("budget exceeded: {b}");
+    }
+    for g in report["goals_missed"].as_array().into_iter().flatten() {
+        eprintln!("goal missed: {}", g.as_str().unwrap_or_default());
     }
     Ok(ok)
 }
@@ -335,6 +398,20 @@ fn print_table(report: &Value) {
         ("macs", String::new()),
         ("dot_cycles", "per step".to_string()),
         ("cycles_per_mac", format!("budget {CYCLES_PER_MAC_BUDGET}")),
+        ("history_bytes", "ring bytes the image uses".to_string()),
+        (
+            "streaming_policy_bytes",
+            "streaming built-in image".to_string(),
+        ),
+        (
+            "streaming_step_cycles",
+            format!("goal {STREAMING_STEP_CYCLES_GOAL}"),
+        ),
+        ("streaming_step_cycles_mean", String::new()),
+        ("streaming_macs", "per step".to_string()),
+        ("streaming_dot_cycles", "per step".to_string()),
+        ("streaming_stack_peak_bytes", String::new()),
+        ("streaming_history_bytes", "codes in the ring".to_string()),
         ("rx_cycles", "one message".to_string()),
         ("boot_cycles", "image check".to_string()),
         ("dot_selftest", String::new()),

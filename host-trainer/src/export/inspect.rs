@@ -62,8 +62,30 @@ pub fn table(path: &Path, s: &ImageSummary) -> String {
             ),
         );
     }
+    row("layout", s.layout.to_string());
     row("bytes", s.bytes.to_string());
     row("MACs per step", s.macs_per_step.to_string());
+    if s.macs_per_history != s.macs_per_step {
+        row(
+            "MACs per history",
+            format!("{} (all η frames encoded)", s.macs_per_history),
+        );
+    }
+    let ram = &s.ram_bytes;
+    row(
+        "RAM for the network",
+        format!(
+            "{} B: history {} B{}, activations {} B",
+            ram.total,
+            ram.history,
+            if s.layout == "streaming" {
+                " (codes and the newest frame)"
+            } else {
+                ""
+            },
+            ram.activations
+        ),
+    );
     row("CRC-32", s.crc32.clone());
     let r = &s.kilobot_region;
     row(
