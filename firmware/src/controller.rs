@@ -14,6 +14,7 @@ use crate::inference::{ActionQ, Actor, Int8Network, Scratch, WeightStore};
 use crate::message::{KiloMessage, Payload, FLAG_LOCALIZED, FLAG_SEES_TARGET, FLAG_TARGET_BEACON};
 use crate::motion::{MotionConfig, MotorSchedule};
 use crate::neighbours::NeighbourTable;
+use crate::streaming;
 use policy_format::{Capacity, FormatError, PolicyView, TaskKind};
 
 /// Longest frame the controller builds (3 task features + bins + 2 action features).
@@ -132,6 +133,7 @@ pub struct Controller<S, const N: usize, const HIST: usize, const W: usize> {
     config: ControllerConfig,
     policy: Slot<S>,
     fault: Fault,
+    /// η frames (dense actor), or η frame codes and, past them, the newest frame (streaming).
     history: History<HIST>,
     scratch: Scratch<W>,
     histogram: HistogramSpec,
@@ -233,7 +235,14 @@ impl<S: WeightStore, const N: usize, const HIST: usize, const W: usize> Controll
         let view = PolicyView::parse_into(image, slot)?;
         view.check_capacity(&Self::CAPACITY)?;
         let obs = view.meta().obs;
-        self.history.reset(obs.frame_len(), obs.history as usize)?;
+        match streaming::code_len(view) {
+            0 => self.history.reset(obs.frame_len(), obs.history as usize)?,
+            code => {
+                // The capacity check counted the codes and the newest frame past them.
+                self.history.reset(code, obs.history as usize)?;
+                streaming::fill_with_zero_frame_code(view, self.history.slots_mut());
+            }
+        }
         self.histogram = HistogramSpec::new(&obs);
         Ok(())
     }
@@ -254,9 +263,19 @@ impl<S: WeightStore, const N: usize, const HIST: usize, const W: usize> Controll
         }
     }
 
-    /// The history the network saw at the last control step (oldest first).
+    /// The history the network saw at the last control step (oldest first): frames, or for
+    /// a streaming image the frames' codes.
     pub fn history(&self) -> Option<&History<HIST>> {
         self.policy().map(|_| &self.history)
+    }
+
+    /// The frame built at the last control step (zeros before the first).
+    pub fn newest_frame(&self) -> Option<&[i8]> {
+        let view = self.policy()?;
+        if streaming::code_len(view) == 0 {
+            return Some(self.history.newest());
+        }
+        self.history.spare().get(..view.meta().obs.frame_len())
     }
 
     /// The action of the last control step.
@@ -426,20 +445,77 @@ impl<S: WeightStore, const N: usize, const HIST: usize, const W: usize> Controll
         } else {
             None
         };
-        // The frame is built straight into the ring slot it will occupy: no copy, no buffer.
-        build_frame(
-            &obs,
-            &self.histogram,
-            swarm.map(|n| mm_to_q8(n.distance_mm, &obs)),
-            sense.as_ref(),
-            self.action,
-            self.history.next_frame_mut(),
-        );
-        self.history.advance();
-        self.action = actor.act(view, self.history.as_slices(), &mut self.scratch);
+        let distances = swarm.map(|n| mm_to_q8(n.distance_mm, &obs));
+        // Without the feature the reader refused streaming images: the branch compiles away.
+        if streaming::code_len(view) > 0 {
+            self.action = streaming_step(
+                StepInputs {
+                    view,
+                    obs: &obs,
+                    histogram: &self.histogram,
+                    sense: sense.as_ref(),
+                    action: self.action,
+                    first: self.steps == 0,
+                },
+                distances,
+                &mut self.history,
+                actor,
+                &mut self.scratch,
+            );
+        } else {
+            // The frame is built straight into the ring slot it will occupy: no copy, no buffer.
+            build_frame(
+                &obs,
+                &self.histogram,
+                distances,
+                sense.as_ref(),
+                self.action,
+                self.history.next_frame_mut(),
+            );
+            self.history.advance();
+            self.action = actor.act(view, self.history.as_slices(), &mut self.scratch);
+        }
         self.schedule = MotorSchedule::plan(self.action, &self.config.motion);
         self.steps = self.steps.wrapping_add(1);
     }
+}
+
+/// What a control step's frame is made of, for [`streaming_step`].
+struct StepInputs<'a, S> {
+    view: &'a PolicyView<S>,
+    obs: &'a policy_format::ObservationSpec,
+    histogram: &'a HistogramSpec,
+    sense: Option<&'a TargetSense>,
+    action: ActionQ,
+    first: bool,
+}
+
+/// A streaming image's step: the frame is built past the ring, only its code goes into the
+/// ring, and the layers over the codes run. Out of line (and compiled away without the
+/// `streaming` feature), so the dense step stays what it was.
+#[inline(never)]
+fn streaming_step<S: WeightStore, A: Actor<S>, const HIST: usize, const W: usize>(
+    step: StepInputs<'_, S>,
+    distances: impl Iterator<Item = u16>,
+    history: &mut History<HIST>,
+    actor: &mut A,
+    scratch: &mut Scratch<W>,
+) -> ActionQ {
+    let len = step.obs.frame_len();
+    let (next, spare) = history.next_and_spare_mut();
+    let frame = spare.get_mut(..len).unwrap_or(&mut []);
+    build_frame(
+        step.obs,
+        step.histogram,
+        distances,
+        step.sense,
+        step.action,
+        frame,
+    );
+    streaming::encode(step.view, frame, next);
+    history.advance();
+    let frame = history.spare().get(..len).unwrap_or(&[]);
+    actor.act_on_codes(step.view, history.as_slices(), frame, step.first, scratch)
 }
 
 /// Red blinks: `code` flashes of 8 ticks on / 8 off, then a 32-tick pause.

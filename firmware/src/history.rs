@@ -1,4 +1,5 @@
-//! The history ring: the last η frames, oldest first, as the network's input.
+//! The history ring: the last η frames, oldest first, as the network's input (for a streaming
+//! actor, the last η frames' codes: see [`crate::streaming`]).
 
 use policy_format::FormatError;
 
@@ -127,6 +128,29 @@ impl<const CAP: usize> History<CAP> {
         };
         let start = slot * self.frame_len;
         self.buf.get(start..start + self.frame_len).unwrap_or(&[])
+    }
+
+    /// Every slot, oldest-first order aside (filling the empty history with something other
+    /// than zeros: a streaming actor's ring starts with the zero frame's code in every slot).
+    pub fn slots_mut(&mut self) -> &mut [i8] {
+        let len = self.len().min(CAP);
+        &mut self.buf[..len]
+    }
+
+    /// The buffer past the ring (`CAP - len()` bytes): a streaming actor builds its newest
+    /// frame there, beside the codes, so it needs no buffer of its own.
+    pub fn spare(&self) -> &[i8] {
+        self.buf.get(self.len()..).unwrap_or(&[])
+    }
+
+    /// The slot the next entry goes into and the spare bytes past the ring, both writable.
+    pub fn next_and_spare_mut(&mut self) -> (&mut [i8], &mut [i8]) {
+        let (start, len) = (self.head * self.frame_len, self.len().min(CAP));
+        let (ring, spare) = self.buf.split_at_mut(len);
+        let next = ring
+            .get_mut(start..start + self.frame_len)
+            .unwrap_or(&mut []);
+        (next, spare)
     }
 
     /// Back to all zeros.

@@ -86,6 +86,14 @@ impl TrainConfig {
         count("horizon", self.horizon, 2, MAX_HORIZON)?;
         widths("actor_hidden", &self.actor_hidden)?;
         widths("critic_hidden", &self.critic_hidden)?;
+        if self.actor_layout == policy_format::ActorLayout::Streaming {
+            count(
+                "actor_code_width",
+                self.actor_code_width,
+                1,
+                MAX_HIDDEN_WIDTH,
+            )?;
+        }
         count("batch", self.batch, 1, MAX_BATCH)?;
         count(
             "replay_capacity",
