@@ -3,6 +3,13 @@
 //!
 //! Records carry 16 data bytes (as `avr-objcopy -O ihex` writes them); an extended linear
 //! address record is written only for data at or above 64 KiB (never, on an ATmega328P).
+//!
+//! Reading is strict, because a HEX that is cut short or carries stray records would
+//! otherwise flash a robot with something else than what was checked: every file needs valid
+//! checksums, no byte written twice, and an end-of-file record with nothing but blank lines
+//! after it ([`Memory::parse`], for a firmware's HEX). A policy HEX ([`decode_region`]) also
+//! holds data only in the policy region, as one run from its start, and nothing after the
+//! image its header describes.
 
 use ihex::{Reader, Record};
 use policy_format::{KILOBOT_POLICY_ADDR, KILOBOT_POLICY_CAPACITY};
@@ -35,6 +42,34 @@ pub enum HexError {
     },
     /// No data at the policy region.
     NoPolicy,
+    /// The file ends without an end-of-file record (cut short).
+    NoEndOfFile,
+    /// A record follows the end-of-file record.
+    AfterEndOfFile {
+        /// 1-based line of the first such record.
+        line: usize,
+    },
+    /// Two records write the same address.
+    Rewritten {
+        /// 1-based line of the second record.
+        line: usize,
+        /// The address written twice.
+        address: u32,
+    },
+    /// A policy HEX has data outside the policy region.
+    OutsideRegion {
+        /// First such address.
+        first: u32,
+        /// Last such address.
+        last: u32,
+    },
+    /// A policy HEX has data after the image (past its CRC, or after a gap).
+    AfterImage {
+        /// Bytes of the image its header describes (or of the first run when it is cut short).
+        image: usize,
+        /// First address after the image that holds data.
+        first: u32,
+    },
 }
 
 impl std::fmt::Display for HexError {
@@ -51,6 +86,25 @@ impl std::fmt::Display for HexError {
                 "the firmware has data at {first:#06x}..={last:#06x}, inside the policy region {start:#06x}..{end:#06x}: the firmware must end below {start:#06x}"
             ),
             HexError::NoPolicy => write!(f, "no data at the policy region {start:#06x}"),
+            HexError::NoEndOfFile => write!(
+                f,
+                "no end-of-file record (:00000001FF): the file is cut short"
+            ),
+            HexError::AfterEndOfFile { line } => {
+                write!(f, "line {line}: a record after the end-of-file record")
+            }
+            HexError::Rewritten { line, address } => write!(
+                f,
+                "line {line}: address {address:#06x} is written by an earlier record too"
+            ),
+            HexError::OutsideRegion { first, last } => write!(
+                f,
+                "data at {first:#06x}..={last:#06x}, outside the policy region {start:#06x}..{end:#06x}: a policy HEX holds only the image (a firmware HEX is not a policy)"
+            ),
+            HexError::AfterImage { image, first } => write!(
+                f,
+                "data at {first:#06x}, after the {image}-byte image at {start:#06x}: a policy HEX holds nothing after its image"
+            ),
         }
     }
 }
@@ -76,19 +130,22 @@ pub struct Memory {
 
 impl Memory {
     /// Parses an Intel HEX text (data, extended segment/linear address, start address and
-    /// end-of-file records).
+    /// end-of-file records): valid checksums, no address written twice, and an end-of-file
+    /// record followed by nothing but blank lines. Data may lie anywhere (a firmware's HEX).
     pub fn parse(text: &str) -> Result<Self, HexError> {
         let mut m = Memory::default();
         let mut base = 0u32;
+        let mut ended = false;
         let lines = text
             .lines()
             .enumerate()
             .filter(|(_, l)| !l.trim().is_empty());
         for (line, raw) in lines {
-            let bad = |reason: String| HexError::Record {
-                line: line + 1,
-                reason,
-            };
+            let line = line + 1;
+            if ended {
+                return Err(HexError::AfterEndOfFile { line });
+            }
+            let bad = |reason: String| HexError::Record { line, reason };
             // One record per reader: a reader stops at its first error or end of file.
             let record = Reader::new(raw.trim())
                 .next()
@@ -97,16 +154,23 @@ impl Memory {
             match record {
                 Record::Data { offset, value } => {
                     for (i, b) in value.into_iter().enumerate() {
-                        m.bytes.insert(base + offset as u32 + i as u32, b);
+                        // Wraps as a 32-bit address would; past 4 GiB nothing is flashable.
+                        let address = base.wrapping_add(offset as u32 + i as u32);
+                        if m.bytes.insert(address, b).is_some() {
+                            return Err(HexError::Rewritten { line, address });
+                        }
                     }
                 }
                 Record::ExtendedSegmentAddress(s) => base = (s as u32) << 4,
                 Record::ExtendedLinearAddress(u) => base = (u as u32) << 16,
-                Record::EndOfFile => break,
+                Record::EndOfFile => ended = true,
                 r @ (Record::StartSegmentAddress { .. } | Record::StartLinearAddress(_)) => {
                     m.start.push(r)
                 }
             }
+        }
+        if !ended {
+            return Err(HexError::NoEndOfFile);
         }
         Ok(m)
     }
@@ -203,120 +267,35 @@ pub fn combine(firmware_hex: &str, image: &[u8]) -> Result<String, HexError> {
     Ok(m.to_hex())
 }
 
-/// The image bytes stored at the policy region of a HEX file: as many as its header says
-/// (12-byte header, metadata, blob, CRC), or the whole contiguous run when the header is
-/// cut short (the image parser then says what is wrong).
+/// The image bytes of a policy HEX file (as `export` writes `policy.hex`): a strict
+/// [`Memory::parse`], then data only in the policy region, as one run from its start, no
+/// longer than the image its header describes (12-byte header, metadata, blob, CRC). A run
+/// shorter than its header says is returned whole, so the image parser says what is missing.
 pub fn decode_region(text: &str) -> Result<Vec<u8>, HexError> {
     let m = Memory::parse(text)?;
-    let run = m.run_from(KILOBOT_POLICY_ADDR, KILOBOT_POLICY_CAPACITY as usize);
+    let (start, end) = region();
+    let outside = || m.bytes.keys().filter(|&&a| a < start || a >= end);
+    if let (Some(&first), Some(&last)) = (outside().next(), outside().next_back()) {
+        return Err(HexError::OutsideRegion { first, last });
+    }
+    let run = m.run_from(start, KILOBOT_POLICY_CAPACITY as usize);
     if run.is_empty() {
         return Err(HexError::NoPolicy);
     }
+    let mut image = run.len();
     if run.len() >= policy_format::HEADER_LEN {
         let meta = u16::from_le_bytes([run[6], run[7]]) as usize;
         let blob = u32::from_le_bytes([run[8], run[9], run[10], run[11]]) as usize;
-        let total = policy_format::HEADER_LEN + meta + blob + policy_format::CRC_LEN;
-        if total <= run.len() {
-            return Ok(run[..total].to_vec());
-        }
+        let total =
+            (policy_format::HEADER_LEN + meta + policy_format::CRC_LEN).saturating_add(blob);
+        image = image.min(total);
     }
-    Ok(run)
+    let image_end = start + image as u32;
+    if let Some((&first, _)) = m.bytes.range(image_end..).next() {
+        return Err(HexError::AfterImage { image, first });
+    }
+    Ok(run[..image].to_vec())
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn image(n: usize) -> Vec<u8> {
-        (0..n).map(|i| (i * 37 % 251) as u8).collect()
-    }
-
-    /// Every line parses with a valid checksum (the `ihex` reader checks it).
-    fn records(text: &str) -> Vec<Record> {
-        Reader::new(text)
-            .collect::<Result<Vec<_>, _>>()
-            .expect("every record is valid")
-    }
-
-    #[test]
-    fn the_image_hex_parses_back_at_the_policy_address() {
-        let img = image(1000);
-        let text = image_hex(&img).unwrap();
-        let recs = records(&text);
-        assert_eq!(recs.last(), Some(&Record::EndOfFile));
-        let Record::Data { offset, value } = &recs[0] else {
-            panic!("first record is data: {:?}", recs[0]);
-        };
-        assert_eq!(*offset as u32, KILOBOT_POLICY_ADDR);
-        assert_eq!(*offset, 0x4800);
-        assert_eq!(value.len(), RECORD_LEN);
-        let data = recs.iter().filter(|r| matches!(r, Record::Data { .. }));
-        assert_eq!(data.count(), 1000usize.div_ceil(RECORD_LEN));
-        let m = Memory::parse(&text).unwrap();
-        assert_eq!(m.bytes.len(), img.len());
-        assert_eq!(m.run_from(0x4800, usize::MAX), img);
-        // Hand-checked checksum of the first record: two's complement of the byte sum.
-        let first = text.lines().next().unwrap();
-        let bytes: Vec<u8> = (1..first.len())
-            .step_by(2)
-            .map(|i| u8::from_str_radix(&first[i..i + 2], 16).unwrap())
-            .collect();
-        assert_eq!(bytes.iter().fold(0u8, |s, &b| s.wrapping_add(b)), 0);
-    }
-
-    #[test]
-    fn images_larger_than_the_region_are_refused() {
-        let cap = KILOBOT_POLICY_CAPACITY as usize;
-        assert!(image_hex(&image(cap)).is_ok());
-        let e = image_hex(&image(cap + 1)).unwrap_err();
-        assert_eq!(e, HexError::TooLarge { bytes: cap + 1 });
-        assert!(e.to_string().contains("policy region"), "{e}");
-        assert!(combine(":00000001FF\n", &image(cap + 1)).is_err());
-    }
-
-    #[test]
-    fn firmware_and_policy_merge_and_overlap_is_refused() {
-        let mut fw = Memory::default();
-        fw.insert(0, &image(300));
-        let fw_hex = fw.to_hex();
-        let img = image(200);
-        let merged = Memory::parse(&combine(&fw_hex, &img).unwrap()).unwrap();
-        assert_eq!(merged.run_from(0, usize::MAX), image(300));
-        assert_eq!(merged.run_from(KILOBOT_POLICY_ADDR, usize::MAX), img);
-        assert_eq!(merged.bytes.len(), 500);
-
-        let mut bad = Memory::default();
-        bad.insert(KILOBOT_POLICY_ADDR - 4, &image(10));
-        let e = combine(&bad.to_hex(), &img).unwrap_err();
-        assert_eq!(
-            e,
-            HexError::Overlap {
-                first: KILOBOT_POLICY_ADDR,
-                last: KILOBOT_POLICY_ADDR + 5
-            }
-        );
-        assert!(e.to_string().contains("0x4800"), "{e}");
-    }
-
-    #[test]
-    fn a_corrupted_record_is_refused_with_its_line() {
-        let mut text = image_hex(&image(40)).unwrap();
-        // Flip one data digit of the second record: its checksum no longer matches.
-        let second = text.find('\n').unwrap() + 10;
-        let c = text.as_bytes()[second];
-        text.replace_range(second..=second, if c == b'0' { "1" } else { "0" });
-        match Memory::parse(&text) {
-            Err(HexError::Record { line: 2, .. }) => {}
-            other => panic!("{other:?}"),
-        }
-    }
-
-    #[test]
-    fn addresses_above_64k_get_an_extended_linear_record() {
-        let mut m = Memory::default();
-        m.insert(0xFFF8, &image(16));
-        let text = m.to_hex();
-        assert!(records(&text).contains(&Record::ExtendedLinearAddress(1)));
-        assert_eq!(Memory::parse(&text).unwrap(), m);
-    }
-}
+mod tests;
