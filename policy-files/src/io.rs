@@ -122,47 +122,27 @@ pub fn read_policy_image(path: &Path) -> Result<Vec<u8>, FileError> {
 }
 
 /// One output being written: a temporary file beside its destination, removed unless
-/// [`Outputs::commit`] renames it into place.
+/// [`Outputs::commit`] (or [`Staged::commit`]) renames it into place. A streamed output (a
+/// trace written as a run goes) owns its `Staged` as its `Write`.
 pub struct Staged {
-    file: tempfile::NamedTempFile,
+    file: Temp,
     dest: PathBuf,
 }
 
+/// A staged file while it is written, and once it is written, flushed and closed (so a
+/// command with many outputs, a render's frames, holds no file open per output).
+enum Temp {
+    Open(tempfile::NamedTempFile),
+    Closed(tempfile::TempPath),
+    /// Only while [`Staged::close`] swaps one for the other.
+    Swapping,
+}
+
 impl Staged {
-    /// Where the file goes.
-    pub fn dest(&self) -> &Path {
-        &self.dest
-    }
-}
-
-impl Write for Staged {
-    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
-        self.file.write(buf)
-    }
-    fn flush(&mut self) -> std::io::Result<()> {
-        self.file.flush()
-    }
-}
-
-/// The outputs of one command, all or nothing.
-///
-/// Each file is written to a hidden temporary beside its destination; nothing is renamed
-/// until [`Outputs::commit`], and dropping the set (a `?` on the way out, a panic) deletes
-/// every temporary. A destination that exists but is not a regular file is refused before
-/// anything is written, so an output can never replace a device or a directory.
-#[derive(Default)]
-pub struct Outputs {
-    staged: Vec<Staged>,
-}
-
-impl Outputs {
-    /// An empty set.
-    pub fn new() -> Self {
-        Self::default()
-    }
-
-    /// Starts the output `dest`; write to it with [`Outputs::file`] or `std::io::Write`.
-    pub fn create(&mut self, dest: &Path) -> Result<&mut Staged, FileError> {
+    /// Starts the output `dest`: refuses a destination that exists and is not a regular
+    /// file (a device, FIFO or directory), and a folder that cannot hold files, before
+    /// anything is written.
+    pub fn new(dest: &Path) -> Result<Staged, FileError> {
         if let Ok(meta) = std::fs::symlink_metadata(dest) {
             if meta.file_type().is_symlink() {
                 require_regular_file(dest)?;
@@ -188,20 +168,137 @@ impl Outputs {
             .suffix(".tmp")
             .tempfile_in(dir)
             .map_err(|e| FileError::new(dest, format!("cannot write here: {e}")))?;
-        self.staged.push(Staged {
-            file,
+        Ok(Staged {
+            file: Temp::Open(file),
             dest: dest.to_path_buf(),
-        });
+        })
+    }
+
+    /// Where the file goes.
+    pub fn dest(&self) -> &Path {
+        &self.dest
+    }
+
+    /// Flushes this one output to disk and renames it into place.
+    pub fn commit(mut self) -> Result<(), FileError> {
+        self.sync()?;
+        self.place()
+    }
+
+    fn sync(&mut self) -> Result<(), FileError> {
+        match &mut self.file {
+            Temp::Open(f) => f
+                .as_file_mut()
+                .sync_all()
+                .map_err(|e| FileError::new(&self.dest, e.to_string())),
+            Temp::Closed(_) | Temp::Swapping => Ok(()),
+        }
+    }
+
+    /// Flushes the file to disk and closes it; it stays staged.
+    fn close(&mut self) -> Result<(), FileError> {
+        self.sync()?;
+        self.file = match std::mem::replace(&mut self.file, Temp::Swapping) {
+            Temp::Open(f) => Temp::Closed(f.into_temp_path()),
+            other => other,
+        };
+        Ok(())
+    }
+
+    fn place(self) -> Result<(), FileError> {
+        let dest = self.dest;
+        let placed = match self.file {
+            Temp::Open(f) => f.persist(&dest).map(drop).map_err(|e| e.error),
+            Temp::Closed(p) => p.persist(&dest).map_err(|e| e.error),
+            Temp::Swapping => Err(std::io::Error::other("the staged file was lost")),
+        };
+        placed.map_err(|e| FileError::new(&dest, e.to_string()))
+    }
+}
+impl Write for Staged {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        match &mut self.file {
+            Temp::Open(f) => f.write(buf),
+            _ => Err(std::io::Error::other("the staged file is already closed")),
+        }
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        match &mut self.file {
+            Temp::Open(f) => f.flush(),
+            _ => Ok(()),
+        }
+    }
+}
+
+/// The outputs of one command, all or nothing.
+///
+/// Each file is written to a hidden temporary beside its destination; nothing is renamed
+/// until [`Outputs::commit`], and dropping the set (a `?` on the way out, a panic) deletes
+/// every temporary. A destination that exists but is not a regular file is refused before
+/// anything is written, so an output can never replace a device or a directory.
+#[derive(Default)]
+pub struct Outputs {
+    staged: Vec<Staged>,
+    /// Folders made for these outputs, deepest last: removed again (when empty) unless the
+    /// outputs are committed.
+    made_dirs: Vec<PathBuf>,
+    committed: bool,
+}
+
+impl Outputs {
+    /// An empty set.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Starts the output `dest`; write to it with `std::io::Write` (see [`Staged::new`]).
+    /// The same destination twice in one set is refused.
+    pub fn create(&mut self, dest: &Path) -> Result<&mut Staged, FileError> {
+        let staged = Staged::new(dest)?;
+        self.add(staged)?;
         Ok(self.staged.last_mut().expect("just pushed"))
     }
 
-    /// Stages `bytes` as the whole content of `dest`.
+    /// Adds an output started on its own (a streamed one, given back by its writer).
+    pub fn add(&mut self, staged: Staged) -> Result<(), FileError> {
+        if self.staged.iter().any(|s| s.dest == staged.dest) {
+            return Err(FileError::new(
+                &staged.dest,
+                "is named twice as an output of this command",
+            ));
+        }
+        self.staged.push(staged);
+        Ok(())
+    }
+
+    /// Stages `bytes` as the whole content of `dest` (flushed to disk and closed now, so
+    /// many outputs hold no open files).
     pub fn write(&mut self, dest: &Path, bytes: &[u8]) -> Result<(), FileError> {
         let staged = self.create(dest)?;
         staged
-            .file
             .write_all(bytes)
-            .map_err(|e| FileError::new(dest, e.to_string()))
+            .map_err(|e| FileError::new(dest, e.to_string()))?;
+        staged.close()
+    }
+
+    /// Makes the folder `dir` and its missing parents for outputs to go into; the folders
+    /// made are removed again if the set is dropped without a commit (and still empty).
+    pub fn create_dir_all(&mut self, dir: &Path) -> Result<(), FileError> {
+        let mut missing = Vec::new();
+        let mut at = Some(dir);
+        while let Some(d) = at.filter(|d| !d.as_os_str().is_empty()) {
+            match std::fs::metadata(d) {
+                Ok(meta) if meta.is_dir() => break,
+                Ok(_) => return Err(FileError::new(d, "exists and is not a folder")),
+                Err(_) => missing.push(d.to_path_buf()),
+            }
+            at = d.parent();
+        }
+        for d in missing.into_iter().rev() {
+            std::fs::create_dir(&d).map_err(|e| FileError::new(&d, e.to_string()))?;
+            self.made_dirs.push(d);
+        }
+        Ok(())
     }
 
     /// The destinations staged so far, in order.
@@ -212,26 +309,36 @@ impl Outputs {
     /// Flushes every staged file to disk and renames each into place. If any step fails,
     /// the files already renamed by this call are removed again and the temporaries are
     /// deleted, so the command leaves none of its outputs.
-    pub fn commit(self) -> Result<(), FileError> {
-        let mut staged = self.staged;
+    pub fn commit(mut self) -> Result<(), FileError> {
+        let mut staged = std::mem::take(&mut self.staged);
         for s in &mut staged {
-            s.file
-                .as_file_mut()
-                .sync_all()
-                .map_err(|e| FileError::new(&s.dest, e.to_string()))?;
+            s.sync()?;
         }
         let mut placed: Vec<PathBuf> = Vec::new();
         for s in staged {
-            let dest = s.dest;
-            if let Err(e) = s.file.persist(&dest) {
+            let dest = s.dest.clone();
+            if let Err(e) = s.place() {
                 for p in &placed {
                     let _ = std::fs::remove_file(p);
                 }
-                return Err(FileError::new(&dest, e.error.to_string()));
+                return Err(e);
             }
             placed.push(dest);
         }
+        self.committed = true;
         Ok(())
+    }
+}
+
+impl Drop for Outputs {
+    fn drop(&mut self) {
+        // Temporaries first, so the folders they were in are empty.
+        self.staged.clear();
+        if !self.committed {
+            for d in self.made_dirs.iter().rev() {
+                let _ = std::fs::remove_dir(d);
+            }
+        }
     }
 }
 

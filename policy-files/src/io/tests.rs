@@ -123,3 +123,74 @@ fn a_full_disk_names_the_file_and_leaves_nothing() {
     assert!(e.to_string().contains("p.kpol: cannot write here"), "{e}");
     assert!(leftovers(dir.path()).is_empty());
 }
+
+#[test]
+fn a_streamed_output_is_placed_only_when_committed() {
+    let dir = tempfile::tempdir().unwrap();
+    let trace = dir.path().join("run.trace");
+    let mut staged = Staged::new(&trace).unwrap();
+    staged.write_all(b"KBTRACE").unwrap();
+    assert!(!trace.exists());
+    drop(staged);
+    assert!(
+        leftovers(dir.path()).is_empty(),
+        "a dropped stream leaves nothing"
+    );
+
+    let mut staged = Staged::new(&trace).unwrap();
+    staged.write_all(b"KBTRACE").unwrap();
+    staged.commit().unwrap();
+    assert_eq!(std::fs::read(&trace).unwrap(), b"KBTRACE");
+
+    // Given to a set, it goes with the set's other outputs.
+    let mut out = Outputs::new();
+    let mut staged = Staged::new(&trace).unwrap();
+    staged.write_all(b"second").unwrap();
+    out.add(staged).unwrap();
+    out.write(&dir.path().join("junit.xml"), b"<x/>").unwrap();
+    out.commit().unwrap();
+    assert_eq!(std::fs::read(&trace).unwrap(), b"second");
+}
+
+#[test]
+fn the_same_output_twice_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let a = dir.path().join("a.xml");
+    let mut out = Outputs::new();
+    out.write(&a, b"1").unwrap();
+    let e = out.write(&a, b"2").unwrap_err();
+    assert!(e.to_string().contains("named twice"), "{e}");
+}
+
+#[test]
+fn folders_made_for_outputs_go_again_unless_committed() {
+    let dir = tempfile::tempdir().unwrap();
+    let frames = dir.path().join("render/frames");
+    let mut out = Outputs::new();
+    out.create_dir_all(&frames).unwrap();
+    // Many written outputs hold no file open each (a render's frames).
+    for i in 0..50 {
+        out.write(&frames.join(format!("frame-{i:03}.png")), &[i])
+            .unwrap();
+    }
+    drop(out);
+    assert!(
+        leftovers(dir.path()).is_empty(),
+        "{:?}",
+        leftovers(dir.path())
+    );
+
+    let mut out = Outputs::new();
+    out.create_dir_all(&frames).unwrap();
+    out.write(&frames.join("frame-000.png"), b"png").unwrap();
+    out.commit().unwrap();
+    assert_eq!(leftovers(&frames), ["frame-000.png"]);
+
+    // A file where a folder should be is named.
+    let file = dir.path().join("file");
+    std::fs::write(&file, b"x").unwrap();
+    let e = Outputs::new()
+        .create_dir_all(&file.join("sub"))
+        .unwrap_err();
+    assert_eq!(e.path, file);
+}
