@@ -102,7 +102,7 @@ pub(super) fn attach(
         };
         world
             .attach_external(r, Box::new(timed))
-            .map_err(|e| Failure(1, format!("robot {r}: {e}")))?;
+            .map_err(|e| Failure(2, format!("--avr-robots: robot {r}: {e}")))?;
     }
     Ok(Some(totals))
 }

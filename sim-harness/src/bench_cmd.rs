@@ -7,6 +7,7 @@
 //! ATmega328Ps (simavr) and reports simavr's cycles per second: divided by the chip's 8 MHz,
 //! how many AVRs simavr runs at real time.
 
+use super::cli_limits::{bench_density, bench_hex_spacing_mm, bench_seconds};
 use super::{ArenaArg, Failure, TaskArg};
 use policy_format::TaskKind;
 use serde::Serialize;
@@ -25,13 +26,6 @@ pub(crate) enum LayoutArg {
     Hex,
 }
 
-fn positive(s: &str) -> Result<f64, String> {
-    match s.parse::<f64>() {
-        Ok(v) if v > 0.0 && v.is_finite() => Ok(v),
-        _ => Err(format!("`{s}` is not a positive number")),
-    }
-}
-
 #[derive(clap::Args, Debug)]
 pub(crate) struct BenchArgs {
     /// Policy image every robot runs as firmware.
@@ -44,15 +38,15 @@ pub(crate) struct BenchArgs {
     #[arg(long, value_delimiter = ',', num_args = 1.., default_value = "1000",
           value_parser = clap::value_parser!(u32).range(1..=100_000))]
     agents: Vec<u32>,
-    /// Simulated seconds per row.
-    #[arg(long, default_value_t = 60.0, value_parser = positive)]
+    /// Simulated seconds per row, 0.1 to 3600.
+    #[arg(long, default_value_t = 60.0, value_parser = bench_seconds)]
     seconds: f64,
     /// Thread counts, comma separated (one row per robot count and thread count).
     #[arg(long, value_delimiter = ',', num_args = 1.., default_value = "1",
           value_parser = clap::value_parser!(u16).range(1..=256))]
     threads: Vec<u16>,
-    /// Robots per 350 mm x 350 mm (the paper's 8); sets the arena side.
-    #[arg(long, default_value_t = PAPER_DENSITY, value_parser = positive)]
+    /// Robots per 350 mm x 350 mm (the paper's 8), 0.01 to 100; sets the arena side.
+    #[arg(long, default_value_t = PAPER_DENSITY, value_parser = bench_density)]
     density: f64,
     /// Arena boundary.
     #[arg(long, value_enum, default_value_t = ArenaArg::Box)]
@@ -60,8 +54,8 @@ pub(crate) struct BenchArgs {
     /// Start layout.
     #[arg(long, value_enum, default_value_t = LayoutArg::Random)]
     layout: LayoutArg,
-    /// Hexagonal block spacing, centre to centre, mm.
-    #[arg(long, default_value_t = 40.0, value_parser = positive)]
+    /// Hexagonal block spacing, centre to centre, mm, 33 (a body) to 1000.
+    #[arg(long, default_value_t = 40.0, value_parser = bench_hex_spacing_mm)]
     hex_spacing_mm: f64,
     /// Start positions from this CSV file (`x_mm,y_mm[,heading_rad]` per line; overrides
     /// --agents and --layout; the arena side still follows --density).
@@ -207,8 +201,23 @@ fn bench_row(
 }
 
 pub(crate) fn bench(args: &BenchArgs) -> Result<(), Failure> {
-    let bytes = std::fs::read(&args.policy)
-        .map_err(|e| Failure(2, format!("cannot read {}: {e}", args.policy.display())))?;
+    let bytes = policy_files::io::read_policy_image(&args.policy)
+        .map_err(|e| Failure(2, format!("cannot read {e}")))?;
+    if args.positions.is_none() && args.avr_robots > 0 {
+        if let Some(&n) = args
+            .agents
+            .iter()
+            .find(|&&n| (n as usize) < args.avr_robots)
+        {
+            return Err(Failure(
+                2,
+                format!(
+                    "--avr-robots {}: more than the {n} robots of --agents",
+                    args.avr_robots
+                ),
+            ));
+        }
+    }
     sim_harness::kilobot::eval::check_image(&bytes, args.task.into())
         .map_err(|e| Failure(2, format!("{}: {e}", args.policy.display())))?;
     let image = SharedImage::new(&bytes);

@@ -9,10 +9,17 @@
 //! table of the failures, `--junit FILE` for CI. `--trace FILE` on `run` and `check` records
 //! every tick (`sim_harness::testkit::trace`); a failed check names the trace and the worst
 //! episode of each failed threshold, and `sim-harness render --trace FILE --episode N` replays
-//! it (`sim_harness::render::trace`). Bad flags, a bad image or a bad trace: one line on
-//! stderr, exit code 2.
+//! it (`sim_harness::render::trace`).
+//!
+//! Exit codes, for every command: 0 success, 1 a gate or threshold not met (`check`, and a
+//! bit-for-bit difference of `--avr-robots`), 2 bad input or an I/O failure, with one line on
+//! stderr naming the file or flag, the value and what is wrong. Images are read as `.kpol`
+//! or Intel HEX alike, special files (FIFOs, devices) are refused before they are opened, and
+//! every output (trace, JUnit, image, frames, GIF) is staged and renamed into place only when
+//! the command has finished it, so a failure leaves none of them.
 
 use clap::{Parser, Subcommand, ValueEnum};
+use policy_files::io::Outputs;
 use policy_format::TaskKind;
 use sim_harness::kilobot::{self, Boundary, EvalReport, KilobotConfig};
 use sim_harness::testkit::{junit_xml, parse_step_value, GateReport, Threshold};
@@ -67,19 +74,7 @@ enum ArenaArg {
     Torus,
 }
 
-fn probability(s: &str) -> Result<f64, String> {
-    match s.parse::<f64>() {
-        Ok(p) if (0.0..=1.0).contains(&p) => Ok(p),
-        _ => Err(format!("`{s}` is not a probability in [0, 1]")),
-    }
-}
-
-fn non_negative(s: &str) -> Result<f64, String> {
-    match s.parse::<f64>() {
-        Ok(v) if v >= 0.0 && v.is_finite() => Ok(v),
-        _ => Err(format!("`{s}` is not a non-negative number")),
-    }
-}
+use cli_limits::{arena_mm, distance_noise_mm, hidden_width, non_negative, probability};
 
 #[derive(clap::Args, Debug)]
 struct RunArgs {
@@ -90,10 +85,12 @@ struct RunArgs {
     #[arg(long, value_enum)]
     task: TaskArg,
     /// Robots per episode.
-    #[arg(long, default_value_t = 6, value_parser = clap::value_parser!(u16).range(1..))]
+    #[arg(long, default_value_t = 6,
+          value_parser = clap::value_parser!(u16).range(1..=cli_limits::MAX_AGENTS as i64))]
     agents: u16,
     /// Episodes.
-    #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u32).range(1..))]
+    #[arg(long, default_value_t = 10,
+          value_parser = clap::value_parser!(u32).range(1..=cli_limits::MAX_EPISODES as i64))]
     episodes: u32,
     /// Seed of the run.
     #[arg(long, default_value_t = 0)]
@@ -101,14 +98,14 @@ struct RunArgs {
     /// Arena boundary.
     #[arg(long, value_enum, default_value_t = ArenaArg::Box)]
     arena: ArenaArg,
-    /// Arena side in mm (default: the paper's 20 u / 30 u at 17.5 mm per unit).
-    #[arg(long, value_parser = non_negative)]
+    /// Arena side in mm, 50 to 100000 (default: the paper's 20 u / 30 u at 17.5 mm per unit).
+    #[arg(long, value_parser = arena_mm)]
     arena_mm: Option<f64>,
     /// Probability that a receiver drops a message (default 0.05).
     #[arg(long, value_parser = probability)]
     ir_loss: Option<f64>,
-    /// Distance-estimate noise σ at the edge of the IR range, mm (default 3).
-    #[arg(long, value_parser = non_negative)]
+    /// Distance-estimate noise σ at the edge of the IR range, mm, 0 to 70 (default 3).
+    #[arg(long, value_parser = distance_noise_mm)]
     distance_noise: Option<f64>,
     /// Probability that a received message has a flipped bit (default 0.01).
     #[arg(long, value_parser = probability)]
@@ -121,7 +118,8 @@ struct RunArgs {
     #[arg(long)]
     ideal: bool,
     /// Control steps per episode (the paper's T).
-    #[arg(long, default_value_t = 500, value_parser = clap::value_parser!(u32).range(1..))]
+    #[arg(long, default_value_t = 500,
+          value_parser = clap::value_parser!(u32).range(1..=cli_limits::MAX_STEPS as i64))]
     episode_steps: u32,
     /// Print one JSON object on stdout.
     #[arg(long)]
@@ -170,8 +168,9 @@ struct RandomImageArgs {
     #[arg(long, default_value_t = 1)]
     seed: u64,
     /// Hidden layer sizes, comma separated (default: 32,16, the robot actor; the
-    /// paper's actor is 1024,512,256,128).
-    #[arg(long, value_delimiter = ',', num_args = 1..)]
+    /// paper's actor is 1024,512,256,128); each 1 to 1024, at most 8 layers.
+    #[arg(long, value_delimiter = ',', num_args = 1..=cli_limits::MAX_HIDDEN_LAYERS,
+          value_parser = hidden_width)]
     hidden: Vec<usize>,
 }
 
@@ -211,12 +210,34 @@ fn config_for(args: &RunArgs) -> KilobotConfig {
     config
 }
 
+/// Refuses a run with no sane use before any work: the three sizes together.
+fn check_run_size(args: &RunArgs) -> Result<(), Failure> {
+    let robot_steps = args.agents as u64 * args.episodes as u64 * args.episode_steps as u64;
+    if robot_steps > cli_limits::MAX_ROBOT_STEPS {
+        return Err(Failure(
+            2,
+            format!(
+                "--agents {} x --episodes {} x --episode-steps {} is {robot_steps} robot control steps, more than the {} one run does (hours): run fewer",
+                args.agents, args.episodes, args.episode_steps, cli_limits::MAX_ROBOT_STEPS
+            ),
+        ));
+    }
+    Ok(())
+}
+
+fn file_failure(e: policy_files::io::FileError) -> Failure {
+    Failure(2, e.to_string())
+}
+
 fn run(args: &RunArgs) -> Result<(), Failure> {
+    check_run_size(args)?;
     let config = config_for(args);
-    let (report, _, avr) = evaluate(args)?;
+    let mut outputs = Outputs::new();
+    let (report, _, avr) = evaluate(args, &mut outputs)?;
+    outputs.commit().map_err(file_failure)?;
     if args.json {
         let mut value = serde_json::to_value(&report)
-            .map_err(|e| Failure(1, format!("cannot encode the report: {e}")))?;
+            .map_err(|e| Failure(2, format!("cannot encode the report: {e}")))?;
         if let Some(obj) = value.as_object_mut() {
             if let Some(avr) = avr {
                 obj.insert("avr".into(), avr);
@@ -265,17 +286,32 @@ fn thresholds(args: &CheckArgs) -> Result<Vec<Threshold>, Failure> {
 
 fn check(args: &CheckArgs) -> Result<(), Failure> {
     let thresholds = thresholds(args)?;
+    check_run_size(&args.run)?;
     let started = std::time::Instant::now();
-    let (report, episodes, _) = evaluate(&args.run)?;
+    let mut outputs = Outputs::new();
+    // Staged first: a JUnit path that cannot be written is refused before the run.
+    if let Some(path) = &args.junit {
+        if args.run.trace.as_ref() == Some(path) {
+            return Err(Failure(
+                2,
+                format!("--junit {}: the same file as --trace", path.display()),
+            ));
+        }
+        outputs
+            .create(path)
+            .map_err(|e| Failure(2, format!("--junit {e}")))?;
+    }
+    let (report, episodes, _) = evaluate(&args.run, &mut outputs)?;
     let gate = GateReport::judge(&thresholds, report, &episodes, args.run.trace.clone());
     if let Some(path) = &args.junit {
         let xml = junit_xml(&gate, started.elapsed().as_secs_f64());
-        std::fs::write(path, xml)
-            .map_err(|e| Failure(2, format!("cannot write {}: {e}", path.display())))?;
+        outputs.fill(path, xml.as_bytes()).map_err(file_failure)?;
     }
+    // A failed gate still leaves its report and trace (they say why it failed).
+    outputs.commit().map_err(file_failure)?;
     if args.run.json {
         let value = serde_json::to_string(&gate)
-            .map_err(|e| Failure(1, format!("cannot encode the report: {e}")))?;
+            .map_err(|e| Failure(2, format!("cannot encode the report: {e}")))?;
         println!("{value}");
     } else {
         println!("check: {}", gate.describe());
@@ -344,15 +380,20 @@ fn random_image(args: &RandomImageArgs) -> Result<(), Failure> {
     } else {
         args.hidden.clone()
     };
-    let bytes = kilobot::random_policy_image(args.task.into(), &hidden, args.seed)
-        .map_err(|e| Failure(2, format!("cannot build the image: {e}")))?;
-    std::fs::write(&args.out, &bytes)
-        .map_err(|e| Failure(1, format!("cannot write {}: {e}", args.out.display())))?;
+    let bytes =
+        kilobot::random_policy_image(args.task.into(), &hidden, args.seed).map_err(|e| {
+            Failure(
+                2,
+                format!("--hidden {hidden:?}: cannot build the image: {e}"),
+            )
+        })?;
+    policy_files::io::write_atomic(&args.out, &bytes).map_err(file_failure)?;
     eprintln!("wrote {} ({} bytes)", args.out.display(), bytes.len());
     Ok(())
 }
 
 mod bench_cmd;
+mod cli_limits;
 mod render_cmd;
 mod run_eval;
 use run_eval::evaluate;

@@ -39,7 +39,8 @@ pub(crate) struct RenderArgs {
     #[arg(long, value_enum, required_unless_present = "trace")]
     task: Option<TaskArg>,
     /// Robots.
-    #[arg(long, default_value_t = 8, value_parser = clap::value_parser!(u16).range(1..))]
+    #[arg(long, default_value_t = 8,
+          value_parser = clap::value_parser!(u16).range(1..=crate::cli_limits::MAX_AGENTS as i64))]
     agents: u16,
     /// Seed of the episode.
     #[arg(long, default_value_t = 0)]
@@ -48,7 +49,8 @@ pub(crate) struct RenderArgs {
     #[arg(long, value_enum, default_value_t = WorldArg::Paper)]
     world: WorldArg,
     /// Steps of the episode (default: 500).
-    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=100_000))]
+    #[arg(long,
+          value_parser = clap::value_parser!(u32).range(1..=crate::cli_limits::MAX_STEPS as i64))]
     steps: Option<u32>,
     /// A frame every this many control steps (default 10); with --trace, every this many
     /// kilo_ticks (default 31, about a second).
@@ -106,7 +108,7 @@ fn bar(template: &str) -> ProgressBar {
 
 fn print<T: serde::Serialize>(value: &T) -> Result<(), Failure> {
     let text = serde_json::to_string(value)
-        .map_err(|e| Failure(1, format!("cannot encode the report: {e}")))?;
+        .map_err(|e| Failure(2, format!("cannot encode the report: {e}")))?;
     println!("{text}");
     Ok(())
 }
@@ -134,8 +136,7 @@ fn render_trace(args: &RenderArgs, path: &std::path::Path) -> Result<(), Failure
         bar.set_position(done as u64);
     };
     let out = render::render_trace_file(path, &opts, &mut progress).map_err(|e| match e {
-        RenderError::Input(m) => Failure(2, m),
-        RenderError::Io(m) => Failure(1, m),
+        RenderError::Input(m) | RenderError::Option(m) | RenderError::Io(m) => Failure(2, m),
     })?;
     bar.finish_and_clear();
     if args.json {
@@ -167,8 +168,8 @@ pub(crate) fn render(args: &RenderArgs) -> Result<(), Failure> {
             "render needs --policy and --task, or --trace".into(),
         ));
     };
-    let bytes = std::fs::read(policy)
-        .map_err(|e| Failure(2, format!("cannot read {}: {e}", policy.display())))?;
+    let bytes = policy_files::io::read_policy_image(policy)
+        .map_err(|e| Failure(2, format!("cannot read {e}")))?;
     let mut opts = RenderOptions::new(task.into(), args.agents as usize);
     opts.world = match args.world {
         WorldArg::Paper => RenderWorld::Paper,
@@ -189,7 +190,7 @@ pub(crate) fn render(args: &RenderArgs) -> Result<(), Failure> {
     bar.set_length(steps as u64);
     let out = render::render_episode(&bytes, &opts, &mut || bar.inc(1)).map_err(|e| match e {
         RenderError::Input(m) => Failure(2, format!("{}: {m}", policy.display())),
-        RenderError::Io(m) => Failure(1, m),
+        RenderError::Option(m) | RenderError::Io(m) => Failure(2, m),
     })?;
     bar.finish_and_clear();
     if args.json {

@@ -3,17 +3,17 @@
 
 use crate::{config_for, Failure, RunArgs};
 use indicatif::{ProgressBar, ProgressStyle};
+use policy_files::io::{read_policy_image, Outputs, Staged};
 use policy_format::TaskKind;
 use sim_harness::kilobot;
 use sim_harness::kilobot::{EpisodeObserver, EpisodeReport, EvalError, EvalReport, World};
 use sim_harness::testkit::TraceWriter;
-use std::fs::File;
 use std::io::BufWriter;
 
 /// The progress bar and, with `--trace`, the trace writer, over every episode.
 struct CliObserver {
     bar: ProgressBar,
-    trace: Option<TraceWriter<BufWriter<File>>>,
+    trace: Option<TraceWriter<BufWriter<Staged>>>,
     #[cfg(feature = "avr")]
     avr: Option<kilobot::avr::AvrInTheLoop>,
 }
@@ -79,7 +79,8 @@ fn avr_report(avr: &mut Option<kilobot::avr::AvrInTheLoop>) -> Result<AvrReport,
             .unwrap_or_default()
     );
     if let Some(e) = &s.error {
-        return Err(Failure(1, format!("AVR in the loop: {e}")));
+        // The chips could not run (a missing or bad firmware build): not a gate's verdict.
+        return Err(Failure(2, format!("AVR in the loop: {e}")));
     }
     if s.mismatch_count > 0 {
         return Err(Failure(
@@ -93,21 +94,53 @@ fn avr_report(avr: &mut Option<kilobot::avr::AvrInTheLoop>) -> Result<AvrReport,
     Ok(serde_json::to_value(&s).ok())
 }
 
-/// Reads and checks the image, evaluates it (with a progress bar and the trace, if asked).
+/// Why the world of a run could not be built: the flags that shape it, not the image.
+fn world_failure(args: &RunArgs, e: impl std::fmt::Display) -> Failure {
+    let arena = args
+        .arena_mm
+        .map(|mm| format!(" --arena-mm {mm}"))
+        .unwrap_or_default();
+    Failure(2, format!("--agents {}{arena}: {e}", args.agents))
+}
+
+/// Reads and checks the image, evaluates it (with a progress bar and, if asked, the trace,
+/// staged in `outputs`: it appears only when the caller commits them).
 pub(crate) fn evaluate(
     args: &RunArgs,
+    outputs: &mut Outputs,
 ) -> Result<(EvalReport, Vec<EpisodeReport>, AvrReport), Failure> {
-    let bytes = std::fs::read(&args.policy)
-        .map_err(|e| Failure(2, format!("cannot read {}: {e}", args.policy.display())))?;
+    let bytes =
+        read_policy_image(&args.policy).map_err(|e| Failure(2, format!("cannot read {e}")))?;
     let task = TaskKind::from(args.task);
     let config = config_for(args);
-    let image_error = |e: EvalError| Failure(2, format!("{}: {e}", args.policy.display()));
+    let image_error = |e: EvalError| match e {
+        EvalError::World(e) => world_failure(args, e),
+        e => Failure(2, format!("{}: {e}", args.policy.display())),
+    };
     kilobot::eval::check_image(&bytes, task).map_err(image_error)?;
+    #[cfg(not(feature = "avr"))]
+    if !args.avr_robots.is_empty() {
+        return Err(Failure(
+            2,
+            "--avr-robots needs the AVR build: cargo run --release -p sim-harness --features avr"
+                .into(),
+        ));
+    }
+    if let Some(&i) = args.avr_robots.iter().find(|&&i| i >= args.agents as usize) {
+        return Err(Failure(
+            2,
+            format!(
+                "--avr-robots {i}: no such robot (the swarm is robots 0..{})",
+                args.agents
+            ),
+        ));
+    }
     let trace = match &args.trace {
-        Some(p) => Some(
-            TraceWriter::create(p, args.seed, config.episode_steps)
-                .map_err(|e| Failure(2, format!("cannot create {}: {e}", p.display())))?,
-        ),
+        Some(p) => Some(TraceWriter::new(
+            BufWriter::new(Staged::new(p).map_err(|e| Failure(2, format!("--trace {e}")))?),
+            args.seed,
+            config.episode_steps,
+        )),
         None => None,
     };
     let total = args.episodes as u64 * config.episode_steps as u64;
@@ -116,14 +149,6 @@ pub(crate) fn evaluate(
         "{spinner} [{elapsed_precise}] {wide_bar} {pos}/{len} control steps (eta {eta})",
     ) {
         bar.set_style(style);
-    }
-    #[cfg(not(feature = "avr"))]
-    if !args.avr_robots.is_empty() {
-        return Err(Failure(
-            2,
-            "--avr-robots needs the AVR build: cargo run --release -p sim-harness --features avr"
-                .into(),
-        ));
     }
     let mut observer = CliObserver {
         bar,
@@ -140,9 +165,11 @@ pub(crate) fn evaluate(
     #[cfg(not(feature = "avr"))]
     let avr = None;
     if let (Some(t), Some(p)) = (observer.trace, &args.trace) {
-        let n = t
-            .finish()
-            .map_err(|e| Failure(1, format!("cannot write {}: {e}", p.display())))?;
+        let write_error =
+            |e: &dyn std::fmt::Display| Failure(2, format!("--trace {}: {e}", p.display()));
+        let (n, out) = t.finish_into().map_err(|e| write_error(&e))?;
+        let staged = out.into_inner().map_err(|e| write_error(e.error()))?;
+        outputs.add(staged).map_err(|e| Failure(2, e.to_string()))?;
         eprintln!("trace: {} ({n} bytes)", p.display());
     }
     Ok((result.0, result.1, avr))

@@ -157,7 +157,7 @@ fn bad_input_is_an_input_error_and_writes_nothing() {
     let input_error = |o: &RenderOptions, bytes: &[u8]| {
         matches!(
             render_episode(bytes, o, &mut || {}),
-            Err(RenderError::Input(_))
+            Err(RenderError::Input(_) | RenderError::Option(_))
         )
     };
     assert!(input_error(&base, &graph), "task mismatch");

@@ -36,12 +36,18 @@ impl core::fmt::Display for LayoutFileError {
 
 impl std::error::Error for LayoutFileError {}
 
-/// Reads `path` (format in the module docs) for `arena`.
+/// Largest positions file read: a million robots' lines.
+pub const MAX_POSITIONS_FILE_BYTES: u64 = 64 << 20;
+
+/// Reads `path` (format in the module docs) for `arena`; a FIFO or device is refused
+/// without being opened.
 pub fn read_layout_csv(path: &Path, arena: &Arena) -> Result<Layout, LayoutFileError> {
-    let text = std::fs::read_to_string(path).map_err(|e| LayoutFileError {
-        file: path.to_path_buf(),
-        line: 0,
-        what: format!("cannot read: {e}"),
+    let text = policy_files::io::read_input_text(path, MAX_POSITIONS_FILE_BYTES).map_err(|e| {
+        LayoutFileError {
+            file: path.to_path_buf(),
+            line: 0,
+            what: e.reason,
+        }
     })?;
     parse_layout_csv(&text, path, arena)
 }

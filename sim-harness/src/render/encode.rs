@@ -1,9 +1,12 @@
 //! Writing frames out: one PNG per frame (the `png` crate) into a folder and all frames as one
 //! looping animated GIF (the `gif` crate; each frame gets its own 256-colour palette by
 //! NeuQuant, so translucent rings and anti-aliased text keep their shades).
+//!
+//! Every file is staged ([`policy_files::io::Outputs`]) and renamed into place only when the
+//! whole render succeeded: a failing render leaves no frames, no GIF and no folder it made.
 
 use super::RenderError;
-use std::fs::File;
+use policy_files::io::{FileError, Outputs, Staged};
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 
@@ -15,7 +18,8 @@ pub struct FrameWriter {
     size: u32,
     dir: Option<PathBuf>,
     digits: usize,
-    gif: Option<(PathBuf, gif::Encoder<BufWriter<File>>)>,
+    gif: Option<(PathBuf, gif::Encoder<BufWriter<Staged>>)>,
+    outputs: Outputs,
     delay_cs: u16,
     /// PNG files written so far.
     pub pngs: Vec<PathBuf>,
@@ -25,6 +29,10 @@ pub struct FrameWriter {
 
 fn io_error(path: &Path, e: impl std::fmt::Display) -> RenderError {
     RenderError::Io(format!("cannot write {}: {e}", path.display()))
+}
+
+fn file_error(e: FileError) -> RenderError {
+    RenderError::Io(format!("cannot write {e}"))
 }
 
 impl FrameWriter {
@@ -37,18 +45,19 @@ impl FrameWriter {
         gif: Option<&Path>,
         delay_cs: u16,
     ) -> Result<Self, RenderError> {
-        if let Some(dir) = dir {
-            std::fs::create_dir_all(dir).map_err(|e| io_error(dir, e))?;
-        }
         let side = u16::try_from(size)
-            .map_err(|_| RenderError::Input(format!("size {size} is too large for a GIF")))?;
+            .map_err(|_| RenderError::Option(format!("--size {size} is too large for a GIF")))?;
+        let mut outputs = Outputs::new();
+        if let Some(dir) = dir {
+            outputs.create_dir_all(dir).map_err(file_error)?;
+        }
         let gif = match gif {
             None => None,
             Some(path) => {
                 if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
-                    std::fs::create_dir_all(parent).map_err(|e| io_error(parent, e))?;
+                    outputs.create_dir_all(parent).map_err(file_error)?;
                 }
-                let file = File::create(path).map_err(|e| io_error(path, e))?;
+                let file = Staged::new(path).map_err(file_error)?;
                 let mut enc = gif::Encoder::new(BufWriter::new(file), side, side, &[])
                     .map_err(|e| io_error(path, e))?;
                 enc.set_repeat(gif::Repeat::Infinite)
@@ -61,6 +70,7 @@ impl FrameWriter {
             dir: dir.map(Path::to_path_buf),
             digits,
             gif,
+            outputs,
             delay_cs,
             pngs: Vec::new(),
             gif_frames: 0,
@@ -71,7 +81,8 @@ impl FrameWriter {
     pub fn write(&mut self, step: usize, rgb: &[u8]) -> Result<(), RenderError> {
         if let Some(dir) = &self.dir {
             let path = dir.join(format!("frame-{step:0w$}.png", w = self.digits));
-            write_png(&path, self.size, rgb)?;
+            let png = encode_png(&path, self.size, rgb)?;
+            self.outputs.write(&path, &png).map_err(file_error)?;
             self.pngs.push(path);
         }
         if let Some((path, enc)) = &mut self.gif {
@@ -84,29 +95,41 @@ impl FrameWriter {
         Ok(())
     }
 
-    /// Finishes the GIF (trailer, flush); returns its path.
+    /// Finishes the GIF (trailer, flush) and puts every file in place; returns the GIF's
+    /// path.
     pub fn finish(self) -> Result<Option<PathBuf>, RenderError> {
-        match self.gif {
-            None => Ok(None),
+        let mut outputs = self.outputs;
+        let gif = match self.gif {
+            None => None,
             Some((path, enc)) => {
                 let writer = enc.into_inner().map_err(|e| io_error(&path, e))?;
-                writer
+                let staged = writer
                     .into_inner()
                     .map_err(|e| io_error(&path, e.error()))?;
-                Ok(Some(path))
+                outputs.add(staged).map_err(file_error)?;
+                Some(path)
             }
-        }
+        };
+        outputs.commit().map_err(file_error)?;
+        Ok(gif)
     }
 }
 
-/// Writes one RGB frame as a PNG.
-pub fn write_png(path: &Path, size: u32, rgb: &[u8]) -> Result<(), RenderError> {
-    let file = File::create(path).map_err(|e| io_error(path, e))?;
-    let mut enc = png::Encoder::new(BufWriter::new(file), size, size);
+/// One RGB frame as PNG bytes (`path` names it in errors).
+fn encode_png(path: &Path, size: u32, rgb: &[u8]) -> Result<Vec<u8>, RenderError> {
+    let mut bytes = Vec::new();
+    let mut enc = png::Encoder::new(&mut bytes, size, size);
     enc.set_color(png::ColorType::Rgb);
     enc.set_depth(png::BitDepth::Eight);
     enc.set_compression(png::Compression::Best);
     let mut w = enc.write_header().map_err(|e| io_error(path, e))?;
     w.write_image_data(rgb).map_err(|e| io_error(path, e))?;
-    w.finish().map_err(|e| io_error(path, e))
+    w.finish().map_err(|e| io_error(path, e))?;
+    Ok(bytes)
+}
+
+/// Writes one RGB frame as a PNG, all or nothing.
+pub fn write_png(path: &Path, size: u32, rgb: &[u8]) -> Result<(), RenderError> {
+    let png = encode_png(path, size, rgb)?;
+    policy_files::io::write_atomic(path, &png).map_err(file_error)
 }

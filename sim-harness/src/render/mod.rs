@@ -155,8 +155,10 @@ pub struct RenderOutput {
 /// Why rendering failed.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum RenderError {
-    /// Bad options or a bad image (the command's exit code 2).
+    /// A bad image or trace (the command's exit code 2).
     Input(String),
+    /// A bad option, named by its flag (exit code 2).
+    Option(String),
     /// A file could not be written (or a frame drawn).
     Io(String),
 }
@@ -164,7 +166,7 @@ pub enum RenderError {
 impl core::fmt::Display for RenderError {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         match self {
-            RenderError::Input(m) | RenderError::Io(m) => f.write_str(m),
+            RenderError::Input(m) | RenderError::Option(m) | RenderError::Io(m) => f.write_str(m),
         }
     }
 }
@@ -265,7 +267,7 @@ fn validate_output(
     frames_dir: Option<&Path>,
     gif: Option<&Path>,
 ) -> Result<(), RenderError> {
-    let bad = |m: String| Err(RenderError::Input(m));
+    let bad = |m: String| Err(RenderError::Option(m));
     if every == 0 {
         return bad("--every must be at least 1".into());
     }
@@ -279,13 +281,33 @@ fn validate_output(
     Ok(())
 }
 
+/// Frames one render writes at most: past this no one looks at them, and the disk fills.
+pub const MAX_FRAMES: usize = 10_000;
+
+/// Refuses a render of more than [`MAX_FRAMES`] frames (`length` steps or ticks, `what`,
+/// one frame `every`) before anything is drawn.
+fn check_frame_count(length: usize, every: usize, what: &str) -> Result<(), RenderError> {
+    let frames = length.div_ceil(every.max(1));
+    if frames > MAX_FRAMES {
+        return Err(RenderError::Option(format!(
+            "--every {every}: {length} {what} make {frames} frames, more than {MAX_FRAMES}: raise --every"
+        )));
+    }
+    Ok(())
+}
+
 fn validate(opts: &RenderOptions) -> Result<(), RenderError> {
     if opts.agents == 0 {
-        return Err(RenderError::Input("at least one agent".into()));
+        return Err(RenderError::Option("--agents: at least one agent".into()));
     }
     if opts.steps == Some(0) {
-        return Err(RenderError::Input("--steps must be at least 1".into()));
+        return Err(RenderError::Option("--steps must be at least 1".into()));
     }
+    let steps = opts.steps.unwrap_or(match opts.world {
+        RenderWorld::Paper => 500,
+        RenderWorld::Kilobot => opts.kilobot.episode_steps as usize,
+    });
+    check_frame_count(steps, opts.every, "control steps")?;
     validate_output(
         opts.every,
         opts.size,

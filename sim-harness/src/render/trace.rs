@@ -439,6 +439,7 @@ pub fn render_trace(
         opts.gif.as_deref(),
     )?;
     let (ep, episodes) = Episode::find(trace, opts.episode)?;
+    super::check_frame_count(ep.len() as usize, opts.every as usize, "ticks")?;
     let total = super::frame_steps(ep.len() as usize, opts.every as usize).len();
     let digits = ep.len().to_string().len().max(3);
     let mut rec = Recorder::new(

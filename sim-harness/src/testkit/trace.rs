@@ -41,6 +41,8 @@ use std::path::Path;
 pub const FORMAT_VERSION: u8 = 2;
 /// The first 8 bytes of a trace file: `KBTRACE` and the format version.
 pub const MAGIC: [u8; 8] = *b"KBTRACE\x02";
+/// Largest trace file read (some 250 episodes of 100 steps).
+pub const MAX_TRACE_FILE_BYTES: u64 = 1 << 31;
 /// The receiver of broadcast-level events (`Sent`, `Collided`).
 pub const NO_RECEIVER: u16 = u16::MAX;
 
@@ -211,10 +213,11 @@ impl Trace {
         Ok(Trace { header, records })
     }
 
-    /// Reads and decodes a trace file.
+    /// Reads and decodes a trace file (a regular file: a FIFO or device is refused without
+    /// being opened).
     pub fn read(path: &Path) -> Result<Trace, TraceError> {
-        let bytes = std::fs::read(path)
-            .map_err(|e| TraceError::Io(format!("cannot read {}: {e}", path.display())))?;
+        let bytes = policy_files::io::read_input(path, MAX_TRACE_FILE_BYTES)
+            .map_err(|e| TraceError::Io(format!("cannot read {e}")))?;
         Trace::decode(&bytes)
     }
 
@@ -333,12 +336,17 @@ impl<W: Write> TraceWriter<W> {
     }
 
     /// Flushes and returns the bytes written, or the first error.
-    pub fn finish(mut self) -> std::io::Result<u64> {
+    pub fn finish(self) -> std::io::Result<u64> {
+        self.finish_into().map(|(n, _)| n)
+    }
+
+    /// [`finish`](Self::finish), giving the writer back too (a staged output to commit).
+    pub fn finish_into(mut self) -> std::io::Result<(u64, W)> {
         if let Some(e) = self.error.take() {
             return Err(e);
         }
         self.out.flush()?;
-        Ok(self.bytes)
+        Ok((self.bytes, self.out))
     }
 }
 
