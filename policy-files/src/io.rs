@@ -163,9 +163,13 @@ impl Staged {
         let mut prefix = std::ffi::OsString::from(".");
         prefix.push(name);
         prefix.push(".");
-        let file = tempfile::Builder::new()
-            .prefix(&prefix)
-            .suffix(".tmp")
+        let mut builder = tempfile::Builder::new();
+        builder.prefix(&prefix).suffix(".tmp");
+        // A temporary is private (0600); the output gets what a plain create would give it
+        // (0666 less the umask), since it is renamed, not copied.
+        #[cfg(unix)]
+        builder.permissions(std::os::unix::fs::PermissionsExt::from_mode(0o666));
+        let file = builder
             .tempfile_in(dir)
             .map_err(|e| FileError::new(dest, format!("cannot write here: {e}")))?;
         Ok(Staged {
@@ -218,13 +222,14 @@ impl Staged {
 impl Write for Staged {
     fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
         match &mut self.file {
-            Temp::Open(f) => f.write(buf),
+            // The file itself: the temporary's name stays out of error messages.
+            Temp::Open(f) => f.as_file_mut().write(buf),
             _ => Err(std::io::Error::other("the staged file is already closed")),
         }
     }
     fn flush(&mut self) -> std::io::Result<()> {
         match &mut self.file {
-            Temp::Open(f) => f.flush(),
+            Temp::Open(f) => f.as_file_mut().flush(),
             _ => Ok(()),
         }
     }
@@ -275,6 +280,20 @@ impl Outputs {
     /// many outputs hold no open files).
     pub fn write(&mut self, dest: &Path, bytes: &[u8]) -> Result<(), FileError> {
         let staged = self.create(dest)?;
+        staged
+            .write_all(bytes)
+            .map_err(|e| FileError::new(dest, e.to_string()))?;
+        staged.close()
+    }
+
+    /// Writes `bytes` as the whole content of `dest`, staged before by [`Outputs::create`]
+    /// (so a bad destination was refused before the command's work), and closes it.
+    pub fn fill(&mut self, dest: &Path, bytes: &[u8]) -> Result<(), FileError> {
+        let staged = self
+            .staged
+            .iter_mut()
+            .find(|s| s.dest == dest)
+            .ok_or_else(|| FileError::new(dest, "was not staged as an output"))?;
         staged
             .write_all(bytes)
             .map_err(|e| FileError::new(dest, e.to_string()))?;
