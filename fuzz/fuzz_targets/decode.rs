@@ -1,5 +1,7 @@
-//! Decoding any bytes as a policy image never panics; a decoded image runs without panicking.
-//! Run with `cargo +nightly fuzz run decode` from `fuzz/`.
+//! Decoding any bytes as a policy image never panics, and what decodes holds together: the
+//! summary (what `inspect` prints) agrees with the parser, the image as HEX decodes back to
+//! the same bytes when it fits the Kilobot region, and a robot runs it without panicking.
+//! Run with `./run.sh decode` from `fuzz/`.
 #![no_main]
 
 use firmware::{Controller, ControllerConfig};
@@ -7,11 +9,23 @@ use libfuzzer_sys::fuzz_target;
 use policy_format::PolicyView;
 
 fuzz_target!(|data: &[u8]| {
-    if let Ok(view) = PolicyView::parse(data) {
-        let _ = view.macs();
-        let mut robot: Controller<&[u8], 8, 320, 64> = Controller::new(data, ControllerConfig::default());
-        for t in 0..64 {
-            let _ = robot.step(t * 8);
-        }
+    let Ok(view) = PolicyView::parse(data) else {
+        assert!(policy_files::summary::summarize(data).is_err());
+        return;
+    };
+    // The parser checked the CRC over exactly its own bytes: they parse again, alone.
+    let bytes = view.bytes();
+    assert!(PolicyView::parse(bytes).is_ok());
+    let summary = policy_files::summary::summarize(data).expect("a parsed image summarizes");
+    assert_eq!(summary.bytes, bytes.len());
+    assert_eq!(summary.layers.len(), view.layer_count());
+    if let Ok(text) = policy_files::hex::image_hex(bytes) {
+        assert_eq!(policy_files::hex::decode_region(&text).unwrap(), bytes);
+    }
+    let _ = view.macs();
+    let mut robot: Controller<&[u8], 8, 320, 64> =
+        Controller::new(data, ControllerConfig::default());
+    for t in 0..64 {
+        let _ = robot.step(t * 8);
     }
 });
