@@ -14,7 +14,10 @@ use std::sync::OnceLock;
 fn scratch() -> &'static PathBuf {
     static PATH: OnceLock<PathBuf> = OnceLock::new();
     PATH.get_or_init(|| {
-        std::env::temp_dir().join(format!("fuzz-checkpoint-{}.safetensors", std::process::id()))
+        std::env::temp_dir().join(format!(
+            "fuzz-checkpoint-{}.safetensors",
+            std::process::id()
+        ))
     })
 }
 
@@ -30,7 +33,10 @@ fuzz_target!(|data: &[u8]| {
             assert_eq!(serde_json::to_string(&again).unwrap(), json);
         }
         Err(e) => {
-            assert!(e.downcast_ref::<BadInput>().is_some(), "not bad input: {e:#}");
+            assert!(
+                e.downcast_ref::<BadInput>().is_some(),
+                "not bad input: {e:#}"
+            );
             assert!(e.to_string().contains(&*path.to_string_lossy()), "{e}");
         }
     }

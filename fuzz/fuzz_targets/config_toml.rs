@@ -20,6 +20,9 @@ fuzz_target!(|data: &[u8]| {
             // As text: a config may hold floats that do not compare equal to themselves.
             assert_eq!(again.to_toml().unwrap(), written);
         }
-        Err(e) => assert!(e.downcast_ref::<BadInput>().is_some(), "not bad input: {e:#}"),
+        Err(e) => assert!(
+            e.downcast_ref::<BadInput>().is_some(),
+            "not bad input: {e:#}"
+        ),
     }
 });

@@ -28,7 +28,10 @@ fuzz_target!(|data: &[u8]| {
         if let Some(Payload { sender, flags }) = decoded {
             assert_eq!(sender, u16::from_le_bytes([msg.0[0], msg.0[1]]));
             assert_eq!(flags, msg.0[2]);
-            assert_eq!(KiloMessage::encode(Payload { sender, flags }).decode(), decoded);
+            assert_eq!(
+                KiloMessage::encode(Payload { sender, flags }).decode(),
+                decoded
+            );
         }
         let own_echo = decoded
             .is_some_and(|p| p.sender == config.robot_id && p.flags & FLAG_TARGET_BEACON == 0);
@@ -39,5 +42,8 @@ fuzz_target!(|data: &[u8]| {
         now = now.wrapping_add(slot[MESSAGE_LEN + 2] as u32);
         let _ = robot.step(now);
     }
-    assert!(robot.outgoing().decode().is_some(), "the robot's own message is valid");
+    assert!(
+        robot.outgoing().decode().is_some(),
+        "the robot's own message is valid"
+    );
 });

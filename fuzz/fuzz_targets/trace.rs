@@ -23,7 +23,10 @@ fuzz_target!(|data: &[u8]| {
     let bytes = encode(&trace);
     let again = Trace::decode(&bytes).expect("a written trace decodes");
     assert_eq!(encode(&again), bytes);
-    assert!(bytes.len() <= data.len(), "postcard's shortest form is never longer");
+    assert!(
+        bytes.len() <= data.len(),
+        "postcard's shortest form is never longer"
+    );
     let episodes = trace.episodes();
     let starts = trace
         .records

@@ -5,7 +5,7 @@
 use policy_format::TaskKind;
 use sim_harness::kilobot::random_policy_image;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 
 fn image(dir: &Path, task: TaskKind) -> PathBuf {
     let path = dir.join(format!("{task:?}.kpol"));
@@ -21,11 +21,12 @@ fn hex_image(dir: &Path, kpol: &Path) -> PathBuf {
     path
 }
 
+mod cli_common;
+
+/// A command that runs past a minute fails the test: a refused value must be refused
+/// before the work it would start.
 fn sim(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_sim-harness"))
-        .args(args)
-        .output()
-        .unwrap()
+    cli_common::sim_within_a_minute(args)
 }
 
 fn stderr(out: &Output) -> String {

@@ -5,8 +5,10 @@
 use policy_format::TaskKind;
 use sim_harness::kilobot::random_policy_image;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output, Stdio};
-use std::time::{Duration, Instant};
+mod cli_common;
+
+use cli_common::sim_within_a_minute;
+use std::process::{Command, Output};
 
 fn image(dir: &Path, task: TaskKind) -> PathBuf {
     let path = dir.join(format!("{task:?}.kpol"));
@@ -22,26 +24,6 @@ fn names(dir: &Path) -> Vec<String> {
         .collect();
     v.sort();
     v
-}
-
-/// Runs the binary with `args`; a command still running after a minute is killed and the
-/// test fails (what opening a FIFO with no writer does: block forever).
-fn sim_within_a_minute(args: &[&str]) -> Output {
-    let mut child = Command::new(env!("CARGO_BIN_EXE_sim-harness"))
-        .args(args)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let started = Instant::now();
-    while child.try_wait().unwrap().is_none() {
-        if started.elapsed() > Duration::from_secs(60) {
-            child.kill().unwrap();
-            panic!("{args:?} blocked");
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    }
-    child.wait_with_output().unwrap()
 }
 
 /// The binary under bash with the file size limit at `kib` KiB and SIGXFSZ ignored, so a
