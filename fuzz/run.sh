@@ -22,7 +22,9 @@ cargo +nightly fuzz build "${flags[@]}"
 for t in "${targets[@]}"; do
   work="corpus/$t"
   mkdir -p "$work" "artifacts/$t"
-  cp -n seeds/"$t"/* "$work"/
+  for seed in seeds/"$t"/*; do
+    [ -e "$work/$(basename "$seed")" ] || cp "$seed" "$work/"
+  done
   echo "=== fuzz $t for ${seconds}s"
   cargo +nightly fuzz run "${flags[@]}" "$t" "$work" -- \
     -max_total_time="$seconds" -rss_limit_mb=2048 -print_final_stats=1
