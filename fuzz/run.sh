@@ -15,8 +15,8 @@ fi
 if ! cargo +nightly fuzz --version >/dev/null 2>&1; then
   cargo install cargo-fuzz --locked
 fi
-# No sanitizer: the code under test is safe Rust (overflow checks and debug assertions stay
-# on), and an uninstrumented build is several times faster to build and to run.
+# No sanitizer: the code these targets reach is safe Rust but for one u8-to-i8 slice cast
+# (overflow checks and debug assertions stay on); uninstrumented, it builds and runs faster.
 flags=(--sanitizer none --debug-assertions)
 cargo +nightly fuzz build "${flags[@]}"
 for t in "${targets[@]}"; do
