@@ -255,3 +255,20 @@ fn a_firmware_hex_below_the_region_still_combines() {
         Err(HexError::OutsideRegion { first: 0, .. })
     ));
 }
+
+#[test]
+fn every_shipped_policy_hex_is_strict_and_holds_its_kpol() {
+    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../policies");
+    let mut checked = 0;
+    for entry in std::fs::read_dir(dir).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_some_and(|e| e == "hex") {
+            let text = std::fs::read_to_string(&path).unwrap();
+            let kpol = std::fs::read(path.with_extension("kpol")).unwrap();
+            assert_eq!(decode_region(&text).unwrap(), kpol, "{}", path.display());
+            assert_eq!(image_hex(&kpol).unwrap(), text, "{}", path.display());
+            checked += 1;
+        }
+    }
+    assert!(checked >= 6, "{checked} HEX files");
+}
