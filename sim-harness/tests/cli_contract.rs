@@ -107,7 +107,7 @@ fn run_and_check_values_out_of_range_are_refused_with_the_range() {
             &["--arena-mm", "60"],
             &["--agents 3 --arena-mm 60", "cannot place 3 robots"],
         ),
-        (&["--avr-robots", "0"], &["--avr-robots"]),
+        (&["--avr-robots", "3"], &["--avr-robots"]),
     ];
     for (flags, expect) in cases {
         assert_bad_input(&run_args(p, flags), expect);
