@@ -163,6 +163,18 @@ pub fn task_name(task: TaskKind) -> &'static str {
 /// Validates `bytes` and describes them.
 pub fn summarize(bytes: &[u8]) -> Result<ImageSummary, FormatError> {
     let view = PolicyView::parse(bytes)?;
+    // The robot never reads the layer scales, so its check leaves them alone; every host
+    // figure derived from them would be NaN or infinite, so a host refuses them here.
+    let scales_make_sense = view.layers().all(|l| {
+        view.scales(l.index).is_some_and(|s| {
+            [s.in_scale, s.acc_scale, s.out_scale]
+                .iter()
+                .all(|v| v.is_finite() && *v > 0.0)
+        })
+    });
+    if !scales_make_sense {
+        return Err(FormatError::MalformedMeta);
+    }
     let meta = view.meta();
     let obs = meta.obs;
     let layers = view
@@ -239,6 +251,30 @@ pub fn summarize(bytes: &[u8]) -> Result<ImageSummary, FormatError> {
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn an_image_whose_layer_scale_is_not_a_positive_number_is_refused() {
+        use policy_format::{crc32_of_store, quant::builtin_image, TaskKind, CRC_LEN};
+        let good = builtin_image(TaskKind::Graph, &[32, 16], 3).unwrap();
+        assert!(super::summarize(&good).is_ok());
+        let view = policy_format::PolicyView::parse(&good[..]).unwrap();
+        let in_scale = view.scales(0).unwrap().in_scale.to_le_bytes();
+        let at = good.windows(4).position(|w| w == in_scale).unwrap();
+        for bad in [f32::NAN, f32::INFINITY, 0.0, -1.0] {
+            let mut image = good.clone();
+            image[at..at + 4].copy_from_slice(&bad.to_le_bytes());
+            let body = image.len() - CRC_LEN;
+            let crc = crc32_of_store(&image.as_slice(), 0, body).to_le_bytes();
+            image[body..].copy_from_slice(&crc);
+            // The robot's check passes it (it never reads scales); the host refuses it.
+            assert!(policy_format::PolicyView::parse(&image[..]).is_ok());
+            assert_eq!(
+                super::summarize(&image).unwrap_err(),
+                policy_format::FormatError::MalformedMeta,
+                "{bad}"
+            );
+        }
+    }
+
     use super::*;
     use policy_format::quant::{builtin_image, builtin_streaming_image};
 
