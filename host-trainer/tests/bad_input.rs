@@ -381,7 +381,7 @@ fn a_failing_export_leaves_nothing_behind() {
     std::fs::write(&empty, "").unwrap();
     assert_bad(
         &export(&g4, &image, &["--firmware-hex", s(&empty)]),
-        &[s(&empty), "no data records"],
+        &[s(&empty), "no end-of-file record"],
     );
     std::fs::write(&empty, ":00000001FF\n").unwrap();
     assert_bad(
