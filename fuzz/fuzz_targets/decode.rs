@@ -30,9 +30,17 @@ fn check(data: &[u8]) {
     // The parser checked the CRC over exactly its own bytes: they parse again, alone.
     let bytes = view.bytes();
     assert!(PolicyView::parse(bytes).is_ok());
-    let summary = policy_files::summary::summarize(data).expect("a parsed image summarizes");
-    assert_eq!(summary.bytes, bytes.len());
-    assert_eq!(summary.layers.len(), view.layer_count());
+    // The host refuses what the robot accepts only for layer scales it cannot use.
+    match policy_files::summary::summarize(data) {
+        Ok(summary) => {
+            assert_eq!(summary.bytes, bytes.len());
+            assert_eq!(summary.layers.len(), view.layer_count());
+        }
+        Err(e) => {
+            assert_eq!(e, policy_format::FormatError::MalformedMeta);
+            assert!(!policy_files::summary::scales_make_sense(&view));
+        }
+    }
     if let Ok(text) = policy_files::hex::image_hex(bytes) {
         assert_eq!(policy_files::hex::decode_region(&text).unwrap(), bytes);
     }

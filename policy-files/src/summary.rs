@@ -160,19 +160,23 @@ pub fn task_name(task: TaskKind) -> &'static str {
     }
 }
 
-/// Validates `bytes` and describes them.
-pub fn summarize(bytes: &[u8]) -> Result<ImageSummary, FormatError> {
-    let view = PolicyView::parse(bytes)?;
-    // The robot never reads the layer scales, so its check leaves them alone; every host
-    // figure derived from them would be NaN or infinite, so a host refuses them here.
-    let scales_make_sense = view.layers().all(|l| {
+/// Whether every layer's scales are positive finite numbers. The robot never reads them, so
+/// its check leaves them alone; every host figure derived from them would be NaN or infinite,
+/// so [`summarize`] refuses an image where they are not.
+pub fn scales_make_sense<S: policy_format::ImageStore>(view: &PolicyView<S>) -> bool {
+    view.layers().all(|l| {
         view.scales(l.index).is_some_and(|s| {
             [s.in_scale, s.acc_scale, s.out_scale]
                 .iter()
                 .all(|v| v.is_finite() && *v > 0.0)
         })
-    });
-    if !scales_make_sense {
+    })
+}
+
+/// Validates `bytes` and describes them.
+pub fn summarize(bytes: &[u8]) -> Result<ImageSummary, FormatError> {
+    let view = PolicyView::parse(bytes)?;
+    if !scales_make_sense(&view) {
         return Err(FormatError::MalformedMeta);
     }
     let meta = view.meta();
