@@ -8,6 +8,7 @@ use super::{Figure, GroupSummary, RunsReportSummary};
 use crate::train::config::{CriticInput, Observation, Preset, Task};
 use plotters::chart::SeriesLabelPosition;
 use plotters::style::RGBColor;
+use policy_format::ActorLayout;
 use std::path::Path;
 
 /// The paper's Fig. 3 numbers (stated in its text): (trained agents, step, edges of 8 agents).
@@ -108,12 +109,21 @@ fn learning_curves(
     let xm = x_max(&gs);
     let mut lines = Vec::new();
     for g in &gs {
-        let (label, dash) = match g.key.observation {
-            Observation::Full => (
+        let (label, dash) = match (g.key.observation, g.key.actor_layout) {
+            (Observation::Full, ActorLayout::Dense) => (
                 format!("{} agents ({})", g.key.agents, trials(g)),
                 Dash::Solid,
             ),
-            Observation::NoCommunication => (
+            (Observation::Full, ActorLayout::Streaming) => (
+                format!(
+                    "{} agents, streaming actor, {} codes per frame ({})",
+                    g.key.agents,
+                    g.key.actor_code_width,
+                    trials(g)
+                ),
+                Dash::Dashed,
+            ),
+            (Observation::NoCommunication, _) => (
                 format!("{} agents, no communication ({})", g.key.agents, trials(g)),
                 Dash::Dashed,
             ),

@@ -11,6 +11,7 @@ use crate::train::checkpoint::{BEST, CHECKPOINT};
 use crate::train::config::{CriticInput, Observation, Preset, Task, TrainConfig, TrainWorld};
 use crate::train::metrics::EvalRecord;
 use crate::BadInput;
+use policy_format::ActorLayout;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 
@@ -84,6 +85,10 @@ pub struct GroupKey {
     /// Agents the evaluations ran on (the training swarm unless `eval_agents` was set), so
     /// the curve and the final and best figures are on this many agents.
     pub eval_agents: usize,
+    /// How the actor reads the history, and the streaming encoder's code width (0 for the
+    /// dense actor, whose runs share a group whatever their unused width).
+    pub actor_layout: ActorLayout,
+    pub actor_code_width: usize,
 }
 
 impl GroupKey {
@@ -98,6 +103,11 @@ impl GroupKey {
             world: c.world,
             curriculum: c.init_actor_only,
             eval_agents: c.evaluation_agents(),
+            actor_layout: c.actor_layout,
+            actor_code_width: match c.actor_layout {
+                ActorLayout::Dense => 0,
+                ActorLayout::Streaming => c.actor_code_width,
+            },
         }
     }
 
@@ -111,6 +121,8 @@ impl GroupKey {
             init_actor_only: self.curriculum,
             eval_agents: self.eval_agents,
             seed: 0,
+            actor_layout: self.actor_layout,
+            actor_code_width: self.actor_code_width,
             ..TrainConfig::preset(self.preset, self.task, self.agents)
         };
         let dir = c.default_run_dir();
@@ -137,8 +149,8 @@ impl GroupKey {
         !self.curriculum && self.eval_agents == self.agents
     }
 
-    /// Ordering: task, preset, variant, agents.
-    pub fn sort_key(&self) -> (u8, u8, u8, u8, u8, bool, usize, usize) {
+    /// Ordering: task, preset, variant, agents, actor layout.
+    pub fn sort_key(&self) -> (u8, u8, u8, u8, u8, bool, usize, usize, u8, usize) {
         (
             self.task as u8,
             self.preset as u8,
@@ -148,6 +160,8 @@ impl GroupKey {
             self.curriculum,
             self.eval_agents,
             self.agents,
+            self.actor_layout as u8,
+            self.actor_code_width,
         )
     }
 }

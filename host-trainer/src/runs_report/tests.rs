@@ -9,6 +9,7 @@ use crate::train::config::{CriticInput, Observation, Preset, Task, TrainConfig};
 use crate::train::metrics::{write_jsonl, EvalRecord, EvalSummary};
 use crate::train::{train, TrainOptions};
 use crate::BadInput;
+use policy_format::ActorLayout;
 use sim_harness::kilobot::{Boundary, KilobotConfig};
 use std::path::Path;
 
@@ -169,6 +170,50 @@ fn a_run_in_the_kilobot_model_is_its_own_experiment() {
     assert_eq!(names, [stem(&paper), stem(&robot)]);
     assert!(names[1].ends_with("-robot-model"), "{names:?}");
     assert!(groups[0].key.is_guided_full() && !groups[1].key.is_guided_full());
+}
+
+/// Streaming actors of each code width are experiments of their own beside the dense actor,
+/// whose unused code width does not split its trials.
+#[test]
+fn a_streaming_actor_is_its_own_experiment_per_code_width() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dense = cfg(Task::Graph, 4, 0);
+    let dense_other_width = TrainConfig {
+        actor_code_width: 5,
+        seed: 1,
+        ..dense.clone()
+    };
+    let streaming = |w: usize| TrainConfig {
+        actor_layout: ActorLayout::Streaming,
+        actor_code_width: w,
+        ..dense.clone()
+    };
+    fake_run(&tmp.path().join("d0"), &dense, &[record(0, 1.0, 1.0)]);
+    fake_run(
+        &tmp.path().join("d1"),
+        &dense_other_width,
+        &[record(0, 1.0, 1.0)],
+    );
+    fake_run(
+        &tmp.path().join("s7"),
+        &streaming(7),
+        &[record(0, 2.0, 1.0)],
+    );
+    fake_run(
+        &tmp.path().join("s8"),
+        &streaming(8),
+        &[record(0, 3.0, 1.0)],
+    );
+    let mut notes = Vec::new();
+    let groups = group(discover(tmp.path(), &mut notes).unwrap(), &mut notes);
+    assert!(notes.is_empty(), "{notes:?}");
+    let names: Vec<String> = groups.iter().map(|g| g.name()).collect();
+    assert_eq!(
+        names,
+        [stem(&dense), stem(&streaming(7)), stem(&streaming(8))]
+    );
+    assert!(names[1].ends_with("-streaming7"), "{names:?}");
+    assert_eq!(groups[0].runs.len(), 2);
 }
 
 /// A curriculum run (another run's actor, `init_actor_only`) and a run evaluated on another

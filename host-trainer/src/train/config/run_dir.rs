@@ -1,11 +1,13 @@
 //! Where a run goes by default: a folder name that tells the runs of a sweep apart.
 
 use super::schema::{CriticInput, Observation, Preset, TrainConfig, TrainWorld};
+use policy_format::ActorLayout;
 
 impl TrainConfig {
     /// The default run directory name: `runs/<task>-<agents>-<preset>[-<variant>]-seed<seed>`
     /// (variants: the critic, `-nocomm`, `-robot-model`, `-curriculum` for an `init_actor_only` run,
-    /// `-eval<N>` for evaluations on N agents).
+    /// `-eval<N>` for evaluations on N agents, `-streaming<W>` for the streaming actor with
+    /// code width W).
     pub fn default_run_dir(&self) -> std::path::PathBuf {
         let mut name = format!(
             "{}-{}-{}",
@@ -31,6 +33,9 @@ impl TrainConfig {
         }
         if self.init_actor_only {
             name.push_str("-curriculum");
+        }
+        if self.actor_layout == ActorLayout::Streaming {
+            name.push_str(&format!("-streaming{}", self.actor_code_width));
         }
         if self.evaluation_agents() != self.agents {
             name.push_str(&format!("-eval{}", self.evaluation_agents()));
