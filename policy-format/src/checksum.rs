@@ -17,7 +17,7 @@ pub fn crc32_of_store<S: ImageStore + ?Sized>(store: &S, offset: usize, len: usi
     let mut crc = !0u32;
     for i in 0..len {
         crc ^= store.byte(offset + i) as u32;
-        for _ in 0..8 {
+        for _ in 0..8u8 {
             let mask = (crc & 1).wrapping_neg();
             crc = (crc >> 1) ^ (0xEDB8_8320 & mask);
         }

@@ -5,7 +5,7 @@ use crate::meta::{
     Activation, ActorLayout, ImageMeta, LayerDesc, LayerScales, MAX_LAYERS, SCALES_LEN,
 };
 use crate::{
-    crc32_of_store, FormatError, ImageStore, CRC_LEN, FORMAT_VERSION, HEADER_LEN, MAGIC,
+    crc32_of_store, FormatError, ImageStore, Limit, CRC_LEN, FORMAT_VERSION, HEADER_LEN, MAGIC,
     SUPPORTED_VERSIONS,
 };
 
@@ -77,6 +77,20 @@ fn read_u32<S: ImageStore + ?Sized>(s: &S, at: usize) -> u32 {
     u32::from_le_bytes(b)
 }
 
+/// Whether a reader accepts `version`: the supported versions are `1..=n`, so this is one
+/// comparison rather than a search of the list (checked below, at compile time).
+fn supported(version: u16) -> bool {
+    version.wrapping_sub(1) < SUPPORTED_VERSIONS.len() as u16
+}
+
+const _: () = {
+    let mut i = 0;
+    while i < SUPPORTED_VERSIONS.len() {
+        assert!(SUPPORTED_VERSIONS[i] as usize == i + 1);
+        i += 1;
+    }
+};
+
 /// The error constructors are out of line and cold: on the robot each `Err` site is then a
 /// call, not an inlined 12-byte struct build, and `parse` keeps a small stack frame.
 #[cold]
@@ -103,7 +117,7 @@ fn mismatch(layer: usize, expected: usize, found: usize) -> FormatError {
 
 #[cold]
 #[inline(never)]
-fn exceeded(what: &'static str, needed: usize, capacity: usize) -> FormatError {
+fn exceeded(what: Limit, needed: usize, capacity: usize) -> FormatError {
     FormatError::CapacityExceeded {
         what,
         needed: needed as u32,
@@ -174,7 +188,7 @@ impl<S: ImageStore> PolicyView<S> {
             return Err(FormatError::BadMagic);
         }
         let version = u16::from_le_bytes([v0, v1]);
-        if !SUPPORTED_VERSIONS.contains(&version) {
+        if !supported(version) {
             return Err(FormatError::UnsupportedVersion {
                 found: version,
                 supported: FORMAT_VERSION,
@@ -227,23 +241,23 @@ impl<S: ImageStore> PolicyView<S> {
         let meta = &self.meta;
         let layers = meta.layers.len();
         if layers > cap.layers {
-            return Err(exceeded("layers", layers, cap.layers));
+            return Err(exceeded(Limit::Layers, layers, cap.layers));
         }
         // The history ring: η frames, or η codes of a streaming actor.
         let input = meta.history_bytes();
         if input > cap.input {
-            return Err(exceeded("network input", input, cap.input));
+            return Err(exceeded(Limit::NetworkInput, input, cap.input));
         }
         let frame = meta.obs.frame_len();
         if frame > cap.frame {
-            return Err(exceeded("frame length", frame, cap.frame));
+            return Err(exceeded(Limit::FrameLength, frame, cap.frame));
         }
         let mut widest = 0;
         for l in meta.layers.iter() {
             widest = widest.max(l.outputs as usize);
         }
         if widest > cap.width {
-            return Err(exceeded("layer width", widest, cap.width));
+            return Err(exceeded(Limit::LayerWidth, widest, cap.width));
         }
         Ok(())
     }
@@ -361,9 +375,9 @@ fn check_shapes(
     } else {
         obs.input_len()
     };
-    // Blob bytes in u32 (saturating): on a 16-bit target `usize` products of u16 shapes
-    // would wrap, and a wrapped sum could match the blob length.
-    let mut offset = 0u32;
+    // Blob bytes, checked: on a 16-bit target `usize` products of u16 shapes can overflow,
+    // and a wrapped sum could match the blob length; an overflowing image cannot fit.
+    let mut offset = 0usize;
     for (i, (layer, start)) in meta.layers.iter().zip(starts.iter_mut()).enumerate() {
         if layer.inputs as usize != expected_inputs {
             return Err(mismatch(i, expected_inputs, layer.inputs as usize));
@@ -371,20 +385,30 @@ fn check_shapes(
         if layer.outputs == 0 {
             return Err(mismatch(i, 1, 0));
         }
-        *start = blob_start.wrapping_add(offset as usize);
+        *start = blob_start.wrapping_add(offset);
         let lut = match layer.activation {
             Activation::Linear => 0,
-            Activation::Elu => crate::LUT_LEN as u32,
+            Activation::Elu => crate::LUT_LEN,
         };
         // Per output: a weight row, bias and multiplier (4 bytes each), a shift byte.
-        let len = layer.outputs as u32 * (layer.inputs as u32 + 9) + lut;
-        offset = offset.saturating_add(len);
-        expected_inputs = if streaming && i == 0 {
-            // Layer 1 reads every frame's code; u16 shapes, so no overflow in usize.
-            obs.history as usize * layer.outputs as usize
-        } else {
-            layer.outputs as usize
+        let len = (layer.inputs as usize)
+            .checked_add(9)
+            .and_then(|n| n.checked_mul(layer.outputs as usize))
+            .and_then(|n| n.checked_add(lut))
+            .and_then(|n| n.checked_add(offset));
+        let Some(end) = len else {
+            return Err(mismatch(u8::MAX as usize, usize::MAX, blob_len));
         };
+        offset = end;
+        expected_inputs = layer.outputs as usize;
+        if streaming && i == 0 {
+            // Layer 1 reads every frame's code (checked: on a 16-bit target the product of a
+            // u8 and a u16 can wrap onto a plausible width).
+            let Some(codes) = expected_inputs.checked_mul(obs.history as usize) else {
+                return Err(mismatch(1, usize::MAX, 0));
+            };
+            expected_inputs = codes;
+        }
     }
     let final_index = meta.layers.len() - 1;
     if last.outputs as usize != obs.action_features as usize {
@@ -397,8 +421,8 @@ fn check_shapes(
     if last.activation != Activation::Linear {
         return Err(malformed());
     }
-    if usize::try_from(offset) != Ok(blob_len) {
-        return Err(mismatch(u8::MAX as usize, offset as usize, blob_len));
+    if offset != blob_len {
+        return Err(mismatch(u8::MAX as usize, offset, blob_len));
     }
     Ok(())
 }

@@ -9,43 +9,50 @@
 //! tests hold it equal to postcard's own decoder on every image and never accepting bytes
 //! postcard would decode differently.
 
-use crate::meta::{
-    ActionSpec, Activation, ActorLayout, ImageMeta, LayerDesc, ObservationSpec, TaskKind,
-};
+#[cfg(feature = "std")]
+use crate::meta::{ActionSpec, ObservationSpec};
+use crate::meta::{Activation, ActorLayout, ImageMeta, LayerDesc, TaskKind};
 use crate::ImageStore;
 
-/// A position in a store, bounded by `end`.
+/// A position in a store, bounded by `end`. A read past `end` or a refused value clears `ok`
+/// and yields 0 (a value every field can hold), so the decoder checks once, at the end,
+/// instead of after every field: on the robot that is one test instead of twenty, and the
+/// fields are written in place rather than gathered into temporaries first.
 struct Cursor<'s, S: ?Sized> {
     store: &'s S,
     at: usize,
     end: usize,
+    ok: bool,
 }
 
 impl<S: ImageStore + ?Sized> Cursor<'_, S> {
     #[inline(never)]
-    fn u8(&mut self) -> Option<u8> {
+    fn u8(&mut self) -> u8 {
         if self.at >= self.end {
-            return None;
+            self.ok = false;
+            return 0;
         }
         let b = self.store.byte(self.at);
         self.at += 1;
-        Some(b)
+        b
     }
 
     /// A u16 varint: up to 3 bytes, the third carrying at most 2 bits (what postcard accepts,
     /// overlong forms included).
     #[inline(never)]
-    fn u16(&mut self) -> Option<u16> {
+    fn u16(&mut self) -> u16 {
         let mut value: u16 = 0;
         let mut shift = 0u8;
         loop {
-            let b = self.u8()?;
+            // Past the end this is 0, which ends the loop.
+            let b = self.u8();
             if shift == 14 && b > 3 {
-                return None;
+                self.ok = false;
+                return 0;
             }
             value |= ((b & 0x7F) as u16) << shift;
             if b & 0x80 == 0 {
-                return Some(value);
+                return value;
             }
             shift += 7;
         }
@@ -54,8 +61,13 @@ impl<S: ImageStore + ?Sized> Cursor<'_, S> {
     /// A varint that must be a single byte below `limit` (enum variants, the layer count):
     /// stricter than postcard, which also takes overlong encodings no writer produces.
     #[inline(never)]
-    fn small(&mut self, limit: u8) -> Option<u8> {
-        self.u8().filter(|&b| b < limit)
+    fn small(&mut self, limit: u8) -> u8 {
+        let b = self.u8();
+        if b >= limit {
+            self.ok = false;
+            return 0;
+        }
+        b
     }
 }
 
@@ -77,9 +89,19 @@ pub(crate) fn decode_meta<S: ImageStore + ?Sized>(
     Some((meta, used))
 }
 
+/// The zero layer the layer list is first filled with (each field is then decoded in place).
+const BLANK_LAYER: LayerDesc = LayerDesc {
+    inputs: 0,
+    outputs: 0,
+    activation: Activation::Linear,
+    in_zp: 0,
+    acc_zp: 0,
+    out_zp: 0,
+};
+
 /// Decodes the metadata of a `version` image at `start..end` of `store` into `meta` (for
 /// version 2, the layout byte after the struct too); returns the bytes it used.
-/// On `None`, `meta` holds whatever was decoded so far.
+/// On `None`, `meta` holds whatever was decoded so far (zeros where a read failed).
 pub(crate) fn decode_meta_into<S: ImageStore + ?Sized>(
     store: &S,
     start: usize,
@@ -91,49 +113,46 @@ pub(crate) fn decode_meta_into<S: ImageStore + ?Sized>(
         store,
         at: start,
         end,
+        ok: true,
     };
-    meta.task = match c.small(2)? {
+    meta.task = match c.small(2) {
         0 => TaskKind::Graph,
         _ => TaskKind::Localization,
     };
-    meta.obs = ObservationSpec {
-        bins: c.u8()?,
-        history: c.u8()?,
-        task_features: c.u8()?,
-        action_features: c.u8()?,
-        comm_radius_q8: c.u16()?,
-        sigma_q8: c.u16()?,
-        comm_radius_mm: c.u16()?,
-    };
-    meta.action = ActionSpec {
-        r_max_q8: c.u16()?,
-        phi_max_mrad: c.u16()?,
-    };
-    let count = c.small(crate::MAX_LAYERS as u8 + 1)?;
+    let obs = &mut meta.obs;
+    obs.bins = c.u8();
+    obs.history = c.u8();
+    obs.task_features = c.u8();
+    obs.action_features = c.u8();
+    obs.comm_radius_q8 = c.u16();
+    obs.sigma_q8 = c.u16();
+    obs.comm_radius_mm = c.u16();
+    meta.action.r_max_q8 = c.u16();
+    meta.action.phi_max_mrad = c.u16();
+    let count = c.small(crate::MAX_LAYERS as u8 + 1);
     meta.layers.clear();
-    for _ in 0..count {
-        let layer = LayerDesc {
-            inputs: c.u16()?,
-            outputs: c.u16()?,
-            activation: match c.small(2)? {
-                0 => Activation::Linear,
-                _ => Activation::Elu,
-            },
-            in_zp: c.u8()? as i8,
-            acc_zp: c.u8()? as i8,
-            out_zp: c.u8()? as i8,
+    // `small` keeps the count within the capacity, so this never fails.
+    meta.layers.resize(count as usize, BLANK_LAYER).ok()?;
+    for layer in meta.layers.iter_mut() {
+        layer.inputs = c.u16();
+        layer.outputs = c.u16();
+        layer.activation = match c.small(2) {
+            0 => Activation::Linear,
+            _ => Activation::Elu,
         };
-        meta.layers.push(layer).ok()?;
+        layer.in_zp = c.u8() as i8;
+        layer.acc_zp = c.u8() as i8;
+        layer.out_zp = c.u8() as i8;
     }
     meta.layout = if cfg!(feature = "streaming") && version >= 2 {
-        match c.small(2)? {
+        match c.small(2) {
             0 => ActorLayout::Dense,
             _ => ActorLayout::Streaming,
         }
     } else {
         ActorLayout::Dense
     };
-    Some(c.at - start)
+    c.ok.then_some(c.at - start)
 }
 
 /// `decode_meta` over a byte slice, for the property test against postcard.
