@@ -41,7 +41,7 @@ impl<const CAP: usize> History<CAP> {
         let needed = frame_len.saturating_mul(frames);
         if needed > CAP || frames == 0 || frame_len == 0 {
             return Err(FormatError::CapacityExceeded {
-                what: "history bytes",
+                what: policy_format::Limit::HistoryBytes,
                 needed: needed as u32,
                 capacity: CAP as u32,
             });

@@ -72,7 +72,7 @@ fn an_image_too_large_for_the_build_is_refused() {
     assert!(matches!(
         f,
         Fault::BadImage(FormatError::CapacityExceeded {
-            what: "layer width",
+            what: policy_format::Limit::LayerWidth,
             ..
         })
     ));

@@ -46,13 +46,50 @@ pub enum FormatError {
     },
     /// The image needs more room than the reader was built for.
     CapacityExceeded {
-        /// Which capacity (e.g. `"layer width"`).
-        what: &'static str,
+        /// Which capacity.
+        what: Limit,
         /// Room the image needs.
         needed: u32,
         /// Room available.
         capacity: u32,
     },
+}
+
+/// Which of a reader's capacities an image exceeds ([`FormatError::CapacityExceeded`]).
+///
+/// A one-byte tag rather than its name: the robot never prints the error, and names as
+/// strings would sit in its SRAM (an AVR copies every constant string there at start-up).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Limit {
+    /// Layers.
+    Layers,
+    /// Network input elements (η × frame length, or the codes of a streaming actor).
+    NetworkInput,
+    /// Elements per frame.
+    FrameLength,
+    /// Outputs of the widest layer (the activation buffers).
+    LayerWidth,
+    /// Bytes of the history ring.
+    HistoryBytes,
+}
+
+impl Limit {
+    /// What the limit is called in messages (`"layer width"`).
+    pub const fn name(self) -> &'static str {
+        match self {
+            Limit::Layers => "layers",
+            Limit::NetworkInput => "network input",
+            Limit::FrameLength => "frame length",
+            Limit::LayerWidth => "layer width",
+            Limit::HistoryBytes => "history bytes",
+        }
+    }
+}
+
+impl core::fmt::Display for Limit {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str(self.name())
+    }
 }
 
 impl core::fmt::Display for FormatError {

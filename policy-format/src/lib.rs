@@ -61,7 +61,7 @@ pub mod quant;
 mod writer;
 
 pub use checksum::{crc32_of_store, Crc32};
-pub use error::FormatError;
+pub use error::{FormatError, Limit};
 pub use meta::{
     ActionSpec, Activation, ActorLayout, ImageMeta, LayerDesc, LayerScales, ObservationSpec,
     TaskKind, MAX_LAYERS, MAX_META_LEN, SCALES_LEN,

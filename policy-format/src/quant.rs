@@ -377,7 +377,7 @@ pub(crate) fn quantize_layers(
         meta.layers
             .push(l.desc)
             .map_err(|_| FormatError::CapacityExceeded {
-                what: "layers",
+                what: crate::Limit::Layers,
                 needed: n as u32,
                 capacity: crate::MAX_LAYERS as u32,
             })?;

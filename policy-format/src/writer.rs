@@ -41,7 +41,7 @@ impl PolicyImage {
             meta.layers
                 .push(l.desc)
                 .map_err(|_| FormatError::CapacityExceeded {
-                    what: "layers",
+                    what: crate::Limit::Layers,
                     needed: self.layers.len() as u32,
                     capacity: crate::MAX_LAYERS as u32,
                 })?;

@@ -2,7 +2,7 @@
 
 use policy_format::quant::{quantize, random_mlp, Calibration, FloatMlp};
 use policy_format::{
-    ActionSpec, Capacity, FormatError, ObservationSpec, PolicyImage, PolicyView, TaskKind,
+    ActionSpec, Capacity, FormatError, Limit, ObservationSpec, PolicyImage, PolicyView, TaskKind,
     FORMAT_VERSION,
 };
 use proptest::prelude::*;
@@ -182,7 +182,7 @@ fn capacity_is_checked() {
     assert_eq!(
         view.check_capacity(&narrow),
         Err(FormatError::CapacityExceeded {
-            what: "layer width",
+            what: Limit::LayerWidth,
             needed: 48,
             capacity: 40
         })
@@ -194,7 +194,7 @@ fn capacity_is_checked() {
     assert!(matches!(
         view.check_capacity(&short),
         Err(FormatError::CapacityExceeded {
-            what: "network input",
+            what: Limit::NetworkInput,
             ..
         })
     ));
