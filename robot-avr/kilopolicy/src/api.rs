@@ -134,8 +134,7 @@ pub fn message_tx<S: WeightStore, const N: usize, const H: usize, const W: usize
     c: &Controller<S, N, H, W>,
     out: Option<&mut [u8; MESSAGE_LEN]>,
 ) {
-    let msg = c.outgoing();
     if let Some(out) = out {
-        *out = msg.0;
+        *out = c.outgoing().0;
     }
 }
