@@ -174,7 +174,7 @@ impl<S: ImageStore> PolicyView<S> {
 
     /// The checks of [`parse`](Self::parse), filling `self.meta`, `self.layer_starts` and
     /// `self.scales_at` in place (no by-value metadata moves on a 16-bit target).
-    #[inline(never)]
+    #[inline(always)]
     fn check(&mut self) -> Result<(), FormatError> {
         let store = &self.store;
         let found = store.len();
