@@ -196,15 +196,11 @@ impl<S: ImageStore> PolicyView<S> {
         }
         let meta_len = u16::from_le_bytes([l0, l1]) as usize;
         // A blob length past the address space (on a 16-bit target: 64 KB) cannot fit the store.
-        let Ok(blob_len) = usize::try_from(u32::from_le_bytes([b0, b1, b2, b3])) else {
+        let blob_len = usize::try_from(u32::from_le_bytes([b0, b1, b2, b3])).unwrap_or(usize::MAX);
+        let Some(total) = (HEADER_LEN + CRC_LEN + meta_len).checked_add(blob_len) else {
             return Err(truncated(usize::MAX, found));
         };
-        let Some(body_end) = (HEADER_LEN + meta_len).checked_add(blob_len) else {
-            return Err(truncated(usize::MAX, found));
-        };
-        let Some(total) = body_end.checked_add(CRC_LEN) else {
-            return Err(truncated(usize::MAX, found));
-        };
+        let body_end = total - CRC_LEN;
         if found < total {
             return Err(truncated(total, found));
         }
@@ -361,9 +357,9 @@ fn check_shapes(
     if obs.task_features != meta.task.task_features() || obs.action_features != 2 {
         return Err(malformed());
     }
-    let Some(last) = meta.layers.last() else {
+    if meta.layers.is_empty() {
         return Err(mismatch(0, 1, 0));
-    };
+    }
     // Without the feature no version 2 image got this far.
     let streaming = cfg!(feature = "streaming") && meta.layout == ActorLayout::Streaming;
     // A streaming actor needs its encoder and at least one layer over the codes.
@@ -378,6 +374,7 @@ fn check_shapes(
     // Blob bytes, checked: on a 16-bit target `usize` products of u16 shapes can overflow,
     // and a wrapped sum could match the blob length; an overflowing image cannot fit.
     let mut offset = 0usize;
+    let mut linear = false;
     for (i, (layer, start)) in meta.layers.iter().zip(starts.iter_mut()).enumerate() {
         if layer.inputs as usize != expected_inputs {
             return Err(mismatch(i, expected_inputs, layer.inputs as usize));
@@ -386,10 +383,8 @@ fn check_shapes(
             return Err(mismatch(i, 1, 0));
         }
         *start = blob_start.wrapping_add(offset);
-        let lut = match layer.activation {
-            Activation::Linear => 0,
-            Activation::Elu => crate::LUT_LEN,
-        };
+        linear = layer.activation == Activation::Linear;
+        let lut = if linear { 0 } else { crate::LUT_LEN };
         // Per output: a weight row, bias and multiplier (4 bytes each), a shift byte.
         let len = (layer.inputs as usize)
             .checked_add(9)
@@ -410,15 +405,16 @@ fn check_shapes(
             expected_inputs = codes;
         }
     }
-    let final_index = meta.layers.len() - 1;
-    if last.outputs as usize != obs.action_features as usize {
+    // `expected_inputs` and `linear` are now the last layer's outputs and activation (a
+    // streaming actor has two layers or more, so the codes' product never replaced them).
+    if expected_inputs != obs.action_features as usize {
         return Err(mismatch(
-            final_index,
+            meta.layers.len() - 1,
             obs.action_features as usize,
-            last.outputs as usize,
+            expected_inputs,
         ));
     }
-    if last.activation != Activation::Linear {
+    if !linear {
         return Err(malformed());
     }
     if offset != blob_len {
