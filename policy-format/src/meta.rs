@@ -76,7 +76,6 @@ impl ObservationSpec {
     }
 
     /// Elements per frame.
-    #[inline(never)]
     pub const fn frame_len(&self) -> usize {
         self.task_features as usize + self.bins as usize + self.action_features as usize
     }

@@ -30,6 +30,7 @@ pub struct Capacity {
 /// the next one's inputs, and the last layer is linear with `obs.action_features` outputs; the
 /// layers' blob sizes add up to exactly the blob.
 #[derive(Debug, Clone)]
+#[repr(C)]
 pub struct PolicyView<S> {
     store: S,
     meta: ImageMeta,
@@ -91,16 +92,16 @@ const _: () = {
     }
 };
 
-/// The error constructors are out of line and cold: on the robot each `Err` site is then a
-/// call, not an inlined 12-byte struct build, and `parse` keeps a small stack frame.
-#[cold]
-#[inline(never)]
+/// The error constructors. Inlined: with the check inlined into the controller's load, each
+/// `Err` becomes a few stores straight into the fault it ends up in, cheaper on the robot
+/// than a call and a copy; only the shape error, built from three values at six sites, stays
+/// a cold call.
+#[inline(always)]
 fn truncated(needed: usize, found: usize) -> FormatError {
     FormatError::Truncated { needed, found }
 }
 
-#[cold]
-#[inline(never)]
+#[inline(always)]
 fn malformed() -> FormatError {
     FormatError::MalformedMeta
 }
@@ -115,8 +116,7 @@ fn mismatch(layer: usize, expected: usize, found: usize) -> FormatError {
     }
 }
 
-#[cold]
-#[inline(never)]
+#[inline(always)]
 fn exceeded(what: Limit, needed: usize, capacity: usize) -> FormatError {
     FormatError::CapacityExceeded {
         what,

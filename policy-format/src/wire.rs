@@ -60,7 +60,7 @@ impl<S: ImageStore + ?Sized> Cursor<'_, S> {
 
     /// A varint that must be a single byte below `limit` (enum variants, the layer count):
     /// stricter than postcard, which also takes overlong encodings no writer produces.
-    #[inline(never)]
+    #[inline(always)]
     fn small(&mut self, limit: u8) -> u8 {
         let b = self.u8();
         if b >= limit {
