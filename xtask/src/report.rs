@@ -14,11 +14,10 @@
 //! - the kilolib link-test stand-in is kilolib's size (its blank program: 7,042 B text, 12 B
 //!   data, 98 B bss, as kilolib's) and refuses a program defining kilolib's Timer0 vector;
 //! - the C example (built by its `build.sh` against the stand-in, so kilolib's footprint is
-//!   in the figure) fits below the bootloader at 0x7000 with every shipped policy, and leaves
-//!   at least 2 KB there (`KILOLIB_ROOM_BUDGET`) with every shipped graph-task policy (the
-//!   default firmware size); the room left with each shipped policy is printed (for the
-//!   larger localization image, 2 KB is a goal); its policy-region variant ends below the
-//!   region at 0x4800;
+//!   in the figure) fits below the bootloader at 0x7000 and leaves at least 2 KB there
+//!   (`KILOLIB_ROOM_BUDGET`) with every shipped policy, the largest (localization) included;
+//!   the room left with each is printed; its policy-region variant ends below the region at
+//!   0x4800;
 //! - `ram_static_bytes + stack_peak_bytes` ≤ 1024;
 //! - no symbol containing "panic" in any ELF;
 //! - the kernel self-test passed and the bench reported its figures;
@@ -46,7 +45,7 @@ use serde_json::{json, Map, Value};
 const CODE_BUDGET: u64 = policy_format::KILOBOT_POLICY_ADDR as u64;
 /// kilolib's bootloader starts here: a kilolib program's text and data end below it.
 const BOOTLOADER_ADDR: u64 = 0x7000;
-/// Flash a kilolib program with a graph-task policy leaves free below the bootloader.
+/// Flash a kilolib program leaves free below the bootloader, with any shipped policy.
 const KILOLIB_ROOM_BUDGET: u64 = 2048;
 const RAM_BUDGET: u64 = 1024;
 const STEP_CYCLES_BUDGET: u64 = 200_000;
@@ -193,14 +192,12 @@ pub fn avr_report(json: bool) -> Result<bool, Failure> {
             region.flash
         ));
     }
-    for (p, flash, graph) in &shipped {
+    for (p, flash, _) in &shipped {
         let room = BOOTLOADER_ADDR.saturating_sub(*flash);
         eprintln!(
             "kilolib example with policies/{}.kpol ({} B image): {flash} B text+data, {room} B \
-             free below {BOOTLOADER_ADDR:#x} ({}: {KILOLIB_ROOM_BUDGET} B)",
-            p.name,
-            p.bytes,
-            if *graph { "budget" } else { "goal" }
+             free below {BOOTLOADER_ADDR:#x} (budget: {KILOLIB_ROOM_BUDGET} B)",
+            p.name, p.bytes,
         );
         if *flash > BOOTLOADER_ADDR {
             broken.push(format!(
@@ -208,7 +205,7 @@ pub fn avr_report(json: bool) -> Result<bool, Failure> {
                  {BOOTLOADER_ADDR:#x}",
                 p.name
             ));
-        } else if *graph && room < KILOLIB_ROOM_BUDGET {
+        } else if room < KILOLIB_ROOM_BUDGET {
             broken.push(format!(
                 "kilolib example with policies/{}.kpol leaves {room} B below {BOOTLOADER_ADDR:#x} \
                  (< {KILOLIB_ROOM_BUDGET} B)",
