@@ -173,7 +173,9 @@ impl<S: ImageStore> PolicyView<S> {
     }
 
     /// The checks of [`parse`](Self::parse), filling `self.meta`, `self.layer_starts` and
-    /// `self.scales_at` in place (no by-value metadata moves on a 16-bit target).
+    /// `self.scales_at` in place (no by-value metadata moves on a 16-bit target). Inlined
+    /// into its one caller: on the robot a function of its own costs a prologue, a frame
+    /// and a copy of every error (150 B of flash beside kilolib).
     #[inline(always)]
     fn check(&mut self) -> Result<(), FormatError> {
         let store = &self.store;
