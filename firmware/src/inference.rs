@@ -50,6 +50,33 @@ pub trait WeightStore: ImageStore {
             self.dot2_i8(offset + stride, a, b),
         ]
     }
+
+    /// The little-endian i32 at `at` (a bias or a multiplier), zero where any of its bytes
+    /// lies outside the store (as [`ImageStore::read`] gives). The robot overrides it with
+    /// four flash reads in a row.
+    fn read_i32(&self, at: usize) -> i32 {
+        let mut word = [0u8; 4];
+        self.read(at, &mut word);
+        i32::from_le_bytes(word)
+    }
+
+    /// One output channel from its inner product `dot`: plus the bias at `bias`, requantized
+    /// by the multiplier at `multiplier` and the shift at `shift` with zero point `zp`
+    /// ([`requantize_i8`](Self::requantize_i8)). The robot overrides it with one call
+    /// for the three reads and the arithmetic.
+    fn channel_i8(&self, dot: i32, bias: usize, multiplier: usize, shift: usize, zp: i8) -> i8 {
+        let acc = dot.wrapping_add(self.read_i32(bias));
+        self.requantize_i8(acc, self.read_i32(multiplier), self.byte(shift) as i8, zp)
+    }
+
+    /// One output channel's requantization into int8:
+    /// `clamp(requantize(acc, multiplier, shift) + zp, -128, 127)`. The robot overrides it
+    /// with hand-written arithmetic that gives the same int8 for every input.
+    fn requantize_i8(&self, acc: i32, multiplier: i32, shift: i8, zp: i8) -> i8 {
+        requantize(acc, multiplier, shift)
+            .saturating_add(zp as i32)
+            .clamp(-128, 127) as i8
+    }
 }
 
 impl WeightStore for &[u8] {
@@ -72,6 +99,15 @@ impl<S: WeightStore + ?Sized> WeightStore for &S {
     }
     fn dot2_i8_two_rows(&self, offset: usize, stride: usize, a: &[i8], b: &[i8]) -> [i32; 2] {
         (**self).dot2_i8_two_rows(offset, stride, a, b)
+    }
+    fn read_i32(&self, at: usize) -> i32 {
+        (**self).read_i32(at)
+    }
+    fn requantize_i8(&self, acc: i32, multiplier: i32, shift: i8, zp: i8) -> i8 {
+        (**self).requantize_i8(acc, multiplier, shift, zp)
+    }
+    fn channel_i8(&self, dot: i32, bias: usize, multiplier: usize, shift: usize, zp: i8) -> i8 {
+        (**self).channel_i8(dot, bias, multiplier, shift, zp)
     }
 }
 
@@ -189,16 +225,9 @@ struct Channels {
     bias: usize,
     multiplier: usize,
     shift: usize,
-    acc_zp: i32,
+    acc_zp: i8,
     /// The ELU table's offset, for ELU layers.
     elu: Option<usize>,
-}
-
-/// A little-endian i32 from the store (one out-of-line copy for both per-channel words).
-fn read_i32<S: ImageStore>(store: &S, at: usize) -> i32 {
-    let mut word = [0u8; 4];
-    store.read(at, &mut word);
-    i32::from_le_bytes(word)
 }
 
 impl Channels {
@@ -216,7 +245,7 @@ impl Channels {
             bias,
             multiplier,
             shift,
-            acc_zp: layer.desc.acc_zp as i32,
+            acc_zp: layer.desc.acc_zp,
             // The ELU table follows the shifts.
             elu: (layer.desc.activation == Activation::Elu).then_some(shift + outputs),
         }
@@ -225,16 +254,11 @@ impl Channels {
     /// The next output channel from its inner product `dot`: bias, requantization,
     /// accumulator zero point, clamped to int8, then through the ELU table for ELU layers.
     fn next<S: WeightStore>(&mut self, store: &S, dot: i32) -> i8 {
-        let acc = dot.wrapping_add(read_i32(store, self.bias));
-        let multiplier = read_i32(store, self.multiplier);
-        let shift = store.byte(self.shift) as i8;
+        let q = store.channel_i8(dot, self.bias, self.multiplier, self.shift, self.acc_zp);
         self.row += self.inputs;
         self.bias += 4;
         self.multiplier += 4;
         self.shift += 1;
-        let q = requantize(acc, multiplier, shift)
-            .saturating_add(self.acc_zp)
-            .clamp(-128, 127) as i8;
         match self.elu {
             Some(lut) => store.byte(lut + (q as u8 ^ 0x80) as usize) as i8,
             None => q,

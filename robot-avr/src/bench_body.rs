@@ -60,6 +60,18 @@ impl WeightStore for Timed {
         }
     }
 
+    fn read_i32(&self, at: usize) -> i32 {
+        self.0.read_i32(at)
+    }
+
+    fn requantize_i8(&self, acc: i32, multiplier: i32, shift: i8, zp: i8) -> i8 {
+        self.0.requantize_i8(acc, multiplier, shift, zp)
+    }
+
+    fn channel_i8(&self, dot: i32, bias: usize, multiplier: usize, shift: usize, zp: i8) -> i8 {
+        self.0.channel_i8(dot, bias, multiplier, shift, zp)
+    }
+
     fn dot2_i8_two_rows(&self, offset: usize, stride: usize, a: &[i8], b: &[i8]) -> [i32; 2] {
         // SAFETY: as in `dot2_i8`.
         unsafe {

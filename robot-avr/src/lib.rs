@@ -16,6 +16,7 @@ pub mod flash;
 pub mod kilobot;
 pub mod progmem;
 pub mod reg;
+pub mod requant;
 pub mod stack;
 pub mod two_row_dot;
 pub mod uart;

@@ -209,6 +209,28 @@ impl firmware::WeightStore for Progmem {
         );
         [(both >> 32) as i32, both as i32]
     }
+
+    /// Four `lpm`s in a row (the default copies through `read`, about 140 cycles a word).
+    #[inline(always)]
+    fn read_i32(&self, at: usize) -> i32 {
+        if self.contains(at, 4) {
+            crate::requant::read_u32(self.addr(at)) as i32
+        } else {
+            0
+        }
+    }
+
+    #[inline(always)]
+    fn requantize_i8(&self, acc: i32, multiplier: i32, shift: i8, zp: i8) -> i8 {
+        crate::requant::requantize_i8(acc, multiplier, shift, zp)
+    }
+
+    /// One call per channel from the layer loop, which keeps fewer values across calls.
+    #[inline(never)]
+    fn channel_i8(&self, dot: i32, bias: usize, multiplier: usize, shift: usize, zp: i8) -> i8 {
+        let acc = dot.wrapping_add(self.read_i32(bias));
+        crate::requant::requantize_i8(acc, self.read_i32(multiplier), self.get(shift) as i8, zp)
+    }
 }
 
 /// The rows at `offset` and `offset + stride` of the store `addr..addr + len` over the pieces

@@ -21,7 +21,8 @@
 //!   region at 0x4800;
 //! - `ram_static_bytes + stack_peak_bytes` ≤ 1024;
 //! - no symbol containing "panic" in any ELF;
-//! - the kernel self-test passed and the bench reported its figures;
+//! - the kernel self-tests passed (the dot products, and the per-channel arithmetic against
+//!   the portable code) and the bench reported its figures;
 //! - `step_cycles` (the worst control step of the bench, everything included) ≤ 200000;
 //! - `cycles_per_mac` ≤ 10.5 (the pair kernel measures 10.14 with the built-in image);
 //! - the streaming actor (the `bench_streaming` ELF: a frame encoder of 8 codes per frame,
@@ -145,6 +146,7 @@ pub fn avr_report(json: bool) -> Result<bool, Failure> {
         _ => None,
     };
     let selftest = kernel_out.get("dot_selftest").cloned();
+    let requant_selftest = kernel_out.get("requant_selftest").cloned();
     let streaming_step = number(&streaming_out, "step_cycles");
     let streaming_stack = number(&streaming_out, "stack_peak");
     let streaming_bytes = policy_format::quant::builtin_streaming_image(
@@ -248,6 +250,12 @@ pub fn avr_report(json: bool) -> Result<bool, Failure> {
             selftest.as_deref().unwrap_or("no result")
         ));
     }
+    if requant_selftest.as_deref() != Some("PASS") {
+        broken.push(format!(
+            "requantization self-test: {}",
+            requant_selftest.as_deref().unwrap_or("no result")
+        ));
+    }
     match step_cycles {
         Some(c) if c > STEP_CYCLES_BUDGET => {
             broken.push(format!("step_cycles {c} > {STEP_CYCLES_BUDGET}"))
@@ -343,6 +351,7 @@ pub fn avr_report(json: bool) -> Result<bool, Failure> {
         "rx_cycles": number(&bench_out, "rx_cycles"),
         "boot_cycles": number(&bench_out, "boot_cycles"),
         "dot_selftest": selftest,
+        "requant_selftest": requant_selftest,
         "kilopolicy_abi_test": abi_test,
         "kernel_cycles_by_len": kernel_cycles,
         "two_row_kernel_cycles_by_len": two_row_cycles,
@@ -434,6 +443,10 @@ fn print_table(report: &Value) {
         ("rx_cycles", "one message".to_string()),
         ("boot_cycles", "image check".to_string()),
         ("dot_selftest", String::new()),
+        (
+            "requant_selftest",
+            "channel arithmetic vs portable".to_string(),
+        ),
         ("kilopolicy_abi_test", "C ABI in simavr".to_string()),
         ("panic_symbols", "must be 0".to_string()),
         ("budgets_ok", String::new()),

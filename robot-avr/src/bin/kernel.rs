@@ -12,7 +12,7 @@
 #![feature(abi_avr_interrupt)]
 
 use firmware::WeightStore;
-use robot_avr::{cycles, dot, reg, stack, two_row_dot, uart};
+use robot_avr::{cycles, dot, reg, requant, stack, two_row_dot, uart};
 
 robot_avr::cycle_counter_vector!();
 
@@ -158,6 +158,7 @@ fn selftest() {
     uart::field("fails", fails);
     uart::field("extreme_fails", extreme_fails);
     uart::newline();
+    requant_selftest(&mut next);
     let o = cycles::overhead();
     for n in [8usize, 48, 230, 504] {
         let xs = x.get(..n).unwrap_or(&[]);
@@ -199,6 +200,84 @@ fn selftest() {
         uart::field("cycles", t1.wrapping_sub(t0).wrapping_sub(o));
         uart::newline();
     }
+}
+
+/// The per-channel arithmetic ([`robot_avr::requant`]) against the portable code:
+/// `requant_selftest=PASS|FAIL`. Random accumulators of every size, multipliers of every
+/// kind (non-positive, tiny, Q31 mantissas, the largest), shifts mostly where trained layers
+/// have them and sometimes anywhere, every zero point; then the corners. And the flash
+/// store's word reads against `read`, at every offset near the store's end.
+#[inline(never)]
+fn requant_selftest(next: &mut impl FnMut() -> u32) {
+    let mut fails = 0u32;
+    let cases = 20_000u32;
+    let check = |acc: i32, m: i32, sh: i8, zp: i8| {
+        requant::requantize_i8(acc, m, sh, zp) != requant::portable(acc, m, sh, zp)
+    };
+    for i in 0..cases {
+        let acc = (next() as i32) >> (next() % 32);
+        let m = match i % 5 {
+            0 => next() as i32,
+            1 => (next() as i32 & i32::MAX) | 0x4000_0000,
+            2 => (next() as i32) >> (next() % 31),
+            3 => i32::MAX - (next() % 0x1_0000) as i32,
+            _ => next() as i32 & i32::MAX,
+        };
+        let sh = if i % 2 == 0 {
+            next() as i8
+        } else {
+            (next() % 24) as i8 - 16
+        };
+        fails += check(acc, m, sh, next() as i8) as u32;
+    }
+    let accs = [
+        i32::MIN,
+        i32::MIN + 1,
+        i32::MAX,
+        0,
+        -1,
+        1,
+        65535,
+        -65536,
+        1 << 30,
+    ];
+    let ms = [
+        0,
+        -1,
+        1,
+        i32::MAX,
+        1 << 30,
+        i32::MAX - (1 << 15),
+        1 << 15,
+        (1 << 15) - 1,
+    ];
+    for sh in -128i8..=127 {
+        for zp in [-128i8, 0, 127] {
+            for &acc in &accs {
+                for &m in &ms {
+                    fails += check(acc, m, sh, zp) as u32;
+                }
+            }
+        }
+    }
+    let store = IMAGE.store();
+    for back in 0..12usize {
+        let at = store.len() + 4 - back;
+        let mut w = [0u8; 4];
+        store.copy_to(at, &mut w);
+        fails += (store.read_i32(at) != i32::from_le_bytes(w)) as u32;
+        let at = next() as usize % store.len();
+        store.copy_to(at, &mut w);
+        fails += (store.read_i32(at) != i32::from_le_bytes(w)) as u32;
+    }
+    uart::str(if fails == 0 {
+        "requant_selftest=PASS "
+    } else {
+        "requant_selftest=FAIL "
+    });
+    uart::field("cases", cases);
+    uart::field("fails", fails);
+    uart::newline();
 }
 
 #[no_mangle]
