@@ -491,9 +491,11 @@ struct StepInputs<'a, S> {
 }
 
 /// A streaming image's step: the frame is built past the ring, only its code goes into the
-/// ring, and the layers over the codes run. Out of line (and compiled away without the
-/// `streaming` feature), so the dense step stays what it was.
-#[inline(never)]
+/// ring, and the layers over the codes run. Inline: out of line, its frame and saved
+/// registers cost the streaming bench's step 71 B more stack on the AVR. Without the
+/// `streaming` feature the branch that calls it compiles away, so the dense step stays what
+/// it was.
+#[inline(always)]
 fn streaming_step<S: WeightStore, A: Actor<S>, const HIST: usize, const W: usize>(
     step: StepInputs<'_, S>,
     distances: impl Iterator<Item = u16>,

@@ -58,6 +58,10 @@ pub struct HistogramSpec {
     /// The smallest `Δ_q8` whose `t_q8` is past the table (4.5σ), saturated to u16: bins
     /// this far from a distance get exactly zero and are skipped.
     reach_q8: u16,
+    /// `1 + log2(inv_sigma_q8)` when `inv_sigma_q8` is a power of two (the paper's σ = 1/4
+    /// gives 1024: 11), so `t_q8` is a shift; 0 otherwise (so that a controller's all-zero
+    /// initial value stays all zeros, in `.bss`).
+    pow2: u8,
 }
 
 impl HistogramSpec {
@@ -68,6 +72,7 @@ impl HistogramSpec {
         inv_sigma_q8: 0,
         spacing_q16: 0,
         reach_q8: 0,
+        pow2: 0,
     };
 
     /// All zeros (no bins): what a controller holds before its first image.
@@ -77,6 +82,7 @@ impl HistogramSpec {
         inv_sigma_q8: 0,
         spacing_q16: 0,
         reach_q8: 0,
+        pow2: 0,
     };
 
     /// Parameters for `obs` (bins are clamped to [`MAX_BINS`]).
@@ -100,6 +106,11 @@ impl HistogramSpec {
             inv_sigma_q8,
             spacing_q16,
             reach_q8: reach.min(u16::MAX as u32) as u16,
+            pow2: if inv_sigma_q8.is_power_of_two() {
+                inv_sigma_q8.trailing_zeros() as u8 + 1
+            } else {
+                0
+            },
         }
     }
 
@@ -128,27 +139,9 @@ impl HistogramSpec {
         let mut acc = [0u16; MAX_BINS];
         let mut total: u32 = 0;
         for d in distances_q8 {
-            if d > self.radius_q8 {
-                continue;
-            }
-            let d_q16 = (d as u32) << 8;
-            let mut centre_q16: u32 = 0;
-            for slot in acc.iter_mut().take(k) {
-                let delta_q8 = ((d_q16.abs_diff(centre_q16) + 128) >> 8) as u16;
-                centre_q16 += self.spacing_q16;
-                if delta_q8 >= self.reach_q8 {
-                    continue;
-                }
-                let t_q8 = (delta_q8 as u32 * self.inv_sigma_q8) >> 8;
-                let g = if t_q8 >= T_END_Q8 {
-                    0
-                } else {
-                    gaussian16(t_q8 as u16)
-                };
-                // (g + 16) >> 5 without overflowing u16 at g = 65535.
-                let psi = (g >> 5) + ((g & 31) >= 16) as u16;
-                *slot = slot.saturating_add(psi);
-                total = total.saturating_add(psi as u32);
+            if d <= self.radius_q8 {
+                // Saturating adds of non-negative terms agree in any grouping.
+                total = total.saturating_add(self.add_kernel(d, &mut acc[..k]) as u32);
             }
         }
         let out = out.get_mut(..k).unwrap_or(&mut []);
@@ -161,6 +154,41 @@ impl HistogramSpec {
             let v = (a as u32 * recip + (1 << 23)) >> 24;
             *o = v.min(127) as i8;
         }
+    }
+}
+
+impl HistogramSpec {
+    /// Adds one distance's kernel to the bins `acc` and returns its mass (at most
+    /// 24 bins of 2048: a u16). Out of line, so the loop has the AVR's registers to itself.
+    #[inline(never)]
+    fn add_kernel(&self, d: u16, acc: &mut [u16]) -> u16 {
+        let d_q16 = (d as u32) << 8;
+        let mut centre_q16: u32 = 0;
+        let mut mass = 0u16;
+        for slot in acc.iter_mut() {
+            let delta_q8 = ((d_q16.abs_diff(centre_q16) + 128) >> 8) as u16;
+            centre_q16 += self.spacing_q16;
+            if delta_q8 >= self.reach_q8 {
+                continue;
+            }
+            // In reach, t_q8 < T_END_Q8: a power-of-two inverse shifts in 16 bits exactly
+            // (a 32-bit product is a libgcc call of about 70 cycles on the AVR).
+            let t_q8 = match self.pow2 {
+                0 => (delta_q8 as u32 * self.inv_sigma_q8) >> 8,
+                k @ 9.. => (delta_q8 << (k - 9) as u32) as u32,
+                k => (delta_q8 >> (9 - k) as u32) as u32,
+            };
+            let g = if t_q8 >= T_END_Q8 {
+                0
+            } else {
+                gaussian16(t_q8 as u16)
+            };
+            // (g + 16) >> 5 without overflowing u16 at g = 65535.
+            let psi = (g >> 5) + ((g & 31) >= 16) as u16;
+            *slot = slot.saturating_add(psi);
+            mass += psi;
+        }
+        mass
     }
 }
 

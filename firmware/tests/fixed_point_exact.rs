@@ -163,3 +163,34 @@ fn histogram_bit_exact() {
         assert_eq!(a, b, "{obs:?} {ds:?}");
     }
 }
+/// Every σ whose `256 / σ` (Q8) is a power of two, where the histogram shifts instead of
+/// multiplying (both directions), and its neighbours, against the 32-bit reference.
+#[test]
+fn histogram_power_of_two_inverse_bit_exact() {
+    let mut s = 0x2545_f491_4f6c_dd1du64;
+    let mut next = || {
+        s ^= s << 13;
+        s ^= s >> 7;
+        s ^= s << 17;
+        s
+    };
+    for k in 0..=16u32 {
+        let centre = (65536u32 >> k).max(1);
+        for sigma in centre.saturating_sub(2).max(1)..=(centre + 2).min(65535) {
+            for _ in 0..200 {
+                let mut obs = ObservationSpec::paper(TaskKind::Graph);
+                obs.sigma_q8 = sigma as u16;
+                obs.bins = (next() % 24) as u8 + 1;
+                obs.comm_radius_q8 = (next() % 3000) as u16 + 1;
+                let n = (next() % 8) as usize;
+                let ds: Vec<u16> = (0..n)
+                    .map(|_| (next() % (obs.comm_radius_q8 as u64 + 2)) as u16)
+                    .collect();
+                let (mut a, mut b) = (vec![0i8; 24], vec![0i8; 24]);
+                HistogramSpec::new(&obs).fill(ds.iter().copied(), &mut a);
+                old_fill(&obs, &ds, &mut b);
+                assert_eq!(a, b, "{obs:?} {ds:?}");
+            }
+        }
+    }
+}

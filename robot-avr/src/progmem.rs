@@ -135,6 +135,46 @@ impl policy_format::ImageStore for Progmem {
     }
 }
 
+/// The per-channel methods of both stores ([`crate::requant`]): hand-written, where the
+/// portable defaults cost about 900 cycles per channel and, in the kilolib library, more
+/// flash (the 32-bit requantization they replace is not linked).
+macro_rules! channel_methods {
+    () => {
+        /// Four `lpm`s in a row (the default copies through `read`, about 140 cycles).
+        #[inline(always)]
+        fn read_i32(&self, at: usize) -> i32 {
+            if self.contains(at, 4) {
+                crate::requant::read_u32(self.addr(at)) as i32
+            } else {
+                0
+            }
+        }
+
+        #[inline(always)]
+        fn requantize_i8(&self, acc: i32, multiplier: i32, shift: i8, zp: i8) -> i8 {
+            crate::requant::requantize_i8(acc, multiplier, shift, zp)
+        }
+
+        /// One call per channel from the layer loop: the reads and the arithmetic in one
+        /// block when both words lie in the store (always, for a validated image).
+        #[inline(never)]
+        fn channel_i8(&self, dot: i32, bias: usize, multiplier: usize, shift: usize, zp: i8) -> i8 {
+            // A word outside the store reads as zero: the flash zero word in its place.
+            let word = |at: usize| {
+                if self.contains(at, 4) {
+                    self.addr(at)
+                } else {
+                    ZERO_WORD.store().addr(0)
+                }
+            };
+            let shift = self.get(shift) as i8;
+            crate::requant::channel(dot, word(bias), word(multiplier), shift, zp)
+        }
+    };
+}
+
+crate::progmem!(static ZERO_WORD = &[0u8; 4];);
+
 /// The kilolib library's store: one row per kernel call, the one-row kernel ([`crate::dot`]),
 /// pairs of rows by the portable default (two calls), as the flash budget beside kilolib
 /// asks (the pair kernel costs 700 B more there).
@@ -156,6 +196,8 @@ impl firmware::WeightStore for Progmem {
             _ => self.dot2_clipped(offset, a, b),
         }
     }
+
+    channel_methods!();
 }
 
 #[cfg(not(feature = "two-row-dot"))]
@@ -210,27 +252,7 @@ impl firmware::WeightStore for Progmem {
         [(both >> 32) as i32, both as i32]
     }
 
-    /// Four `lpm`s in a row (the default copies through `read`, about 140 cycles a word).
-    #[inline(always)]
-    fn read_i32(&self, at: usize) -> i32 {
-        if self.contains(at, 4) {
-            crate::requant::read_u32(self.addr(at)) as i32
-        } else {
-            0
-        }
-    }
-
-    #[inline(always)]
-    fn requantize_i8(&self, acc: i32, multiplier: i32, shift: i8, zp: i8) -> i8 {
-        crate::requant::requantize_i8(acc, multiplier, shift, zp)
-    }
-
-    /// One call per channel from the layer loop, which keeps fewer values across calls.
-    #[inline(never)]
-    fn channel_i8(&self, dot: i32, bias: usize, multiplier: usize, shift: usize, zp: i8) -> i8 {
-        let acc = dot.wrapping_add(self.read_i32(bias));
-        crate::requant::requantize_i8(acc, self.read_i32(multiplier), self.get(shift) as i8, zp)
-    }
+    channel_methods!();
 }
 
 /// The rows at `offset` and `offset + stride` of the store `addr..addr + len` over the pieces

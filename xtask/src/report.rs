@@ -26,9 +26,8 @@
 //! - `step_cycles` (the worst control step of the bench, everything included) ≤ 200000;
 //! - `cycles_per_mac` ≤ 10.5 (the pair kernel measures 10.14 with the built-in image);
 //! - the streaming actor (the `bench_streaming` ELF: a frame encoder of 8 codes per frame,
-//!   then 32 → 16 → 2, built with `robot-avr`'s `streaming` feature): its step within the
-//!   step budget. A step above 90000 cycles, or static RAM and its stack peak above 1024 B,
-//!   are listed in `goals_missed` (the streaming build is opt-in).
+//!   then 32 → 16 → 2, built with `robot-avr`'s `streaming` feature): its worst step
+//!   ≤ 90000 cycles, and the static RAM with its stack peak ≤ 1024 B.
 //!
 //! `cycles_per_mac` is the cycles spent inside the dot products of one control step (each
 //! `WeightStore::dot2_i8_two_rows` and `dot2_i8` call timed with Timer1, the timer's own cost
@@ -52,9 +51,9 @@ const KILOLIB_ROOM_BUDGET: u64 = 2048;
 const RAM_BUDGET: u64 = 1024;
 const STEP_CYCLES_BUDGET: u64 = 200_000;
 const CYCLES_PER_MAC_BUDGET: f64 = 10.5;
-/// What the streaming actor's step aims at (reported in `goals_missed`, not a budget: the
-/// step's non-MAC work, about 84,000 cycles, is the same as the dense actor's).
-const STREAMING_STEP_CYCLES_GOAL: u64 = 90_000;
+/// The streaming actor's step: its MACs are 42% of the dense actor's, and its step about
+/// two thirds (the histogram and per-channel work are the same).
+const STREAMING_STEP_CYCLES_BUDGET: u64 = 90_000;
 
 /// Builds, measures, prints; true when every budget holds.
 pub fn avr_report(json: bool) -> Result<bool, Failure> {
@@ -270,27 +269,22 @@ pub fn avr_report(json: bool) -> Result<bool, Failure> {
         Some(_) => {}
         None => broken.push("bench did not report dot_cycles and macs".to_string()),
     }
-    let mut goals_missed = Vec::new();
-    if let Some(c) = streaming_step.filter(|&c| c > STREAMING_STEP_CYCLES_GOAL) {
-        goals_missed.push(format!(
-            "streaming_step_cycles {c} > {STREAMING_STEP_CYCLES_GOAL} (goal)"
-        ));
-    }
-    // The streaming build is opt-in (`robot-avr --features streaming`): its RAM is a goal
-    // until it fits, its step must keep the step budget.
-    if let Some(st) = streaming_stack.filter(|&st| ram_static + st > RAM_BUDGET) {
-        goals_missed.push(format!(
-            "streaming bench RAM {ram_static} B static + {st} B stack > {RAM_BUDGET} B (goal)"
-        ));
-    }
     match streaming_step {
-        Some(c) if c > STEP_CYCLES_BUDGET => {
-            broken.push(format!("streaming_step_cycles {c} > {STEP_CYCLES_BUDGET}"))
-        }
+        Some(c) if c > STREAMING_STEP_CYCLES_BUDGET => broken.push(format!(
+            "streaming_step_cycles {c} > {STREAMING_STEP_CYCLES_BUDGET}"
+        )),
         Some(_) => {}
         None => broken.push(format!(
             "the streaming bench did not report its figures (output: {streaming_out:?})"
         )),
+    }
+    match streaming_stack {
+        Some(st) if ram_static + st > RAM_BUDGET => broken.push(format!(
+            "streaming bench RAM {ram_static} B static + {st} B stack = {} B > {RAM_BUDGET} B",
+            ram_static + st
+        )),
+        Some(_) => {}
+        None => broken.push("the streaming bench did not report stack_peak".to_string()),
     }
     let ok = broken.is_empty();
 
@@ -363,8 +357,6 @@ pub fn avr_report(json: bool) -> Result<bool, Failure> {
         "panic_symbols": panics.len(),
         "budgets_ok": ok,
         "budget_failures": broken,
-        // Goals that are not budgets: the streaming step's cycles.
-        "goals_missed": goals_missed,
     });
     if let (Value::Object(all), Value::Object(extra)) = (&mut report, streaming) {
         all.extend(extra);
@@ -376,9 +368,6 @@ pub fn avr_report(json: bool) -> Result<bool, Failure> {
     }
     for b in &broken {
         eprintln!("budget exceeded: {b}");
-    }
-    for g in report["goals_missed"].as_array().into_iter().flatten() {
-        eprintln!("goal missed: {}", g.as_str().unwrap_or_default());
     }
     Ok(ok)
 }
@@ -433,12 +422,15 @@ fn print_table(report: &Value) {
         ),
         (
             "streaming_step_cycles",
-            format!("goal {STREAMING_STEP_CYCLES_GOAL}"),
+            format!("budget {STREAMING_STEP_CYCLES_BUDGET}"),
         ),
         ("streaming_step_cycles_mean", String::new()),
         ("streaming_macs", "per step".to_string()),
         ("streaming_dot_cycles", "per step".to_string()),
-        ("streaming_stack_peak_bytes", String::new()),
+        (
+            "streaming_stack_peak_bytes",
+            "with static RAM, budget 1024".to_string(),
+        ),
         ("streaming_history_bytes", "codes in the ring".to_string()),
         ("rx_cycles", "one message".to_string()),
         ("boot_cycles", "image check".to_string()),

@@ -206,7 +206,8 @@ fn selftest() {
 /// `requant_selftest=PASS|FAIL`. Random accumulators of every size, multipliers of every
 /// kind (non-positive, tiny, Q31 mantissas, the largest), shifts mostly where trained layers
 /// have them and sometimes anywhere, every zero point; then the corners. And the flash
-/// store's word reads against `read`, at every offset near the store's end.
+/// store's word reads against `read`, at every offset near the store's end, and whole
+/// channels (`WeightStore::channel_i8`) against the portable reads and arithmetic.
 #[inline(never)]
 fn requant_selftest(next: &mut impl FnMut() -> u32) {
     let mut fails = 0u32;
@@ -261,6 +262,24 @@ fn requant_selftest(next: &mut impl FnMut() -> u32) {
         }
     }
     let store = IMAGE.store();
+    // Whole channels from flash words, the store's range checks included.
+    for i in 0..2_000u32 {
+        let (mut bias, multiplier) = (next() as usize % store.len(), next() as usize % store.len());
+        if i % 8 == 0 {
+            bias = store.len() - (i as usize / 8) % 6;
+        }
+        // The shift is a flash byte too: of either sign.
+        let at = next() as usize % (store.len() + 8);
+        let dot = (next() as i32) >> (next() % 32);
+        let zp = next() as i8;
+        let want = requant::portable(
+            dot.wrapping_add(store.read_i32(bias)),
+            store.read_i32(multiplier),
+            store.get(at) as i8,
+            zp,
+        );
+        fails += (store.channel_i8(dot, bias, multiplier, at, zp) != want) as u32;
+    }
     for back in 0..12usize {
         let at = store.len() + 4 - back;
         let mut w = [0u8; 4];
