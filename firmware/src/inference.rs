@@ -147,7 +147,9 @@ impl ActionQ {
 /// The multiplier is stored Q31 (TFLM style); this uses its 16 most significant bits (rounded),
 /// so the whole computation is two 16×16→32 multiplies instead of a 64-bit product, which on
 /// the AVR is a 268-byte libgcc routine and a few hundred cycles per channel. The relative
-/// error of 2^-15 is far below an int8 step. Host and robot run this same function.
+/// error of 2^-15 is far below an int8 step. The host runs this function; the robot's
+/// stores run hand-written code ([`WeightStore::channel_i8`]) that gives the same int8 after
+/// the zero point and the clamp, for every input.
 ///
 /// Ranges (why 16-bit operands suffice): `m16 = round(multiplier / 2^16)` is at most 2^15
 /// (a u16); `acc = hi * 2^16 + lo` with `hi` an i16 and `lo` a u16, so `hi * m16` and

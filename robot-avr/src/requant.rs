@@ -1,9 +1,10 @@
-//! A layer's per-channel arithmetic, hand-written: the four flash reads of a bias or a
-//! multiplier, and the requantization of a channel into int8. LLVM's AVR code for the
-//! portable requantization (`firmware::inference::requantize`, then the zero point and the
-//! int8 clamp) costs about 900 cycles per channel in 32-bit libgcc multiplies, variable
-//! shifts and spills; this is about 100, for the same int8 on every input (the `kernel`
-//! binary checks it against the portable code in simavr).
+//! A layer's per-channel arithmetic, hand-written: the flash reads of a channel's bias and
+//! multiplier, and its requantization into int8. LLVM's AVR code for the portable version
+//! (`firmware::inference::requantize`, then the zero point and the int8 clamp) costs about
+//! 900 cycles per channel in libgcc's 32-bit multiplies, variable shifts and spills; a whole
+//! channel here is about 200 (the store's call and range checks included), for the same int8
+//! on every input: the `kernel` binary checks it against the portable code in simavr. Both
+//! robot builds use it, so neither links the 32-bit requantization.
 //!
 //! Why one formula serves: [`requantize`](firmware::inference::requantize) is
 //! `round(P / 2^R)` (half up) with `P = acc * m16` (48 bits, `m16 = round(multiplier / 2^16)
@@ -11,8 +12,10 @@
 //! int8 as the exact quotient after the zero point and the clamp. For `shift < 0` (every
 //! channel of a trained hidden layer) `R >= 16`, so with `P15 = floor(P / 2^15)` (exact in
 //! 32 bits, as `|P| <= 2^46`) and `x = P15 >> (R - 16)` the quotient is `floor((x + 1) / 2)`;
-//! from `R - 16 = 31` on it is 0. The rest (`shift >= 0`: large multipliers, the action
-//! layer at most) takes the portable code.
+//! from `R - 16 = 31` on it is 0. For `shift >= 0` (large multipliers: the action layer at
+//! most) `R < 16`, and the quotient is `floor((x + 1) / 2)` with `x = P >> (R - 1)` over all
+//! 48 bits (`P` itself for `R = 0`). Either quotient is then saturated into [-256, 255],
+//! which changes no int8 after the zero point and the clamp.
 
 use core::arch::asm;
 
@@ -37,10 +40,11 @@ pub fn read_u32(addr: u16) -> u32 {
 }
 
 /// The requantization itself, for `asm!`: acc r25:r24:r23:r22, multiplier r21:r20:r19:r18,
-/// a negative shift in r16, zp in r17; the int8 out in r24. A negative multiplier gives zp
+/// the shift in r16, zp in r17; the int8 out in r24. A negative multiplier gives zp
 /// (a zero one, or one below 2^15, does through m16 = 0). Registers: m16 r27:r26, P's bytes
-/// 1..5 in r18..r21 and r30 (byte 0 never carries into them), zero r31, the shift count r26
-/// once m16 is spent. All call-clobbered; r1 is cleared again at the end.
+/// 0..5 in r15, r18..r21 and r30, zero r31, the shift count r26 once m16 is spent; r15 is
+/// declared clobbered (LLVM saves it), the rest are call-clobbered; r1 is cleared again at
+/// the end.
 macro_rules! requantize_asm {
     () => {
         concat!(
@@ -328,8 +332,7 @@ pub fn channel(dot: i32, bias: u16, multiplier: u16, shift: i8, zp: i8) -> i8 {
 }
 
 /// The portable channel arithmetic, as `firmware`'s `WeightStore` default computes it: the
-/// path for `shift >= 0` and non-positive multipliers, and the reference the `kernel`
-/// binary checks [`requantize_i8`] against.
+/// reference the `kernel` binary checks [`requantize_i8`] and [`channel`] against.
 #[inline(never)]
 pub fn portable(acc: i32, multiplier: i32, shift: i8, zp: i8) -> i8 {
     firmware::inference::requantize(acc, multiplier, shift)

@@ -41,7 +41,7 @@
 //! |    230 |                     2773 |     4720 |                            7123 |
 //! |    504 |                     6248 |     9936 |                                 |
 //!
-//! The control step of the default-size policy (230-32-16-2): 10.14 cycles per MAC, the
+//! The control step of the default-size policy (230-32-16-2): 10.15 cycles per MAC, the
 //! flash store's range checks and call included (the plain 24-bit add measured 11.03). The
 //! time depends on the data only through the overflows: an input built to overflow every
 //! partial sum (the last column; trained weights and real inputs overflow a few times per

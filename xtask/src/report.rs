@@ -24,7 +24,7 @@
 //! - the kernel self-tests passed (the dot products, and the per-channel arithmetic against
 //!   the portable code) and the bench reported its figures;
 //! - `step_cycles` (the worst control step of the bench, everything included) ≤ 200000;
-//! - `cycles_per_mac` ≤ 10.5 (the pair kernel measures 10.14 with the built-in image);
+//! - `cycles_per_mac` ≤ 10.5 (the pair kernel measures 10.15 with the built-in image);
 //! - the streaming actor (the `bench_streaming` ELF: a frame encoder of 8 codes per frame,
 //!   then 32 → 16 → 2, built with `robot-avr`'s `streaming` feature): its worst step
 //!   ≤ 90000 cycles, and the static RAM with its stack peak ≤ 1024 B.
