@@ -173,10 +173,11 @@ impl HistogramSpec {
             }
             // In reach, t_q8 < T_END_Q8: a power-of-two inverse shifts in 16 bits exactly
             // (a 32-bit product is a libgcc call of about 70 cycles on the AVR).
+            // `pow2 - 1` is log2 of the inverse: shifted up by its excess over 8, or down.
             let t_q8 = match self.pow2 {
                 0 => (delta_q8 as u32 * self.inv_sigma_q8) >> 8,
-                k @ 9.. => (delta_q8 << (k - 9) as u32) as u32,
-                k => (delta_q8 >> (9 - k) as u32) as u32,
+                p @ 9.. => (delta_q8 << (p - 9) as u32) as u32,
+                p => (delta_q8 >> (9 - p) as u32) as u32,
             };
             let g = if t_q8 >= T_END_Q8 {
                 0
