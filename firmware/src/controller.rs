@@ -199,6 +199,12 @@ impl<S: WeightStore, const N: usize, const HIST: usize, const W: usize> Controll
         self.config = config;
     }
 
+    /// Sizes the motion schedule for the robot's own speeds (a blank or implausible value
+    /// keeps that rate as configured); takes effect from the next planned step.
+    pub fn set_stored_rates(&mut self, rates: crate::motion::StoredRates) {
+        self.config.motion = self.config.motion.with_stored_rates(rates);
+    }
+
     /// Validates `image` and starts over with it, in place. An invalid image leaves the robot
     /// stopped with the fault's LED code.
     pub fn load(&mut self, image: S) {

@@ -101,16 +101,16 @@ impl StoredRates {
 
     /// The turn rate, if the stored byte is plausible.
     pub fn turn(&self) -> Option<u8> {
-        Self::TURN_RANGE
-            .contains(&self.turn_deg_s)
-            .then_some(self.turn_deg_s)
+        // Comparisons, not `RangeInclusive::contains`: that one stays an out-of-line call
+        // on the AVR, where the kilolib library counts every byte.
+        let t = self.turn_deg_s;
+        (t >= *Self::TURN_RANGE.start() && t <= *Self::TURN_RANGE.end()).then_some(t)
     }
 
     /// The forward speed, if the stored byte is plausible.
     pub fn forward(&self) -> Option<u8> {
-        Self::FORWARD_RANGE
-            .contains(&self.forward_tenth_mm_s)
-            .then_some(self.forward_tenth_mm_s)
+        let f = self.forward_tenth_mm_s;
+        (f >= *Self::FORWARD_RANGE.start() && f <= *Self::FORWARD_RANGE.end()).then_some(f)
     }
 }
 

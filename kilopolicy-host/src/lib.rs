@@ -161,6 +161,24 @@ pub unsafe extern "C" fn kp_robot_message_tx(
     }
 }
 
+/// `void kp_robot_set_rates(kp_robot_t *robot, uint8_t turn_rate_deg_s, uint8_t
+/// forward_speed_tenth_mm_s)`: sizes the robot's motion schedule for its own speeds (a
+/// simulator's turn rate and forward speed); 0 or 0xFF keeps a rate nominal.
+///
+/// # Safety
+/// As [`kp_robot_status`].
+#[no_mangle]
+pub unsafe extern "C" fn kp_robot_set_rates(
+    robot: *mut HostController,
+    turn_rate_deg_s: u8,
+    forward_speed_tenth_mm_s: u8,
+) {
+    // SAFETY: the caller's contract above.
+    if let Some(c) = unsafe { robot.as_mut() } {
+        api::set_rates(c, turn_rate_deg_s, forward_speed_tenth_mm_s)
+    }
+}
+
 /// The single robot of the `kp_*` calls.
 static mut ROBOT: HostController = HostController::empty(ControllerConfig::ZERO);
 
@@ -221,4 +239,11 @@ pub unsafe extern "C" fn kp_step(kilo_ticks: u32, out: *mut KpOutput) {
 pub unsafe extern "C" fn kp_message_tx(out: *mut [u8; MESSAGE_LEN]) {
     // SAFETY: the caller's contract above.
     unsafe { kp_robot_message_tx(robot(), out) }
+}
+
+/// `void kp_set_rates(uint8_t turn_rate_deg_s, uint8_t forward_speed_tenth_mm_s)`.
+#[no_mangle]
+pub extern "C" fn kp_set_rates(turn_rate_deg_s: u8, forward_speed_tenth_mm_s: u8) {
+    // SAFETY: the static robot is always a valid controller.
+    unsafe { kp_robot_set_rates(robot(), turn_rate_deg_s, forward_speed_tenth_mm_s) }
 }

@@ -7,7 +7,7 @@
 //! a truncated image and faults).
 
 use firmware::message::{KiloMessage, Payload, MESSAGE_LEN};
-use firmware::motion::{Calibration, MotionConfig};
+use firmware::motion::{Calibration, MotionConfig, StoredRates};
 use firmware::{Controller, ControllerConfig, Status};
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -150,6 +150,23 @@ fn ten_robots(image_path: &Path, name: &str) {
         };
         script += &format!("init {r} {id} {seed} {len}\n");
         want.push(format!("init {r} {status}"));
+        // Every third robot has its own speeds (Kilombo's 13 °/s and 7 mm/s), the next
+        // implausible ones that must keep the nominal schedule.
+        let rates = match r % 3 {
+            1 => Some((13, 70)),
+            2 => Some((0xFF, 3)),
+            _ => None,
+        };
+        if let Some((turn, forward)) = rates {
+            let before = c.config().motion;
+            c.set_stored_rates(StoredRates {
+                turn_deg_s: turn,
+                forward_tenth_mm_s: forward,
+            });
+            assert_eq!(c.config().motion == before, r % 3 == 2, "robot {r}");
+            script += &format!("rates {r} {turn} {forward}\n");
+            want.push(format!("rates {r}"));
+        }
         reference.push(c);
     }
     let mut running = 0;

@@ -96,6 +96,13 @@ pub fn avr_report(json: bool) -> Result<bool, Failure> {
         "policy_bot_region",
         "-DKP_POLICY_IN_REGION",
     )?;
+    let stored_rates = build_example(
+        &art,
+        &standin,
+        &default_dir,
+        "policy_bot_stored_rates",
+        "-DKP_STORED_RATES",
+    )?;
     let mut shipped = Vec::new();
     for p in shipped_policies(&art)? {
         let built = build_example(
@@ -319,6 +326,7 @@ pub fn avr_report(json: bool) -> Result<bool, Failure> {
         "kilolib_example_flash_bytes": example.flash,
         "kilolib_example_ram_static_bytes": example.ram_static,
         "kilolib_example_region_variant_bytes": region.flash,
+        "kilolib_example_stored_rates_bytes": stored_rates.flash,
         "kilolib_example_headroom_bytes": BOOTLOADER_ADDR.saturating_sub(example.flash),
         "kilolib_shipped_policies": shipped.iter().map(|(p, flash, graph)| json!({
             "policy": p.name,
@@ -396,6 +404,10 @@ fn print_table(report: &Value) {
         (
             "kilolib_example_region_variant_bytes",
             "reads 0x4800: must end below it".to_string(),
+        ),
+        (
+            "kilolib_example_stored_rates_bytes",
+            "with kp_set_rates from EEPROM (-DKP_STORED_RATES)".to_string(),
         ),
         (
             "kilopolicy_archive_symbols",

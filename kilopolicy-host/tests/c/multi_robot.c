@@ -4,6 +4,7 @@
  * robot count; stdin holds commands, stdout gets one line per command:
  *   init R ID SEED LEN  ->  init R STATUS          (LEN: bytes of the image to use)
  *   rx R DIST HEX       ->  rx R TAKEN             (HEX: the 12 message bytes)
+ *   rates R TURN FWD    ->  rates R               (kp_robot_set_rates)
  *   step R TICKS        ->  step R LEFT RIGHT COLOR CHANGED TXHEX
  * The robots live side by side in one array, so a robot writing past its own state, or any
  * state shared between robots, changes what the others answer.
@@ -49,6 +50,12 @@ int main(int argc, char **argv) {
                 return 2;
             kp_config_t config = {.robot_id = (uint16_t)id, .seed = (uint8_t)seed};
             printf("init %d %u\n", r, kp_robot_init(robot, image, (uint16_t)n, &config));
+        } else if (strcmp(cmd, "rates") == 0) {
+            unsigned turn, forward;
+            if (scanf("%u %u", &turn, &forward) != 2)
+                return 2;
+            kp_robot_set_rates(robot, (uint8_t)turn, (uint8_t)forward);
+            printf("rates %d\n", r);
         } else if (strcmp(cmd, "rx") == 0) {
             unsigned dist;
             char hex[25];

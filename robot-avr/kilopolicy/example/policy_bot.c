@@ -6,10 +6,12 @@
  *
  * Without CFLAGS=-DKP_POLICY_IN_REGION the policy is compiled in from policy.h; with it, the bot
  * reads the image flashed separately at KP_POLICY_REGION_ADDR (policy.hex), so one bot
- * binary runs any policy.
+ * binary runs any policy. With CFLAGS=-DKP_STORED_RATES the schedule is sized for the
+ * turn rate and forward speed the robot stores in EEPROM 0xC0 and 0xC1 (kp_set_rates).
  */
 #include <kilolib.h>
 #include <avr/interrupt.h>
+#include <avr/eeprom.h>
 #include <stddef.h>
 #include <string.h>
 #include "kilopolicy.h"
@@ -59,6 +61,10 @@ static void setup(void) {
     kp_init_from_region(&config);
 #else
     kp_init(kpol_policy, KPOL_POLICY_LEN, &config);
+#endif
+#ifdef KP_STORED_RATES
+    /* The robot's own speeds from EEPROM (an erased 0xFF keeps the nominal schedule). */
+    kp_set_rates(eeprom_read_byte((const uint8_t *)0xC0), eeprom_read_byte((const uint8_t *)0xC1));
 #endif
     spinup_motors();
 }

@@ -56,6 +56,13 @@ typedef struct {
     uint8_t message_changed; /* 1: fetch the new message with kp_message_tx() */
 } kp_output_t;
 
+/* Sizes the motion schedule for the robot's own speeds (call after kp_init): its turn rate
+ * in deg/s (5..180) and forward speed in 0.1 mm/s (20..250). 0 or 0xFF (an erased EEPROM
+ * cell) keeps the nominal 45 deg/s or 10 mm/s. A Kilobot that stores them passes
+ * eeprom_read_byte(0xC0) and (0xC1); a Kilombo bot its "turnRate" and "speed" x 10. Without
+ * the call the schedule stays nominal, and the call's code stays out of the program. */
+void kp_set_rates(uint8_t turn_rate_deg_s, uint8_t forward_speed_tenth_mm_s);
+
 /* Fault blink codes (kp_status, kp_init): the controller keeps the motors off and blinks
  * red this many times. */
 enum {
@@ -124,6 +131,8 @@ uint8_t kp_robot_neighbours(const kp_robot_t *robot);
 uint8_t kp_robot_message_rx(kp_robot_t *robot, const kp_message_t *msg, uint16_t distance_mm);
 void kp_robot_step(kp_robot_t *robot, uint32_t kilo_ticks, kp_output_t *out);
 void kp_robot_message_tx(const kp_robot_t *robot, kp_message_t *out);
+void kp_robot_set_rates(kp_robot_t *robot, uint8_t turn_rate_deg_s,
+                        uint8_t forward_speed_tenth_mm_s);
 #endif
 
 #ifdef __cplusplus

@@ -56,6 +56,11 @@ static void setup(void) {
         .straight_right = kilo_straight_right,
     };
     kp_robot_init(&mydata->robot, kpol_policy, KPOL_POLICY_LEN, &config);
+    /* Kilombo moves every robot at its "turnRate" and "speed" (13 deg/s and 7 mm/s unless
+     * kilombo.json says otherwise): the schedule is sized for them, as a Kilobot sizes it
+     * from the rates it stores in EEPROM. */
+    kp_robot_set_rates(&mydata->robot, (uint8_t)(simparams->turn_rate + 0.5),
+                       (uint8_t)(simparams->speed * 10.0 + 0.5));
     kp_robot_message_tx(&mydata->robot, (kp_message_t *)&mydata->tx);
     mydata->has_tx = 1;
     memset(&mydata->out, 0, sizeof mydata->out);

@@ -9,7 +9,7 @@
 //! compile to what they did before this module existed.
 
 use firmware::message::{KiloMessage, MESSAGE_LEN};
-use firmware::motion::{Calibration, MotionConfig};
+use firmware::motion::{Calibration, MotionConfig, StoredRates};
 use firmware::{Controller, ControllerConfig, Status, WeightStore};
 
 /// `kp_config_t`: who the robot is and how its motors are calibrated.
@@ -94,6 +94,22 @@ pub fn init<S: WeightStore, const N: usize, const H: usize, const W: usize>(
 ) {
     c.configure(config_of(config));
     c.load(image);
+}
+
+/// `kp_set_rates`: sizes the motion schedule for the robot's own turn rate (°/s) and forward
+/// speed (0.1 mm/s), as the robot firmware does from EEPROM 0xC0 and 0xC1; a blank (0xFF),
+/// zero or implausible value keeps that rate nominal (45°/s, 10 mm/s). A separate call, so a
+/// program that never makes it pays no flash for it.
+#[inline(always)]
+pub fn set_rates<S: WeightStore, const N: usize, const H: usize, const W: usize>(
+    c: &mut Controller<S, N, H, W>,
+    turn_deg_s: u8,
+    forward_tenth_mm_s: u8,
+) {
+    c.set_stored_rates(StoredRates {
+        turn_deg_s,
+        forward_tenth_mm_s,
+    });
 }
 
 /// `kp_message_rx`: 1 when `msg` was a valid neighbour message, 0 when ignored.
