@@ -193,3 +193,68 @@ fn rate_scales_shrink_turns_and_moves_per_agent() {
     };
     assert!(bad.validate().is_err());
 }
+
+#[test]
+fn a_mixed_batch_steps_its_share_of_environments_in_the_open_and_the_rest_on_the_torus() {
+    let base = RobotModel {
+        turn_rate_scale: Some((0.3, 1.0)),
+        distance_noise: 0.1,
+        ..RobotModel::kilobot(17.5)
+    };
+    let mixed = RobotModel {
+        open_share: 0.5,
+        ..base
+    };
+    let open = RobotModel {
+        open_arena: true,
+        ..base
+    };
+    let (agents, envs) = (4, 4);
+    let run = |model: RobotModel| {
+        let mut env = BatchEnv::new(spec(model, agents), envs, 5).unwrap();
+        let mut states = vec![0.0; envs * env.state_dim()];
+        let mut out = Vec::new();
+        for t in 0..40 {
+            let actions: Vec<f32> = (0..env.rows())
+                .flat_map(|i| [1.0, ((i + t) % 5) as f32 * 0.1 - 0.2])
+                .collect();
+            env.step(&actions);
+            env.write_states(&mut states);
+            let poses: Vec<Vec<f32>> = (0..envs)
+                .map(|e| {
+                    let v = env.agent_view(e);
+                    v.x.iter().chain(v.y).copied().collect()
+                })
+                .collect();
+            out.push((poses, states.clone(), env.edges().to_vec()));
+        }
+        (env, out)
+    };
+    let (env, mix) = run(mixed);
+    assert_eq!(
+        (0..envs).map(|e| env.env_is_open(e)).collect::<Vec<_>>(),
+        [false, true, false, true]
+    );
+    let (_, torus) = run(base);
+    let (_, plane) = run(open);
+    let n = env.state_dim();
+    for ((m, t), o) in mix.iter().zip(&torus).zip(&plane) {
+        for e in 0..envs {
+            let same = if e % 2 == 1 { o } else { t };
+            assert_eq!(m.0[e], same.0[e], "env {e}");
+            assert_eq!(m.1[e * n..][..n], same.1[e * n..][..n], "env {e}");
+            assert_eq!(m.2[e], same.2[e], "env {e}");
+        }
+    }
+    // 40 full steps straight on: the open environments have left the 20 u square, the torus
+    // ones never do; and the same seed gives the same batch.
+    let last = &mix.last().unwrap().0;
+    let far = |e: usize| last[e].iter().any(|c| c.abs() > 10.0);
+    assert!(far(1) && far(3) && !far(0) && !far(2));
+    assert_eq!(run(mixed).1, mix);
+    let bad = RobotModel {
+        open_share: 1.5,
+        ..base
+    };
+    assert!(bad.validate().is_err());
+}

@@ -10,11 +10,14 @@
 //! salted seed (disjoint from the export's held-out and Kilobot episodes, so the export's
 //! figures stay unbiased). The highest mean return wins; the earlier candidate among equals.
 //! A run with `[robot_worlds]` scores each candidate over held-out draws of that mix
-//! ([`crate::train::config::mix::WorldMix::draw`]) instead of the default world alone.
+//! ([`crate::train::config::mix::WorldMix::draw`]) instead of the default world alone, and
+//! also in the default box on its own: a candidate more than [`BOX_GUARD`] below the starting
+//! point (episode 0) there is refused, so a mix cannot buy its other worlds with the box.
 
 use super::measure::{self, Bars};
 use super::{export_world, kilobot_for, quantize_actor, CALIBRATION_SALT, SAMPLE_HISTORIES};
 use crate::train::checkpoint::load_checkpoint_state_actor;
+use crate::train::config::mix::WorldMix;
 use crate::train::policy::{input_mask, ActorPolicy};
 
 use serde::Serialize;
@@ -39,6 +42,32 @@ pub struct CandidateTrial {
     pub run_eval: f64,
     /// Its firmware's mean return on the selection episodes of the Kilobot world.
     pub kilobot_return: f64,
+    /// With a mix: its mean return on the same number of episodes of the default box.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub box_return: Option<f64>,
+    /// Refused for losing more than [`BOX_GUARD`] of the starting point's box return.
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub refused: bool,
+}
+
+/// The share of the starting point's default-box return a mix's candidate must keep there.
+/// 3 % of slack below the 5 % the shipped images may lose, for the selection episodes'
+/// own noise against the held-out ones.
+pub const BOX_GUARD: f64 = 0.97;
+
+/// Marks the trials whose `box_return` is below [`BOX_GUARD`] of the starting point's (the
+/// trial of episode 0; nothing is refused without it, and it is never refused itself).
+pub fn refuse_box_losses(trials: &mut [CandidateTrial]) {
+    let start = trials
+        .iter()
+        .find(|t| t.episode == 0)
+        .and_then(|t| t.box_return);
+    for t in trials.iter_mut() {
+        t.refused = match (start, t.box_return) {
+            (Some(s), Some(b)) if t.episode != 0 => b < s - (1.0 - BOX_GUARD) * s.abs(),
+            _ => false,
+        };
+    }
 }
 
 /// What [`select_for_robot`] found.
@@ -61,27 +90,30 @@ impl Selection {
     }
 }
 
-/// The index of the highest `kilobot_return` (the first among equals); `None` for none.
+/// The index of the highest `kilobot_return` among the trials not refused (the first among
+/// equals); `None` for none.
 pub fn best_trial(trials: &[CandidateTrial]) -> Option<usize> {
-    (0..trials.len()).fold(None, |best, i| match best {
-        Some(b) if trials[b].kilobot_return >= trials[i].kilobot_return => Some(b),
-        _ => Some(i),
-    })
+    (0..trials.len())
+        .filter(|&i| !trials[i].refused)
+        .fold(None, |best, i| match best {
+            Some(b) if trials[b].kilobot_return >= trials[i].kilobot_return => Some(b),
+            _ => Some(i),
+        })
 }
 
 /// Held-out draws of a run's `[robot_worlds]` the selection scores each candidate on.
 pub const SELECTION_DRAWS: usize = 10;
 
-/// The selection's worlds for `cfg` as (world, episodes, seed): with a mix, [`SELECTION_DRAWS`]
+/// The selection's worlds as (world, episodes, seed): with a mix, [`SELECTION_DRAWS`]
 /// held-out draws (their own seeds, from the selection seed) sharing `episodes`; else `base`
 /// alone.
 fn selection_worlds(
-    cfg: &crate::train::config::TrainConfig,
+    mix: Option<&WorldMix>,
     base: KilobotConfig,
     episodes: usize,
     seed: u64,
 ) -> Vec<(KilobotConfig, usize, u64)> {
-    let Some(mix) = &cfg.robot_worlds else {
+    let Some(mix) = mix else {
         return vec![(base, episodes, seed)];
     };
     let draws = SELECTION_DRAWS.min(episodes).max(1);
@@ -96,12 +128,14 @@ fn selection_worlds(
 
 /// Measures every candidate of `candidates` (`(episode, checkpoint)`, as
 /// [`crate::train::checkpoint::candidates`] lists them), each calibrated on `calibration_episodes` paper-world
-/// episodes, on `episodes` Kilobot-world episodes of seed `seed ^ SELECTION_SALT` and picks the
-/// best; `None` when there are no candidates.
+/// episodes, on `episodes` Kilobot-world episodes of seed `seed ^ SELECTION_SALT` (over the
+/// stage's `mix` when it has one, the same for every candidate: the starting point's own
+/// config may hold none) and picks the best; `None` when there are no candidates.
 pub fn select_for_robot(
     candidates: &[(u64, PathBuf)],
     seed: u64,
     (calibration_episodes, episodes): (usize, usize),
+    mix: Option<&WorldMix>,
     progress: bool,
 ) -> anyhow::Result<Option<Selection>> {
     anyhow::ensure!(
@@ -135,7 +169,7 @@ pub fn select_for_robot(
         let image = quantize_actor(&actor, &spec, &histories, true)?;
         let kilobot = kilobot_for(KilobotConfig::default(), &spec)?;
         let mut sum = 0.0;
-        for (world, n, seed) in selection_worlds(cfg, kilobot, episodes, selection_seed) {
+        for (world, n, seed) in selection_worlds(mix, kilobot, episodes, selection_seed) {
             let figures = measure::kilobot_episodes(
                 &image,
                 Acting::Firmware,
@@ -146,16 +180,33 @@ pub fn select_for_robot(
             )?;
             sum += figures.mean_return * n as f64;
         }
+        let box_return = match mix {
+            Some(_) => Some(
+                measure::kilobot_episodes(
+                    &image,
+                    Acting::Firmware,
+                    &kilobot,
+                    spec,
+                    (episodes, selection_seed),
+                    &quiet.kilobot("select", episodes, kilobot.episode_steps)?,
+                )?
+                .mean_return,
+            ),
+            None => None,
+        };
         trials.push(CandidateTrial {
             episode: *episode,
             checkpoint: path.clone(),
             run_eval: state.evals.last().map_or(f64::NAN, |r| r.eval.headline()),
             kilobot_return: sum / episodes as f64,
+            box_return,
+            refused: false,
         });
         bar.inc(1);
     }
     bar.finish_and_clear();
-    let chosen = best_trial(&trials).expect("at least one candidate");
+    refuse_box_losses(&mut trials);
+    let chosen = best_trial(&trials).expect("the starting point or some candidate stands");
     Ok(Some(Selection {
         episodes,
         seed: selection_seed,
@@ -167,18 +218,14 @@ pub fn select_for_robot(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::train::config::{Preset, Task, TrainConfig};
 
     #[test]
     fn a_mix_shares_the_selection_episodes_over_held_out_draws() {
         let base = KilobotConfig::default();
-        let plain = TrainConfig::preset(Preset::Firmware, Task::Graph, 4);
-        assert_eq!(selection_worlds(&plain, base, 25, 7), vec![(base, 25, 7)]);
-        let mixed = TrainConfig {
-            robot_worlds: Some(toml::from_str("arenas = [\"open\", \"box\"]").unwrap()),
-            ..plain
-        };
-        let worlds = selection_worlds(&mixed, base, 25, 7);
+        assert_eq!(selection_worlds(None, base, 25, 7), vec![(base, 25, 7)]);
+        let mixed: WorldMix = toml::from_str("arenas = [\"open\", \"box\"]").unwrap();
+        let mixed = Some(&mixed);
+        let worlds = selection_worlds(mixed, base, 25, 7);
         assert_eq!(worlds.len(), SELECTION_DRAWS);
         assert_eq!(worlds.iter().map(|w| w.1).sum::<usize>(), 25);
         let seeds: std::collections::BTreeSet<u64> = worlds.iter().map(|w| w.2).collect();
@@ -186,6 +233,39 @@ mod tests {
         assert!(worlds
             .iter()
             .any(|w| w.0.arena.boundary != base.arena.boundary));
-        assert_eq!(selection_worlds(&mixed, base, 3, 7).len(), 3);
+        assert_eq!(selection_worlds(mixed, base, 3, 7).len(), 3);
+    }
+
+    #[test]
+    fn a_candidate_that_loses_the_box_is_refused_however_well_it_does_in_the_mix() {
+        let trial = |episode, kilobot_return, box_return| CandidateTrial {
+            episode,
+            checkpoint: Default::default(),
+            run_eval: 0.0,
+            kilobot_return,
+            box_return,
+            refused: false,
+        };
+        let mut trials = vec![
+            trial(0, 800.0, Some(1000.0)),
+            trial(20, 1100.0, Some(960.0)),
+            trial(40, 1000.0, Some(975.0)),
+            trial(60, 900.0, Some(1200.0)),
+        ];
+        refuse_box_losses(&mut trials);
+        assert_eq!(
+            trials.iter().map(|t| t.refused).collect::<Vec<_>>(),
+            [false, true, false, false]
+        );
+        assert_eq!(best_trial(&trials), Some(2));
+        // Everything refused but the starting point: it stays.
+        trials[2].box_return = Some(900.0);
+        trials[3].box_return = Some(10.0);
+        refuse_box_losses(&mut trials);
+        assert_eq!(best_trial(&trials), Some(0));
+        // No starting point or no box figures: nothing is refused.
+        let mut plain = vec![trial(20, 1.0, None), trial(40, 2.0, Some(0.0))];
+        refuse_box_losses(&mut plain);
+        assert!(plain.iter().all(|t| !t.refused));
     }
 }

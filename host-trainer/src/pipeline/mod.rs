@@ -232,10 +232,27 @@ pub fn run(
     let opts = &request.train;
     let outcome = train_observed(opts, Stage::Paper, observer)?;
     let robot = robot_stage(&outcome, &opts.config, opts.progress, observer)?;
-    let selection = match &robot {
-        Some(r) if request.export => {
+    // A stage's candidates: the robot stage's, or those of a run that is itself a fine-tune in
+    // the robot model (`train --world robot-model --init-from CKPT` with candidates kept).
+    let tuned = &opts.config;
+    let stage = match (&robot, &tuned.init_from) {
+        (Some(r), _) => Some((r.run_dir.clone(), best_or_final(&outcome))),
+        (None, Some(start))
+            if tuned.world == crate::train::config::TrainWorld::RobotModel
+                && tuned.robot_selection_candidates > 0 =>
+        {
+            Some((outcome.run_dir.clone(), start.clone()))
+        }
+        _ => None,
+    };
+    let selection = match &stage {
+        Some((dir, start)) if request.export => {
             // A smoke run's stage (`train --episodes 2`) gets small counts, as its export does.
-            let counts = if opts.config.robot_finetune_episodes < export::QUICK_RUN_EPISODES {
+            let stage_episodes = match &robot {
+                Some(_) => tuned.robot_finetune_episodes,
+                None => tuned.episodes,
+            };
+            let counts = if stage_episodes < export::QUICK_RUN_EPISODES {
                 (2, 2)
             } else {
                 (
@@ -246,13 +263,14 @@ pub fn run(
             // The stage's starting point competes too (as episode 0): when fine-tuning does not
             // help on the robot, the paper-world policy stays. The stage's own evaluation at
             // episode 0 holds the same actor, when it ranked among the kept ones.
-            let stage = checkpoint::candidates(&r.run_dir)?;
-            let mut candidates = Vec::with_capacity(stage.len() + 1);
-            if stage.first().map(|c| c.0) != Some(0) {
-                candidates.push((0, best_or_final(&outcome)));
+            let kept = checkpoint::candidates(dir)?;
+            let mut candidates = Vec::with_capacity(kept.len() + 1);
+            if kept.first().map(|c| c.0) != Some(0) {
+                candidates.push((0, start.clone()));
             }
-            candidates.extend(stage);
-            select_for_robot(&candidates, opts.config.seed, counts, opts.progress)?
+            candidates.extend(kept);
+            let mix = tuned.robot_worlds.as_ref();
+            select_for_robot(&candidates, tuned.seed, counts, mix, opts.progress)?
         }
         _ => None,
     };
@@ -264,9 +282,9 @@ pub fn run(
             run_dir: outcome.run_dir.clone(),
             ..r.clone()
         });
-        if let (Some(s), Some(r)) = (&selection, &robot) {
+        if let (Some(s), Some((dir, _))) = (&selection, &stage) {
             checkpoint::write_atomic(
-                &r.run_dir.join(SELECTION_FILE),
+                &dir.join(SELECTION_FILE),
                 serde_json::to_string_pretty(s)?.as_bytes(),
             )?;
         }

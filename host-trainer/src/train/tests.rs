@@ -344,7 +344,7 @@ fn a_run_keeps_its_best_candidates_and_the_selection_picks_the_best_robot() {
         assert_eq!(saved.evals.last().map(|r| r.episode), Some(*episode));
     }
 
-    let selection = select_for_robot(&kept, cfg.seed, (2, 2), false)
+    let selection = select_for_robot(&kept, cfg.seed, (2, 2), None, false)
         .unwrap()
         .unwrap();
     assert_eq!(selection.trials.len(), 2);
@@ -354,12 +354,12 @@ fn a_run_keeps_its_best_candidates_and_the_selection_picks_the_best_robot() {
         .all(|t| t.kilobot_return.is_finite()));
     assert_eq!(Some(selection.chosen), best_trial(&selection.trials));
     assert_eq!(
-        select_for_robot(&kept, cfg.seed, (2, 2), false).unwrap(),
+        select_for_robot(&kept, cfg.seed, (2, 2), None, false).unwrap(),
         Some(selection),
         "the selection is deterministic"
     );
     assert_eq!(
-        select_for_robot(&[], cfg.seed, (2, 2), false).unwrap(),
+        select_for_robot(&[], cfg.seed, (2, 2), None, false).unwrap(),
         None
     );
 }
@@ -372,6 +372,8 @@ fn the_best_trial_is_the_highest_return_and_the_first_of_equals() {
         checkpoint: Default::default(),
         run_eval: 0.0,
         kilobot_return,
+        box_return: None,
+        refused: false,
     };
     assert_eq!(best_trial(&[]), None);
     let trials = [

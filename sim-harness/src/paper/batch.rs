@@ -2,6 +2,7 @@
 //! by environment (each environment owns its generator, so results do not depend on the thread
 //! count), with the flat buffers the trainer reads after each step.
 
+use super::robot_model::{self, RobotModel};
 use super::world::{Params, World};
 use super::{TaskKind, WorldSpec, HISTORY_CAP};
 use firmware::history::History;
@@ -15,6 +16,9 @@ use rayon::prelude::*;
 /// [`done`](Self::done) turns true after `T` steps.
 pub struct BatchEnv {
     params: Params,
+    /// A mixed batch's open-arena parameters (`RobotModel::open_share`), used by the worlds
+    /// whose `open` is set.
+    open: Option<Params>,
     worlds: Vec<World>,
     pool: Option<rayon::ThreadPool>,
     threads: usize,
@@ -51,11 +55,30 @@ impl BatchEnv {
     ) -> anyhow::Result<Self> {
         anyhow::ensure!(envs >= 1, "at least one environment");
         let params = Params::new(spec)?;
-        let worlds = (0..envs as u64)
-            .map(|e| World::new(&params, seed, first + e))
+        let share = spec.robot.open_share;
+        let open = match !spec.robot.open_arena && share > 0.0 {
+            true => Some(Params::new(WorldSpec {
+                robot: RobotModel {
+                    open_arena: true,
+                    open_share: 0.0,
+                    ..spec.robot
+                },
+                ..spec
+            })?),
+            false => None,
+        };
+        let worlds = (0..envs)
+            .map(|e| {
+                let is_open = open.is_some() && robot_model::env_is_open(share, e);
+                let p = open.as_ref().filter(|_| is_open).unwrap_or(&params);
+                let mut w = World::new(p, seed, first + e as u64);
+                w.open = is_open;
+                w
+            })
             .collect();
         let mut env = BatchEnv {
             params,
+            open,
             worlds,
             pool: None,
             threads: 1,
@@ -135,12 +158,22 @@ impl BatchEnv {
         self.params.use_cells
     }
 
+    /// Whether environment `env` is an open plane (the robot model's open arena, in every
+    /// environment or in a mixed batch's share of them).
+    pub fn env_is_open(&self, env: usize) -> bool {
+        self.params.spec.robot.open_arena || self.worlds[env].open
+    }
+
     /// New episode in every environment (each continues its own stream).
     pub fn reset(&mut self) {
-        let p = &self.params;
+        let (p, o) = (&self.params, &self.open);
         match &self.pool {
-            Some(pool) => pool.install(|| self.worlds.par_iter_mut().for_each(|w| w.reset(p))),
-            None => self.worlds.iter_mut().for_each(|w| w.reset(p)),
+            Some(pool) => pool.install(|| {
+                self.worlds
+                    .par_iter_mut()
+                    .for_each(|w| w.reset(of(p, o, w)))
+            }),
+            None => self.worlds.iter_mut().for_each(|w| w.reset(of(p, o, w))),
         }
         self.t = 0;
         self.gather();
@@ -167,17 +200,17 @@ impl BatchEnv {
             stride * self.envs(),
             actions.len()
         );
-        let p = &self.params;
+        let (p, o) = (&self.params, &self.open);
         match &self.pool {
             Some(pool) => pool.install(|| {
                 self.worlds
                     .par_iter_mut()
                     .zip(actions.par_chunks(stride))
-                    .for_each(|(w, a)| w.step(p, a))
+                    .for_each(|(w, a)| w.step(of(p, o, w), a))
             }),
             None => {
                 for (w, a) in self.worlds.iter_mut().zip(actions.chunks(stride)) {
-                    w.step(p, a);
+                    w.step(of(p, o, w), a);
                 }
             }
         }
@@ -231,9 +264,9 @@ impl BatchEnv {
     /// Writes every agent's history as int8, oldest frame first: `[E × M × input_len]`.
     pub fn write_histories_i8(&self, out: &mut [i8]) {
         let n = self.agents() * self.input_len();
-        let p = &self.params;
+        let (p, open) = (&self.params, &self.open);
         for (w, o) in self.worlds.iter().zip(out.chunks_exact_mut(n)) {
-            w.write_histories_i8(p, o);
+            w.write_histories_i8(of(p, open, w), o);
         }
     }
 
@@ -241,16 +274,16 @@ impl BatchEnv {
     /// `[E × M × input_len]`, the actor input.
     pub fn write_histories_f32(&self, out: &mut [f32]) {
         let n = self.agents() * self.input_len();
-        let p = &self.params;
+        let (p, open) = (&self.params, &self.open);
         match &self.pool {
             Some(pool) => pool.install(|| {
                 out.par_chunks_exact_mut(n)
                     .zip(self.worlds.par_iter())
-                    .for_each(|(o, w)| w.write_histories_f32(p, o))
+                    .for_each(|(o, w)| w.write_histories_f32(of(p, open, w), o))
             }),
             None => {
                 for (w, o) in self.worlds.iter().zip(out.chunks_exact_mut(n)) {
-                    w.write_histories_f32(p, o);
+                    w.write_histories_f32(of(p, open, w), o);
                 }
             }
         }
@@ -260,9 +293,9 @@ impl BatchEnv {
     /// documentation).
     pub fn write_states(&self, out: &mut [f32]) {
         let n = self.state_dim();
-        let p = &self.params;
+        let (p, open) = (&self.params, &self.open);
         for (w, o) in self.worlds.iter().zip(out.chunks_exact_mut(n)) {
-            w.write_state(p, o);
+            w.write_state(of(p, open, w), o);
         }
     }
 
@@ -297,8 +330,8 @@ impl BatchEnv {
             x.len() == m && y.len() == m && phi.len() == m,
             "need {m} agents"
         );
-        let p = &self.params;
         let w = &mut self.worlds[env];
+        let p = of(&self.params, &self.open, w);
         for i in 0..m {
             w.x[i] = p.torus.wrap(x[i]);
             w.y[i] = p.torus.wrap(y[i]);
@@ -311,6 +344,15 @@ impl BatchEnv {
         self.rewards[env] = w.reward;
         self.edges[env] = w.edges;
         self.localized[env] = w.localized_count;
+    }
+}
+
+/// The parameters world `w` steps with: the open arena's in a mixed batch where it is open.
+#[inline]
+fn of<'a>(params: &'a Params, open: &'a Option<Params>, w: &World) -> &'a Params {
+    match open {
+        Some(o) if w.open => o,
+        _ => params,
     }
 }
 

@@ -39,7 +39,9 @@
 //!    the paper's density ([`open_start_side`]: 8 agents per 20 u × 20 u) and may go anywhere;
 //!    distances are plain, and the critic's coordinates are squashed
 //!    (`[tanh(2v/S), tanh(v/2S)]` per axis, `S` the start side) in place of circle
-//!    coordinates.
+//!    coordinates. With `open_share` in place of `open_arena`, only that share of a batch's
+//!    environments is open ([`env_is_open`], by position in the batch) and the rest keep the
+//!    torus, so every update of a training run sees both geometries.
 //!
 //! The random draws come from the environment's own stream, after the placement draws; with
 //! [`RobotModel::NONE`] nothing is drawn, so the paper world is unchanged.
@@ -77,9 +79,24 @@ pub struct RobotModel {
     /// The same for the forward speed.
     #[serde(default)]
     pub speed_scale: Option<(f32, f32)>,
-    /// No torus: an open plane (module docs, step 6).
+    /// No torus: an open plane in every environment (module docs, step 6).
     #[serde(default)]
     pub open_arena: bool,
+    /// Without `open_arena`: the share of a batch's environments that are open planes, the
+    /// others tori (module docs, step 6); 0: none.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub open_share: f32,
+}
+
+fn is_zero(v: &f32) -> bool {
+    *v == 0.0
+}
+
+/// Whether environment `env` (its position in the batch) is open under `open_share`: the
+/// environments spread evenly, `floor(n · share)` of the first `n` open.
+pub fn env_is_open(open_share: f32, env: usize) -> bool {
+    let share = open_share.clamp(0.0, 1.0) as f64;
+    ((env + 1) as f64 * share).floor() > (env as f64 * share).floor()
 }
 
 /// Side of the open arena's start square for `agents` agents, world units: the paper's 20 u
@@ -113,6 +130,7 @@ impl RobotModel {
         turn_rate_scale: None,
         speed_scale: None,
         open_arena: false,
+        open_share: 0.0,
     };
 
     /// The Kilobot world's defaults at `mm_per_unit` (17.5 at the 70 mm IR range): 33 mm
@@ -132,6 +150,7 @@ impl RobotModel {
             turn_rate_scale: None,
             speed_scale: None,
             open_arena: false,
+            open_share: 0.0,
         }
     }
 
@@ -159,6 +178,10 @@ impl RobotModel {
         anyhow::ensure!(
             values.iter().all(|v| v.is_finite() && *v >= 0.0),
             "robot model values must be finite and >= 0"
+        );
+        anyhow::ensure!(
+            (0.0..=1.0).contains(&self.open_share),
+            "robot model open_share must be within [0, 1]"
         );
         for (name, range) in [
             ("turn_rate_scale", self.turn_rate_scale),

@@ -140,6 +140,8 @@ pub(crate) struct World {
     lambda: Vec<f32>,
     grid: Option<CellGrid>,
     scratch: Scratch,
+    /// Stepped with the batch's open-arena parameters (a mixed batch; `robot_model` step 6).
+    pub open: bool,
     pub reward: f32,
     pub edges: u32,
     pub localized_count: u32,
@@ -189,6 +191,7 @@ impl World {
                 pair_len: vec![0; m],
                 pair_b: vec![false; m],
             },
+            open: false,
             reward: 0.0,
             edges: 0,
             localized_count: 0,

@@ -38,8 +38,9 @@ impl ArenaKind {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct WorldMix {
-    /// Arenas, drawn with equal weight (default: the box). The robot model has one geometry
-    /// per batch: it trains in the open arena when the list holds it, else on the torus.
+    /// Arenas, drawn with equal weight (default: the box). The robot model trains each batch
+    /// over them: the list's share of `open` entries of its environments are open planes, the
+    /// others tori (a name listed twice weighs twice).
     #[serde(default = "default_arenas")]
     pub arenas: Vec<ArenaKind>,
     /// Actual turn rate per robot, °/s (the schedule assumes 45).
@@ -92,7 +93,19 @@ impl WorldMix {
         Ok(())
     }
 
-    /// `model` (the robot model at `mm_per_unit`) with the mix's rates, arena and distance
+    /// The share of the list's arenas that are open: the share of each training batch's
+    /// environments the robot model makes open planes (the box and the torus both train on
+    /// the torus, the robot model having no walls).
+    pub fn open_share(&self) -> f32 {
+        let open = self
+            .arenas
+            .iter()
+            .filter(|&&a| a == ArenaKind::Open)
+            .count();
+        open as f32 / self.arenas.len().max(1) as f32
+    }
+
+    /// `model` (the robot model at `mm_per_unit`) with the mix's rates, arenas and distance
     /// noise folded in.
     pub fn robot_model(&self, model: RobotModel, mm_per_unit: f32) -> RobotModel {
         let scale =
@@ -107,7 +120,11 @@ impl WorldMix {
                 true => None,
                 false => scale(self.forward_mm_s, NOMINAL_FORWARD_MM_S),
             },
-            open_arena: self.arenas.contains(&ArenaKind::Open),
+            open_arena: self.open_share() == 1.0,
+            open_share: match self.open_share() {
+                1.0 => 0.0,
+                share => share,
+            },
             distance_noise: self
                 .distance_noise_mm
                 .map_or(model.distance_noise, |(_, hi)| {
@@ -155,7 +172,19 @@ mod tests {
         let m = mix();
         assert!(m.validate().is_ok());
         let model = m.robot_model(RobotModel::kilobot(17.5), 17.5);
-        assert!(model.open_arena);
+        assert!(!model.open_arena && model.open_share == 0.5);
+        let all_open = WorldMix {
+            arenas: vec![ArenaKind::Open],
+            ..m.clone()
+        };
+        let model_open = all_open.robot_model(RobotModel::NONE, 17.5);
+        assert!(model_open.open_arena && model_open.open_share == 0.0);
+        let boxed = WorldMix {
+            arenas: vec![ArenaKind::Box, ArenaKind::Torus],
+            ..m.clone()
+        };
+        let model_box = boxed.robot_model(RobotModel::NONE, 17.5);
+        assert!(!model_box.open_arena && model_box.open_share == 0.0);
         assert_eq!(model.turn_rate_scale, Some((13.0 / 45.0, 1.0)));
         assert_eq!(model.speed_scale, Some((0.5, 1.2)));
         assert!((model.distance_noise - 4.0 / 17.5).abs() < 1e-6);
@@ -204,7 +233,7 @@ mod tests {
             .unwrap();
         assert_eq!(stage.world, TrainWorld::RobotModel);
         let robot = stage.world_spec(4).robot;
-        assert!(robot.open_arena && robot.turn_rate_scale.is_some());
+        assert!(robot.open_share == 0.5 && robot.turn_rate_scale.is_some());
         let bad = TrainConfig {
             robot_worlds: Some(WorldMix {
                 forward_mm_s: Some((0.0, 12.0)),
