@@ -9,7 +9,7 @@ use std::path::PathBuf;
 const HIDDEN: [usize; 2] = policy_format::FIRMWARE_ACTOR_HIDDEN;
 const SEED: u64 = 0x4B50_4F4C_0001;
 /// Code values per frame of the streaming built-in image's frame encoder.
-const STREAMING_CODE: usize = 8;
+const STREAMING_CODE: usize = 7;
 
 fn main() {
     println!("cargo:rerun-if-changed=build.rs");

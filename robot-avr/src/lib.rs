@@ -75,7 +75,7 @@ pub const DEFAULT_IMAGE: &[u8; include_bytes!(concat!(env!("OUT_DIR"), "/default
     include_bytes!(concat!(env!("OUT_DIR"), "/default.kpol"));
 
 /// The streaming built-in image (`build.rs`): the same hidden layers over the codes of a
-/// frame encoder of 8 values per frame, for the bench's streaming figures.
+/// frame encoder of 7 values per frame, for the bench's streaming figures.
 pub const STREAMING_IMAGE: &[u8; include_bytes!(concat!(env!("OUT_DIR"), "/streaming.kpol"))
      .len()] = include_bytes!(concat!(env!("OUT_DIR"), "/streaming.kpol"));
 

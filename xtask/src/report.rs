@@ -24,7 +24,7 @@
 //!   the portable code) and the bench reported its figures;
 //! - `step_cycles` (the worst control step of the bench, everything included) ≤ 200000;
 //! - `cycles_per_mac` ≤ 10.5 (the pair kernel measures 10.15 with the built-in image);
-//! - the streaming actor (the `bench_streaming` ELF: a frame encoder of 8 codes per frame,
+//! - the streaming actor (the `bench_streaming` ELF: a frame encoder of 7 codes per frame,
 //!   then 32 → 16 → 2, built with `robot-avr`'s `streaming` feature): its worst step
 //!   ≤ 90000 cycles, and the static RAM with its stack peak ≤ 1024 B.
 //!
@@ -156,7 +156,7 @@ pub fn avr_report(json: bool) -> Result<bool, Failure> {
     let streaming_stack = number(&streaming_out, "stack_peak");
     let streaming_bytes = policy_format::quant::builtin_streaming_image(
         policy_format::TaskKind::Graph,
-        8,
+        7,
         &policy_format::FIRMWARE_ACTOR_HIDDEN,
         0x4B50_4F4C_0001,
     )

@@ -1,5 +1,5 @@
 //! The simavr benchmark of the robot's control step with the streaming built-in image
-//! ([`robot_avr::STREAMING_IMAGE`]: a frame encoder of 8 codes per frame, then 32 → 16 → 2);
+//! ([`robot_avr::STREAMING_IMAGE`]: a frame encoder of 7 codes per frame, then 32 → 16 → 2);
 //! otherwise `bench`. Prints one machine-readable line of
 //! `key=value` fields over UART, then halts: real control steps of the robot's controller
 //! (neighbour messages through `on_raw_message`, histogram, history push, int8 inference over
