@@ -96,7 +96,7 @@ pub fn table(path: &Path, s: &ImageSummary) -> String {
             f.neighbours,
             f.layers,
             match &f.refused {
-                None => "fits".to_string(),
+                None => format!("fits {}", f.builds(s.format_version)),
                 Some(why) => format!("does NOT fit ({why})"),
             }
         ),

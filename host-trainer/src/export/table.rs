@@ -49,7 +49,7 @@ impl ExportOutcome {
         row(
             "robot firmware capacity",
             match &i.robot_firmware.refused {
-                None => "fits".into(),
+                None => format!("fits {}", i.robot_firmware.builds(i.format_version)),
                 Some(why) => format!("does not fit: {why}"),
             },
         );
