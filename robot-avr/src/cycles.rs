@@ -2,15 +2,15 @@
 //! overflow interrupt counts the high half. The interrupt costs a few dozen cycles per 65536,
 //! which is below the figures' resolution.
 
-use crate::reg;
+use crate::reg::{self, Reg};
 use core::ptr::{addr_of, addr_of_mut};
 
-const TCCR1A: *mut u8 = 0x80 as *mut u8;
-const TCCR1B: *mut u8 = 0x81 as *mut u8;
-const TCNT1L: *mut u8 = 0x84 as *mut u8;
-const TCNT1H: *mut u8 = 0x85 as *mut u8;
-const TIMSK1: *mut u8 = 0x6F as *mut u8;
-const TIFR1: *mut u8 = 0x36 as *mut u8;
+const TCCR1A: Reg = Reg::new(0x80);
+const TCCR1B: Reg = Reg::new(0x81);
+const TCNT1L: Reg = Reg::new(0x84);
+const TCNT1H: Reg = Reg::new(0x85);
+const TIMSK1: Reg = Reg::new(0x6F);
+const TIFR1: Reg = Reg::new(0x36);
 const TOV1: u8 = 1;
 
 static mut OVERFLOWS: u16 = 0;

@@ -9,33 +9,33 @@
 //! that driver exists, [`RxSlot`] is the hand-over point it fills and [`KiloHal`] keeps the
 //! outgoing message where it will read it.
 
-use crate::reg;
+use crate::reg::{self, Reg};
 use core::ptr::{addr_of, addr_of_mut};
 use firmware::message::{KiloMessage, MESSAGE_LEN};
 use firmware::motion::{Calibration, StoredRates, EEPROM_FORWARD_SPEED, EEPROM_TURN_RATE};
 use firmware::{Hal, Led};
 
-const DDRB: *mut u8 = 0x24 as *mut u8;
-const DDRC: *mut u8 = 0x27 as *mut u8;
-const PORTC: *mut u8 = 0x28 as *mut u8;
-const DDRD: *mut u8 = 0x2A as *mut u8;
-const PORTD: *mut u8 = 0x2B as *mut u8;
-const TCCR0A: *mut u8 = 0x44 as *mut u8;
-const TCCR0B: *mut u8 = 0x45 as *mut u8;
-const OCR0A: *mut u8 = 0x47 as *mut u8;
-const TIMSK0: *mut u8 = 0x6E as *mut u8;
-const TCCR2A: *mut u8 = 0xB0 as *mut u8;
-const TCCR2B: *mut u8 = 0xB1 as *mut u8;
-const OCR2A: *mut u8 = 0xB3 as *mut u8;
-const OCR2B: *mut u8 = 0xB4 as *mut u8;
-const ADMUX: *mut u8 = 0x7C as *mut u8;
-const ADCSRA: *mut u8 = 0x7A as *mut u8;
-const ADCL: *mut u8 = 0x78 as *mut u8;
-const ADCH: *mut u8 = 0x79 as *mut u8;
-const EECR: *mut u8 = 0x3F as *mut u8;
-const EEDR: *mut u8 = 0x40 as *mut u8;
-const EEARL: *mut u8 = 0x41 as *mut u8;
-const EEARH: *mut u8 = 0x42 as *mut u8;
+const DDRB: Reg = Reg::new(0x24);
+const DDRC: Reg = Reg::new(0x27);
+const PORTC: Reg = Reg::new(0x28);
+const DDRD: Reg = Reg::new(0x2A);
+const PORTD: Reg = Reg::new(0x2B);
+const TCCR0A: Reg = Reg::new(0x44);
+const TCCR0B: Reg = Reg::new(0x45);
+const OCR0A: Reg = Reg::new(0x47);
+const TIMSK0: Reg = Reg::new(0x6E);
+const TCCR2A: Reg = Reg::new(0xB0);
+const TCCR2B: Reg = Reg::new(0xB1);
+const OCR2A: Reg = Reg::new(0xB3);
+const OCR2B: Reg = Reg::new(0xB4);
+const ADMUX: Reg = Reg::new(0x7C);
+const ADCSRA: Reg = Reg::new(0x7A);
+const ADCL: Reg = Reg::new(0x78);
+const ADCH: Reg = Reg::new(0x79);
+const EECR: Reg = Reg::new(0x3F);
+const EEDR: Reg = Reg::new(0x40);
+const EEARL: Reg = Reg::new(0x41);
+const EEARH: Reg = Reg::new(0x42);
 
 // kilolib's EEPROM map.
 const EEPROM_UID: u16 = 0xB0;

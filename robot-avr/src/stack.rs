@@ -1,13 +1,14 @@
 //! Stack high-water mark by painting: free SRAM is filled with a pattern at start-up, and the
 //! lowest byte that no longer holds it marks how deep the stack has ever grown.
 
+use crate::reg::Reg;
 use core::ptr::addr_of;
 
 /// Last SRAM address of the ATmega328P; the stack starts here and grows down.
 pub const RAMEND: u16 = 0x08FF;
 const PATTERN: u8 = 0xC5;
-const SPL: *mut u8 = 0x5D as *mut u8;
-const SPH: *mut u8 = 0x5E as *mut u8;
+const SPL: Reg = Reg::new(0x5D);
+const SPH: Reg = Reg::new(0x5E);
 
 extern "C" {
     // Defined by avr-libc's linker script: the first byte after .data, .bss and .noinit.

@@ -1,14 +1,14 @@
 //! UART0 output: the only way figures leave the simulated chip (simavr prints UDR0).
 //! On a real Kilobot the same pins go to the serial debug header.
 
-use crate::reg;
+use crate::reg::{self, Reg};
 
-const UCSR0A: *mut u8 = 0xC0 as *mut u8;
-const UCSR0B: *mut u8 = 0xC1 as *mut u8;
-const UCSR0C: *mut u8 = 0xC2 as *mut u8;
-const UBRR0L: *mut u8 = 0xC4 as *mut u8;
-const UBRR0H: *mut u8 = 0xC5 as *mut u8;
-const UDR0: *mut u8 = 0xC6 as *mut u8;
+const UCSR0A: Reg = Reg::new(0xC0);
+const UCSR0B: Reg = Reg::new(0xC1);
+const UCSR0C: Reg = Reg::new(0xC2);
+const UBRR0L: Reg = Reg::new(0xC4);
+const UBRR0H: Reg = Reg::new(0xC5);
+const UDR0: Reg = Reg::new(0xC6);
 const UDRE0: u8 = 1 << 5;
 const TXEN0: u8 = 1 << 3;
 
