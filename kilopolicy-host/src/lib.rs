@@ -163,7 +163,7 @@ pub unsafe extern "C" fn kp_robot_message_tx(
 
 /// `void kp_robot_set_rates(kp_robot_t *robot, uint8_t turn_rate_deg_s, uint8_t
 /// forward_speed_tenth_mm_s)`: sizes the robot's motion schedule for its own speeds (a
-/// simulator's turn rate and forward speed); 0 or 0xFF keeps a rate nominal.
+/// simulator's turn rate and forward speed); 0 or 0xFF leaves a rate as it is.
 ///
 /// # Safety
 /// As [`kp_robot_status`].

@@ -58,7 +58,7 @@ typedef struct {
 
 /* Sizes the motion schedule for the robot's own speeds (call after kp_init): its turn rate
  * in deg/s (5..180) and forward speed in 0.1 mm/s (20..250). 0 or 0xFF (an erased EEPROM
- * cell) keeps the nominal 45 deg/s or 10 mm/s. A Kilobot that stores them passes
+ * cell) leaves that rate as it is: the nominal 45 deg/s or 10 mm/s after kp_init. A Kilobot that stores them passes
  * eeprom_read_byte(0xC0) and (0xC1); a Kilombo bot its "turnRate" and "speed" x 10. Without
  * the call the schedule stays nominal, and the call's code stays out of the program. */
 void kp_set_rates(uint8_t turn_rate_deg_s, uint8_t forward_speed_tenth_mm_s);

@@ -98,7 +98,8 @@ pub fn init<S: WeightStore, const N: usize, const H: usize, const W: usize>(
 
 /// `kp_set_rates`: sizes the motion schedule for the robot's own turn rate (°/s) and forward
 /// speed (0.1 mm/s), as the robot firmware does from EEPROM 0xC0 and 0xC1; a blank (0xFF),
-/// zero or implausible value keeps that rate nominal (45°/s, 10 mm/s). A separate call, so a
+/// zero or implausible value leaves that rate as it is (nominal after `kp_init`: 45°/s,
+/// 10 mm/s). A separate call, so a
 /// program that never makes it pays no flash for it.
 #[inline(always)]
 pub fn set_rates<S: WeightStore, const N: usize, const H: usize, const W: usize>(

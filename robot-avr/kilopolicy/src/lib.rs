@@ -119,8 +119,8 @@ pub unsafe extern "C" fn kp_message_tx(out: *mut [u8; MESSAGE_LEN]) {
 }
 
 /// `void kp_set_rates(uint8_t turn_rate_deg_s, uint8_t forward_speed_tenth_mm_s)`: sizes
-/// the motion schedule for the robot's own speeds (after `kp_init`); 0 or 0xFF keeps a rate
-/// nominal.
+/// the motion schedule for the robot's own speeds (after `kp_init`); 0 or 0xFF leaves a rate
+/// as it is.
 #[no_mangle]
 pub extern "C" fn kp_set_rates(turn_rate_deg_s: u8, forward_speed_tenth_mm_s: u8) {
     api::set_rates(controller(), turn_rate_deg_s, forward_speed_tenth_mm_s)
