@@ -8,8 +8,6 @@ use std::path::PathBuf;
 /// Hidden layers of the default firmware-size actor.
 const HIDDEN: [usize; 2] = policy_format::FIRMWARE_ACTOR_HIDDEN;
 const SEED: u64 = 0x4B50_4F4C_0001;
-/// Code values per frame of the streaming built-in image's frame encoder.
-const STREAMING_CODE: usize = 7;
 
 fn main() {
     println!("cargo:rerun-if-changed=build.rs");
@@ -19,7 +17,7 @@ fn main() {
     std::fs::write(out.join("default.kpol"), bytes).expect("OUT_DIR is writable");
     let streaming = policy_format::quant::builtin_streaming_image(
         TaskKind::Graph,
-        STREAMING_CODE,
+        policy_format::FIRMWARE_STREAMING_CODE_WIDTH,
         &HIDDEN,
         SEED,
     )

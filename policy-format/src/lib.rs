@@ -94,6 +94,11 @@ pub const CRC_LEN: usize = 4;
 /// cycle budget (see `cargo xtask avr-report`).
 pub const FIRMWARE_ACTOR_HIDDEN: [usize; 2] = [32, 16];
 
+/// Codes per frame of the firmware-size streaming actor's frame encoder: with 7 the graph
+/// image is 48 % of the dense one (8 would make it 52 %). The trainer's default, the robot
+/// bench's built-in streaming image and `avr-report` all use this one value.
+pub const FIRMWARE_STREAMING_CODE_WIDTH: usize = 7;
+
 /// Entries of an ELU lookup table (one per int8 value).
 pub const LUT_LEN: usize = 256;
 

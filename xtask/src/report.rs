@@ -156,7 +156,7 @@ pub fn avr_report(json: bool) -> Result<bool, Failure> {
     let streaming_stack = number(&streaming_out, "stack_peak");
     let streaming_bytes = policy_format::quant::builtin_streaming_image(
         policy_format::TaskKind::Graph,
-        7,
+        policy_format::FIRMWARE_STREAMING_CODE_WIDTH,
         &policy_format::FIRMWARE_ACTOR_HIDDEN,
         0x4B50_4F4C_0001,
     )

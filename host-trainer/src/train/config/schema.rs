@@ -238,10 +238,10 @@ pub struct TrainConfig {
     pub robot_worlds: Option<super::mix::WorldMix>,
 }
 
-/// The streaming actor's default code width: 7 values per frame (the η = 10 codes are then 70
-/// inputs for the first dense layer, against the dense actor's 230; the graph image is 48 % of
-/// the dense one, where 8 values make it 52 %).
-pub const DEFAULT_CODE_WIDTH: usize = 7;
+/// The streaming actor's default code width: [`policy_format::FIRMWARE_STREAMING_CODE_WIDTH`]
+/// values per frame (the η = 10 codes are then 70 inputs for the first dense layer, against
+/// the dense actor's 230).
+pub const DEFAULT_CODE_WIDTH: usize = policy_format::FIRMWARE_STREAMING_CODE_WIDTH;
 
 fn default_code_width() -> usize {
     DEFAULT_CODE_WIDTH
