@@ -117,12 +117,12 @@ pub struct RobotFit {
     pub refused: Option<String>,
 }
 
-impl RobotFit {
-    /// Which robot builds run an image of `format_version` that fits: version 2 (the
-    /// streaming actor) needs the streaming build; the default robot build and the kilolib
-    /// library read version 1 only and stop the motors with fault 3.
-    pub fn builds(&self, format_version: u16) -> &'static str {
-        match format_version {
+impl ImageSummary {
+    /// Which robot builds run this image when it fits: format version 2 (the streaming
+    /// actor) needs the streaming build; the default robot build and the kilolib library read
+    /// version 1 only and stop the motors with fault 3.
+    pub fn robot_builds(&self) -> &'static str {
+        match self.format_version {
             1 => "every robot build",
             _ => {
                 "the streaming build only (robot-avr --features streaming); the default robot \
@@ -324,14 +324,8 @@ mod tests {
         assert_eq!(streaming.ram_bytes.total, 103 + 64);
         assert_eq!(streaming.bytes, 4681);
         assert!(streaming.robot_firmware.fits);
-        assert!(streaming
-            .robot_firmware
-            .builds(streaming.format_version)
-            .contains("streaming build only"));
-        assert_eq!(
-            dense.robot_firmware.builds(dense.format_version),
-            "every robot build"
-        );
+        assert!(streaming.robot_builds().contains("streaming build only"));
+        assert_eq!(dense.robot_builds(), "every robot build");
         let header = crate::header::c_header(&image, &streaming);
         assert!(header.contains("Streaming actor"), "{header}");
         let dense_header = crate::header::c_header(&image, &dense);

@@ -96,7 +96,7 @@ pub fn table(path: &Path, s: &ImageSummary) -> String {
             f.neighbours,
             f.layers,
             match &f.refused {
-                None => format!("fits {}", f.builds(s.format_version)),
+                None => format!("fits {}", s.robot_builds()),
                 Some(why) => format!("does NOT fit ({why})"),
             }
         ),

@@ -49,7 +49,7 @@ impl ExportOutcome {
         row(
             "robot firmware capacity",
             match &i.robot_firmware.refused {
-                None => format!("fits {}", i.robot_firmware.builds(i.format_version)),
+                None => format!("fits {}", i.robot_builds()),
                 Some(why) => format!("does not fit: {why}"),
             },
         );
