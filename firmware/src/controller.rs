@@ -241,13 +241,13 @@ impl<S: WeightStore, const N: usize, const HIST: usize, const W: usize> Controll
         let view = PolicyView::parse_into(image, slot)?;
         view.check_capacity(&Self::CAPACITY)?;
         let obs = view.meta().obs;
-        match streaming::code_len(view) {
-            0 => self.history.reset(obs.frame_len(), obs.history as usize)?,
-            code => {
-                // The capacity check counted the codes and the newest frame past them.
-                self.history.reset(code, obs.history as usize)?;
-                streaming::fill_with_zero_frame_code(view, self.history.slots_mut());
-            }
+        // A streaming image's slots hold codes; the capacity check counted them and the
+        // newest frame past them.
+        let code = streaming::code_len(view);
+        let slot_len = if code == 0 { obs.frame_len() } else { code };
+        self.history.reset(slot_len, obs.history as usize)?;
+        if code > 0 {
+            streaming::fill_with_zero_frame_code(view, self.history.slots_mut());
         }
         self.histogram = HistogramSpec::new(&obs);
         Ok(())
@@ -452,78 +452,41 @@ impl<S: WeightStore, const N: usize, const HIST: usize, const W: usize> Controll
             None
         };
         let distances = swarm.map(|n| mm_to_q8(n.distance_mm, &obs));
-        // Without the feature the reader refused streaming images: the branch compiles away.
-        if streaming::code_len(view) > 0 {
-            self.action = streaming_step(
-                StepInputs {
-                    view,
-                    obs: &obs,
-                    histogram: &self.histogram,
-                    sense: sense.as_ref(),
-                    action: self.action,
-                    first: self.steps == 0,
-                },
-                distances,
-                &mut self.history,
-                actor,
-                &mut self.scratch,
-            );
+        // One path for both layouts (the robot's flash holds one copy of the frame builder).
+        // A dense image's frame is built straight into the ring slot it will occupy; a
+        // streaming image's past the ring, and only its code goes into the slot. Without the
+        // `streaming` feature the reader refused streaming images: the branches compile away.
+        let streaming = streaming::code_len(view) > 0;
+        let frame_len = obs.frame_len();
+        let (next, spare) = self.history.next_and_spare_mut();
+        let (frame, code_slot) = if streaming {
+            (spare.get_mut(..frame_len).unwrap_or(&mut []), Some(next))
         } else {
-            // The frame is built straight into the ring slot it will occupy: no copy, no buffer.
-            build_frame(
-                &obs,
-                &self.histogram,
-                distances,
-                sense.as_ref(),
-                self.action,
-                self.history.next_frame_mut(),
-            );
-            self.history.advance();
-            self.action = actor.act(view, self.history.as_slices(), &mut self.scratch);
+            (next, None)
+        };
+        build_frame(
+            &obs,
+            &self.histogram,
+            distances,
+            sense.as_ref(),
+            self.action,
+            frame,
+        );
+        if let Some(slot) = code_slot {
+            streaming::encode(view, frame, slot);
         }
+        self.history.advance();
+        let history = self.history.as_slices();
+        self.action = if streaming {
+            let frame = self.history.spare().get(..frame_len).unwrap_or(&[]);
+            let first = self.steps == 0;
+            actor.act_on_codes(view, history, frame, first, &mut self.scratch)
+        } else {
+            actor.act(view, history, &mut self.scratch)
+        };
         self.schedule = MotorSchedule::plan(self.action, &self.config.motion);
         self.steps = self.steps.wrapping_add(1);
     }
-}
-
-/// What a control step's frame is made of, for [`streaming_step`].
-struct StepInputs<'a, S> {
-    view: &'a PolicyView<S>,
-    obs: &'a policy_format::ObservationSpec,
-    histogram: &'a HistogramSpec,
-    sense: Option<&'a TargetSense>,
-    action: ActionQ,
-    first: bool,
-}
-
-/// A streaming image's step: the frame is built past the ring, only its code goes into the
-/// ring, and the layers over the codes run. Inline: out of line, its frame and saved
-/// registers cost the streaming bench's step 71 B more stack on the AVR. Without the
-/// `streaming` feature the branch that calls it compiles away, so the dense step stays what
-/// it was.
-#[inline(always)]
-fn streaming_step<S: WeightStore, A: Actor<S>, const HIST: usize, const W: usize>(
-    step: StepInputs<'_, S>,
-    distances: impl Iterator<Item = u16>,
-    history: &mut History<HIST>,
-    actor: &mut A,
-    scratch: &mut Scratch<W>,
-) -> ActionQ {
-    let len = step.obs.frame_len();
-    let (next, spare) = history.next_and_spare_mut();
-    let frame = spare.get_mut(..len).unwrap_or(&mut []);
-    build_frame(
-        step.obs,
-        step.histogram,
-        distances,
-        step.sense,
-        step.action,
-        frame,
-    );
-    streaming::encode(step.view, frame, next);
-    history.advance();
-    let frame = history.spare().get(..len).unwrap_or(&[]);
-    actor.act_on_codes(step.view, history.as_slices(), frame, step.first, scratch)
 }
 
 /// Red blinks: `code` flashes of 8 ticks on / 8 off, then a 32-tick pause.

@@ -307,7 +307,8 @@ pub(crate) fn run_layer<S: WeightStore>(
 /// firmware's: the difference between the two is then the network's alone.
 pub trait Actor<S> {
     /// The action for `history` (oldest frame first, as two slices that concatenate) under
-    /// the image `view`; `scratch` is the controller's activation buffer, free to use.
+    /// the dense image `view`; `scratch` is the controller's activation buffer, free to use.
+    /// The controller sends a streaming image's steps to [`Actor::act_on_codes`] instead.
     fn act<const W: usize>(
         &mut self,
         view: &PolicyView<S>,
@@ -340,6 +341,9 @@ pub trait Actor<S> {
 pub struct Int8Network;
 
 impl<S: WeightStore> Actor<S> for Int8Network {
+    /// A streaming image here gets the zero action (motors off): its steps belong to
+    /// `act_on_codes`, and leaving [`forward`]'s whole-history path out keeps about 800 B of
+    /// it off the robot, where this is the only call.
     #[inline(always)]
     fn act<const W: usize>(
         &mut self,
@@ -347,7 +351,10 @@ impl<S: WeightStore> Actor<S> for Int8Network {
         history: (&[i8], &[i8]),
         scratch: &mut Scratch<W>,
     ) -> ActionQ {
-        forward(view, history, scratch)
+        if view.meta().layout != policy_format::ActorLayout::Dense {
+            return ActionQ::default();
+        }
+        forward_from(view, 0, history, scratch)
     }
 }
 

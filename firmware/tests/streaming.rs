@@ -155,3 +155,27 @@ fn inconsistent_streaming_images_stop_the_robot() {
         "{f:?}"
     );
 }
+
+/// The robot's int8 network asked for a streaming image's action over a frame history (the
+/// call the controller makes for dense images only) gives the zero action, not layer 0 run
+/// over the whole history; `forward` still runs the full recomputation.
+#[test]
+fn the_dense_entry_point_stops_a_streaming_image() {
+    use firmware::inference::{ActionQ, Actor, Int8Network};
+    let bytes = streaming_image(TaskKind::Graph, 7, &[32, 16], 9);
+    let view = PolicyView::parse(bytes.as_slice()).unwrap();
+    let frames: Vec<i8> = (0..230).map(|j| ((j * 37) % 200) as i8 - 100).collect();
+    let mut scratch = Scratch::<64>::new();
+    let act = Int8Network.act(&view, (&frames[..], &[]), &mut scratch);
+    assert_eq!(act, ActionQ::default());
+    let full = forward(&view, (&frames[..], &[]), &mut scratch);
+    assert_eq!(
+        full,
+        forward_history(&view, (&frames[..], &[]), &mut scratch)
+    );
+    assert_ne!(
+        full,
+        ActionQ::default(),
+        "a random policy's action is not zero"
+    );
+}

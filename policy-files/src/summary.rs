@@ -118,15 +118,15 @@ pub struct RobotFit {
 }
 
 impl ImageSummary {
-    /// Which robot builds run this image when it fits: format version 2 (the streaming
-    /// actor) needs the streaming build; the default robot build and the kilolib library read
-    /// version 1 only and stop the motors with fault 3.
+    /// Which robot builds run this image when it fits. The robot firmware and the kilolib
+    /// library read both format versions; a build from before version 2 (the streaming
+    /// actor) refuses a version 2 image with fault 3 and keeps the motors off.
     pub fn robot_builds(&self) -> &'static str {
         match self.format_version {
             1 => "every robot build",
             _ => {
-                "the streaming build only (robot-avr --features streaming); the default robot \
-                 build and libkilopolicy.a refuse format version 2 (fault 3, motors off)"
+                "the robot firmware and libkilopolicy.a that read format version 2 (an older \
+                 build refuses it: fault 3, motors off)"
             }
         }
     }
@@ -324,7 +324,7 @@ mod tests {
         assert_eq!(streaming.ram_bytes.total, 103 + 64);
         assert_eq!(streaming.bytes, 4681);
         assert!(streaming.robot_firmware.fits);
-        assert!(streaming.robot_builds().contains("streaming build only"));
+        assert!(streaming.robot_builds().contains("read format version 2"));
         assert_eq!(dense.robot_builds(), "every robot build");
         let header = crate::header::c_header(&image, &streaming);
         assert!(header.contains("Streaming actor"), "{header}");

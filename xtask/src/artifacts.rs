@@ -122,34 +122,10 @@ fn library_without_runtime(from: &Path, to: &Path) -> Result<(), Failure> {
 }
 
 /// Builds `robot-avr/` (firmware, benchmarks, C library) and collects the artifacts.
-/// The bench over the streaming image, built with `robot-avr`'s `streaming` feature on its
-/// own (a workspace build with it would put the streaming path into the kilolib library too).
-fn build_streaming_bench(dir: &std::path::Path) -> Result<(), Failure> {
-    let status = crate::robot_cargo(dir)
-        .args([
-            "build",
-            "--release",
-            "--features",
-            "streaming",
-            "--bin",
-            "bench_streaming",
-        ])
-        .status()
-        .map_err(|e| other(format!("cannot run cargo in {}: {e}", dir.display())))?;
-    if status.success() {
-        Ok(())
-    } else {
-        Err(other(
-            "robot-avr bench_streaming build failed (see cargo's output above)",
-        ))
-    }
-}
-
 pub fn avr_build() -> Result<Artifacts, Failure> {
     check_tools()?;
     let src = root().join("robot-avr");
     build(&src)?;
-    build_streaming_bench(&src)?;
     let out = src.join("target/avr-none/release");
     let dir = root().join("target/robot");
     std::fs::create_dir_all(&dir).map_err(|e| other(format!("{}: {e}", dir.display())))?;

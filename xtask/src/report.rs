@@ -25,7 +25,7 @@
 //! - `step_cycles` (the worst control step of the bench, everything included) ≤ 200000;
 //! - `cycles_per_mac` ≤ 10.5 (the pair kernel measures 10.15 with the built-in image);
 //! - the streaming actor (the `bench_streaming` ELF: a frame encoder of 7 codes per frame,
-//!   then 32 → 16 → 2, built with `robot-avr`'s `streaming` feature): its worst step
+//!   then 32 → 16 → 2, on the same firmware as the dense bench): its worst step
 //!   ≤ 90000 cycles, and the static RAM with its stack peak ≤ 1024 B.
 //!
 //! `cycles_per_mac` is the cycles spent inside the dot products of one control step (each
