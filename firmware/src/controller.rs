@@ -247,7 +247,7 @@ impl<S: WeightStore, const N: usize, const HIST: usize, const W: usize> Controll
         let slot_len = if code == 0 { obs.frame_len() } else { code };
         self.history.reset(slot_len, obs.history as usize)?;
         if code > 0 {
-            streaming::fill_with_zero_frame_code(view, self.history.slots_mut());
+            streaming::fill_with_zero_frame_code(view, &mut self.history);
         }
         self.histogram = HistogramSpec::new(&obs);
         Ok(())

@@ -130,13 +130,6 @@ impl<const CAP: usize> History<CAP> {
         self.buf.get(start..start + self.frame_len).unwrap_or(&[])
     }
 
-    /// Every slot, oldest-first order aside (filling the empty history with something other
-    /// than zeros: a streaming actor's ring starts with the zero frame's code in every slot).
-    pub fn slots_mut(&mut self) -> &mut [i8] {
-        let len = self.len().min(CAP);
-        &mut self.buf[..len]
-    }
-
     /// The buffer past the ring (`CAP - len()` bytes): a streaming actor builds its newest
     /// frame there, beside the codes, so it needs no buffer of its own.
     pub fn spare(&self) -> &[i8] {

@@ -354,7 +354,7 @@ impl<S: WeightStore> Actor<S> for Int8Network {
         if view.meta().layout != policy_format::ActorLayout::Dense {
             return ActionQ::default();
         }
-        forward_from(view, 0, history, scratch)
+        forward_layers(view, 0, history, scratch)
     }
 }
 
@@ -379,6 +379,19 @@ pub fn forward<S: WeightStore, const W: usize>(
     forward_from(view, 0, input, scratch)
 }
 
+/// [`forward_from`] where a build runs both layouts: out of line, so the dense step and the
+/// streaming step share one copy of the layer loop (about 200 B of the robot's flash).
+#[cfg_attr(feature = "streaming", inline(never))]
+#[cfg_attr(not(feature = "streaming"), inline(always))]
+pub(crate) fn forward_layers<S: WeightStore, const W: usize>(
+    view: &PolicyView<S>,
+    first: usize,
+    input: (&[i8], &[i8]),
+    scratch: &mut Scratch<W>,
+) -> ActionQ {
+    forward_from(view, first, input, scratch)
+}
+
 /// Layers `first..` of the image, layer `first` reading `input` (two slices that
 /// concatenate), into the action clamped to its bounds.
 #[inline(always)]
@@ -391,11 +404,11 @@ pub(crate) fn forward_from<S: WeightStore, const W: usize>(
     let store = view.store();
     let Scratch { a, b } = scratch;
     let (mut src, mut dst): (&mut [i8; W], &mut [i8; W]) = (a, b);
-    for layer in view.layers() {
-        if layer.index < first {
-            continue;
-        }
-        let x: (&[i8], &[i8]) = if layer.index == first {
+    for index in first..view.layer_count() {
+        let Some(layer) = view.layer(index) else {
+            break;
+        };
+        let x: (&[i8], &[i8]) = if index == first {
             input
         } else {
             (src.get(..layer.desc.inputs as usize).unwrap_or(&[]), &[])

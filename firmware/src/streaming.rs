@@ -12,11 +12,12 @@
 //! all-zero frames in the empty slots, so the empty slots hold the int8 code of the zero frame
 //! ([`fill_with_zero_frame_code`]), exactly what encoding a zero frame gives.
 
-use crate::inference::{forward_from, run_layer, ActionQ, Scratch, WeightStore};
+use crate::history::History;
+use crate::inference::{forward_layers, run_layer, ActionQ, Scratch, WeightStore};
 use policy_format::{ActorLayout, PolicyView};
 
-/// The longest frame a streaming image may have here (3 task features, 21 bins, 2 action
-/// features, with room): the zero frame is built on the stack.
+/// The longest frame [`forward_history`] encodes (3 task features, 21 bins, 2 action
+/// features, with room): it builds each frame on the stack.
 pub const MAX_FRAME: usize = 32;
 
 /// The most code bytes (η × code width) [`forward_history`] encodes a frame history into.
@@ -45,24 +46,18 @@ pub fn encode<S: WeightStore>(view: &PolicyView<S>, frame: &[i8], code: &mut [i8
     }
 }
 
-/// Writes the code of the all-zero frame into every `code_len`-byte slot of `ring`: what
-/// the empty history is, in codes.
-#[inline(never)]
-pub fn fill_with_zero_frame_code<S: WeightStore>(view: &PolicyView<S>, ring: &mut [i8]) {
-    let code = code_len(view);
+/// Writes the code of the all-zero frame into every slot of `history`, just reset (all
+/// zeros, the bytes past the ring too): what the empty history is, in codes. Each slot is
+/// encoded in turn from the zeros past the ring, so the ring ends where it began.
+pub fn fill_with_zero_frame_code<S: WeightStore, const CAP: usize>(
+    view: &PolicyView<S>,
+    history: &mut History<CAP>,
+) {
     let frame_len = view.meta().obs.frame_len();
-    let zero = [0i8; MAX_FRAME];
-    let (Some(frame), Some(first)) = (zero.get(..frame_len), ring.get_mut(..code)) else {
-        return;
-    };
-    encode(view, frame, first);
-    // Every later byte copies the one a code earlier (no chunking: no zero-size panic path).
-    for i in code..ring.len() {
-        if let Some(&v) = ring.get(i - code) {
-            if let Some(d) = ring.get_mut(i) {
-                *d = v;
-            }
-        }
+    for _ in 0..history.frames() {
+        let (next, spare) = history.next_and_spare_mut();
+        encode(view, spare.get(..frame_len).unwrap_or(&[]), next);
+        history.advance();
     }
 }
 
@@ -74,7 +69,7 @@ pub fn forward_codes<S: WeightStore, const W: usize>(
     codes: (&[i8], &[i8]),
     scratch: &mut Scratch<W>,
 ) -> ActionQ {
-    forward_from(view, 1, codes, scratch)
+    forward_layers(view, 1, codes, scratch)
 }
 
 /// A streaming image's action on a frame history (oldest first, two slices): every frame
