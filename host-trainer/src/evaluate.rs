@@ -81,6 +81,57 @@ pub struct EvalOutput {
     /// How the edges (graph) or the localized fraction (localization) spread over the
     /// episodes at each reported step.
     pub spread_at: BTreeMap<String, EpisodeSpread>,
+    /// Each episode's return, episode `k` first (episode `k` starts from world stream `k` of
+    /// the seed, so two evaluations with the same seed pair episode by episode).
+    pub episode_returns: Vec<f64>,
+}
+
+/// Two evaluations on the same episodes, compared episode by episode.
+#[derive(Debug, Clone, Serialize)]
+pub struct Comparison {
+    /// The first (`--checkpoint`, `--policy` or `--baseline`).
+    pub a: EvalOutput,
+    /// The second (`--against`).
+    pub b: EvalOutput,
+    /// Mean of the per-episode differences a − b.
+    pub mean_difference: f64,
+    /// Its standard error (from the paired differences).
+    pub paired_standard_error: f64,
+    /// Mean return of a over mean return of b (`None` when b's is not positive).
+    pub ratio: Option<f64>,
+}
+
+/// Evaluates `a`, then `against` (a checkpoint, or a `.kpol` policy image) on the same task,
+/// swarm, world and episodes, and pairs their returns episode by episode.
+pub fn compare(a: &EvalRequest, against: &std::path::Path) -> anyhow::Result<Comparison> {
+    let first = evaluate(a)?;
+    let is_image = against.extension().is_some_and(|e| e == "kpol");
+    let second = evaluate(&EvalRequest {
+        checkpoint: (!is_image).then(|| against.to_path_buf()),
+        policy: is_image.then(|| against.to_path_buf()),
+        baseline: None,
+        task: Some(first.task),
+        agents: Some(first.agents),
+        float: a.float && !is_image,
+        ..a.clone()
+    })
+    .map_err(|e| {
+        let text = one_line(&e);
+        match text.contains(&against.display().to_string()) {
+            true => e,
+            false => BadInput(format!("--against {}: {text}", against.display())).into(),
+        }
+    })?;
+    let (b_minus_a, paired_standard_error) =
+        crate::export::outcome::paired(&first.episode_returns, &second.episode_returns);
+    let (ma, mb) = (first.summary.mean_return, second.summary.mean_return);
+    Ok(Comparison {
+        mean_difference: -b_minus_a,
+        paired_standard_error,
+        ratio: (mb > 0.0).then(|| ma / mb),
+        a: first,
+        b: second,
+    })
 }
 
 /// Uniformly random actions on `episodes` episodes of `spec` (the random baseline).
@@ -195,6 +246,7 @@ pub fn evaluate(args: &EvalRequest) -> anyhow::Result<EvalOutput> {
         seed: args.seed,
         summary: EvalSummary::from_report(task, &report),
         spread_at: spread_at(task, &report),
+        episode_returns: report.returns,
     })
 }
 

@@ -263,6 +263,68 @@ fn train_then_eval_float_int8_and_baselines() {
     ]));
     assert_eq!(e["inference"], "int8");
     assert!(e["mean_return"].is_number());
+    let returns = e["episode_returns"].as_array().unwrap();
+    assert_eq!(returns.len(), 2);
+
+    // The float checkpoint against that image on the same episodes: the paired figures are
+    // the per-episode returns' differences.
+    let c = json(&run(&[
+        "eval",
+        "--checkpoint",
+        ckpt.to_str().unwrap(),
+        "--against",
+        kpol.to_str().unwrap(),
+        "--agents",
+        "4",
+        "--episodes",
+        "2",
+        "--json",
+    ]));
+    assert_eq!(
+        (c["a"]["inference"].as_str(), c["b"]["inference"].as_str()),
+        (Some("float"), Some("int8"))
+    );
+    assert_eq!(&c["b"]["episode_returns"], &e["episode_returns"]);
+    let per_episode = |k: &str| -> Vec<f64> {
+        c[k]["episode_returns"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_f64().unwrap())
+            .collect()
+    };
+    let (a, b) = (per_episode("a"), per_episode("b"));
+    let d: Vec<f64> = a.iter().zip(&b).map(|(x, y)| x - y).collect();
+    let mean = (d[0] + d[1]) / 2.0;
+    let se = ((d[0] - mean).powi(2) + (d[1] - mean).powi(2)).sqrt() / 2f64.sqrt();
+    assert!(
+        (c["mean_difference"].as_f64().unwrap() - mean).abs() < 1e-9,
+        "{c}"
+    );
+    assert!(
+        (c["paired_standard_error"].as_f64().unwrap() - se).abs() < 1e-9,
+        "{c}"
+    );
+    // The same file against itself differs by nothing.
+    let same = json(&run(&[
+        "eval",
+        "--policy",
+        kpol.to_str().unwrap(),
+        "--against",
+        kpol.to_str().unwrap(),
+        "--agents",
+        "4",
+        "--episodes",
+        "2",
+        "--json",
+    ]));
+    assert_eq!(
+        (
+            same["mean_difference"].as_f64(),
+            same["paired_standard_error"].as_f64()
+        ),
+        (Some(0.0), Some(0.0))
+    );
 
     // `export` of the final checkpoint, every file.
     let out = dir.path().join("exported").join("p.kpol");
@@ -342,6 +404,19 @@ fn bad_input_is_one_line_and_exit_code_2() {
     );
     std::fs::write(p("junk.kpol"), b"KPOL\x01\x00garbage").unwrap();
     assert_bad_input(&run(&["eval", "--policy", &p("junk.kpol")]), "junk.kpol");
+    // A broken `--against` file is named, whichever file comes first.
+    assert_bad_input(
+        &run(&[
+            "eval",
+            "--baseline",
+            "random",
+            "--episodes",
+            "1",
+            "--against",
+            &p("junk.kpol"),
+        ]),
+        "junk.kpol",
+    );
     assert_bad_input(
         &run(&["eval", "--baseline", "no-communication"]),
         "no-communication",

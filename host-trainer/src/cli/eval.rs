@@ -2,7 +2,7 @@
 //! baseline, on the paper world or its robot model with any swarm size
 //! ([`crate::evaluate`]).
 
-use crate::evaluate::{evaluate, Baseline, EvalRequest, RobotEffect};
+use crate::evaluate::{compare, evaluate, Baseline, EvalOutput, EvalRequest, RobotEffect};
 use crate::train::config::{Task, TrainWorld};
 use crate::train::metrics::REPORT_STEPS;
 use clap::Args;
@@ -43,6 +43,10 @@ pub struct EvalArgs {
     /// Float inference (the only path for a checkpoint; a `.kpol` holds int8 weights only).
     #[arg(long)]
     pub float: bool,
+    /// Also run this checkpoint or policy image (`.kpol`) on the same episodes, and print
+    /// the paired difference of the returns, its standard error and the ratio.
+    #[arg(long)]
+    pub against: Option<PathBuf>,
     /// Print one JSON object on stdout.
     #[arg(long)]
     pub json: bool,
@@ -69,42 +73,63 @@ impl EvalArgs {
 
 /// Runs `eval` and prints its result.
 pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
+    if let Some(against) = &args.against {
+        let c = compare(&args.request(), against)?;
+        if args.json {
+            println!("{}", serde_json::to_string(&c)?);
+            return Ok(());
+        }
+        for (label, out) in [("a", &c.a), ("b", &c.b)] {
+            print!("{label}: ");
+            print_summary(out);
+        }
+        let ratio = c.ratio.map_or("n/a".into(), |r| format!("{r:.3}"));
+        println!(
+            "a − b: {:.2} ± {:.2} per episode (paired standard error, {} episodes); a / b = {ratio}",
+            c.mean_difference, c.paired_standard_error, c.a.summary.episodes
+        );
+        return Ok(());
+    }
     let out = evaluate(&args.request())?;
     if args.json {
         println!("{}", serde_json::to_string(&out)?);
     } else {
-        let s = &out.summary;
-        let figure = match (s.mean_edges_last_100, s.localized_fraction_at_end) {
-            (Some(e), _) => format!("{e:.3} edges per step over the last 100 steps"),
-            (_, Some(l)) => format!("{:.1} % localized at the end", 100.0 * l),
-            _ => String::new(),
-        };
+        print_summary(&out);
+    }
+    Ok(())
+}
+
+fn print_summary(out: &EvalOutput) {
+    let s = &out.summary;
+    let figure = match (s.mean_edges_last_100, s.localized_fraction_at_end) {
+        (Some(e), _) => format!("{e:.3} edges per step over the last 100 steps"),
+        (_, Some(l)) => format!("{:.1} % localized at the end", 100.0 * l),
+        _ => String::new(),
+    };
+    println!(
+        "{} ({}), {} task, {} agents, {} episodes: return {:.2} ± {:.2}; {figure}",
+        out.source,
+        out.inference,
+        out.task.name(),
+        out.agents,
+        s.episodes,
+        s.mean_return,
+        s.std_return
+    );
+    let (unit, scale) = match out.task {
+        Task::Graph => ("edges", 1.0),
+        Task::Localization => ("% localized", 100.0),
+    };
+    for (t, p) in REPORT_STEPS
+        .iter()
+        .filter_map(|t| Some((t, out.spread_at.get(&t.to_string())?)))
+    {
         println!(
-            "{} ({}), {} task, {} agents, {} episodes: return {:.2} ± {:.2}; {figure}",
-            out.source,
-            out.inference,
-            out.task.name(),
-            out.agents,
-            s.episodes,
-            s.mean_return,
-            s.std_return
-        );
-        let (unit, scale) = match out.task {
-            Task::Graph => ("edges", 1.0),
-            Task::Localization => ("% localized", 100.0),
-        };
-        for (t, p) in REPORT_STEPS
-            .iter()
-            .filter_map(|t| Some((t, out.spread_at.get(&t.to_string())?)))
-        {
-            println!(
                 "  t = {t}: {unit} over episodes 10th pct {:.1}, median {:.1}, 90th pct {:.1}, best {:.1}",
                 scale * p.p10,
                 scale * p.median,
                 scale * p.p90,
                 scale * p.max
             );
-        }
     }
-    Ok(())
 }
