@@ -47,6 +47,10 @@ pub struct TrainArgs {
     /// The actor's observation (no-communication: the localization baseline).
     #[arg(long, value_enum)]
     pub observation: Option<Observation>,
+    /// How the actor reads the history (default: the preset's; the firmware preset's is
+    /// streaming, a frame encoder shared over the history; dense: every layer over all of it).
+    #[arg(long, value_enum)]
+    pub actor_layout: Option<ActorLayoutArg>,
     /// The training world (robot-model: the paper world with the robot's bodies, leg
     /// pivots, motor and distance noise and sensing lag; `kilobot` is its old name).
     #[arg(long, value_enum)]
@@ -76,6 +80,24 @@ pub struct TrainArgs {
     pub json: bool,
 }
 
+/// `--actor-layout`'s values.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum ActorLayoutArg {
+    /// Every hidden layer over the whole history.
+    Dense,
+    /// A frame encoder shared over the history, then the hidden layers over its codes.
+    Streaming,
+}
+
+impl ActorLayoutArg {
+    fn layout(self) -> policy_format::ActorLayout {
+        match self {
+            Self::Dense => policy_format::ActorLayout::Dense,
+            Self::Streaming => policy_format::ActorLayout::Streaming,
+        }
+    }
+}
+
 impl TrainArgs {
     /// The command line's layer of the config.
     pub fn overrides(&self) -> Overrides {
@@ -89,6 +111,7 @@ impl TrainArgs {
             minutes: self.minutes,
             critic_input: self.critic_input,
             observation: self.observation,
+            actor_layout: self.actor_layout.map(ActorLayoutArg::layout),
             world: self.world,
             init_from: self.init_from.clone(),
             init_actor_only: self.init_actor_only,

@@ -98,6 +98,8 @@ pub struct Overrides {
     pub critic_input: Option<CriticInput>,
     /// The actor's observation.
     pub observation: Option<Observation>,
+    /// How the actor reads the history.
+    pub actor_layout: Option<policy_format::ActorLayout>,
     /// The training world.
     pub world: Option<TrainWorld>,
     /// Start from this checkpoint's networks.
@@ -131,6 +133,9 @@ impl Overrides {
         if let Some(o) = self.observation {
             cfg.observation = o;
         }
+        if let Some(l) = self.actor_layout {
+            cfg.actor_layout = l;
+        }
         if let Some(w) = self.world {
             cfg.world = w;
         }
@@ -158,6 +163,7 @@ impl Overrides {
             || self.seed.is_some()
             || self.critic_input.is_some()
             || self.observation.is_some()
+            || self.actor_layout.is_some()
             || self.world.is_some()
             || self.init_from.is_some()
             || self.init_actor_only

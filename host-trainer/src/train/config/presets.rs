@@ -27,7 +27,9 @@ impl TrainConfig {
             envs: 8,
             horizon: 500,
             actor_hidden: policy_format::FIRMWARE_ACTOR_HIDDEN.to_vec(),
-            actor_layout: policy_format::ActorLayout::Dense,
+            // A frame encoder shared over the history: 2.7x fewer MACs per step and half the
+            // image of the dense actor, for the same returns (results/FINDINGS.md).
+            actor_layout: policy_format::ActorLayout::Streaming,
             actor_code_width: super::schema::DEFAULT_CODE_WIDTH,
             critic_hidden: vec![256, 256],
             lr_actor: 3e-4,
@@ -78,6 +80,7 @@ impl TrainConfig {
                 reward_scale: 1.0,
                 minutes: 0.0,
                 critic_input: CriticInput::State,
+                actor_layout: policy_format::ActorLayout::Dense,
                 robot_finetune_episodes: 0,
                 ..firmware
             },
@@ -85,10 +88,12 @@ impl TrainConfig {
     }
 
     /// A run of the firmware preset small enough for tests and smoke checks (seconds in the
-    /// test profile): T = 12, 2 environments, 8 episodes, tiny networks, an evaluation of 3
-    /// episodes every 2 episodes, a checkpoint every 4.
+    /// test profile): T = 12, 2 environments, 8 episodes, tiny dense networks (one layer over
+    /// the whole history: the shapes the tests read), an evaluation of 3 episodes every 2
+    /// episodes, a checkpoint every 4.
     pub fn tiny(task: Task, agents: usize) -> Self {
         TrainConfig {
+            actor_layout: policy_format::ActorLayout::Dense,
             episodes: 8,
             minutes: 0.0,
             envs: 2,
