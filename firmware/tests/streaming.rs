@@ -35,7 +35,7 @@ fn the_empty_ring_holds_the_zero_frames_code() {
     let view = PolicyView::parse(bytes.as_slice()).unwrap();
     assert_eq!(view.meta().layout, ActorLayout::Streaming);
     assert_eq!(code_len(&view), 8);
-    let bot = Bot::new(&bytes, ControllerConfig::default());
+    let mut bot = Bot::new(&bytes, ControllerConfig::default());
     assert_eq!(bot.status(), Status::Running);
     let mut zero_code = [0i8; 8];
     encode(&view, &[0; 23], &mut zero_code);
@@ -43,12 +43,44 @@ fn the_empty_ring_holds_the_zero_frames_code() {
         zero_code, [0; 8],
         "a random encoder's zero code is not all zeros"
     );
+    // The first control step: the older slots hold the zero frame's code, the newest the
+    // code of the frame just built.
+    let mut t = 0;
+    while bot.control_steps() == 0 {
+        bot.step(t);
+        t += 1;
+    }
+    let mut newest_code = [0i8; 8];
+    encode(&view, bot.newest_frame().unwrap(), &mut newest_code);
     let history = bot.history().unwrap();
     assert_eq!((history.frame_len(), history.frames()), (8, 10));
     let (a, b) = history.as_slices();
-    for code in a.chunks(8).chain(b.chunks(8)) {
-        assert_eq!(code, zero_code);
+    let codes: Vec<&[i8]> = a.chunks(8).chain(b.chunks(8)).collect();
+    assert_eq!(codes.len(), 10);
+    for code in &codes[..9] {
+        assert_eq!(*code, zero_code);
     }
+    assert_eq!(codes[9], newest_code);
+    // A reload starts over: the next first step writes the zero code again.
+    let mut again = Bot::new(&bytes, ControllerConfig::default());
+    let mut t = 0;
+    while again.control_steps() < 12 {
+        again.step(t);
+        t += 1;
+    }
+    again.load(&bytes);
+    let mut t = 0;
+    while again.control_steps() == 0 {
+        again.step(t);
+        t += 1;
+    }
+    let (a, b) = again.history().unwrap().as_slices();
+    let zero_slots = a
+        .chunks(8)
+        .chain(b.chunks(8))
+        .filter(|c| *c == zero_code)
+        .count();
+    assert!(zero_slots >= 9, "{zero_slots} zero codes after a reload");
 }
 
 /// Every control step of a robot hearing neighbours come and go: the incremental codes give
