@@ -169,8 +169,6 @@ fn checkpoints_with_impossible_metadata_or_nan_weights_are_refused_at_load() {
             "train",
             "--init-from",
             s(ckpt),
-            "--actor-layout",
-            "dense",
             "--out",
             s(&run_dir),
             "--episodes",

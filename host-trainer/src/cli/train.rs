@@ -47,8 +47,8 @@ pub struct TrainArgs {
     /// The actor's observation (no-communication: the localization baseline).
     #[arg(long, value_enum)]
     pub observation: Option<Observation>,
-    /// How the actor reads the history (default: the preset's; the firmware preset's is
-    /// streaming, a frame encoder shared over the history; dense: every layer over all of it).
+    /// How the actor reads the history (default: the preset's, dense: every layer over all of
+    /// it; streaming: a frame encoder shared over the history, then the layers over its codes).
     #[arg(long, value_enum)]
     pub actor_layout: Option<ActorLayoutArg>,
     /// The training world (robot-model: the paper world with the robot's bodies, leg

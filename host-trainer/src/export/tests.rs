@@ -115,8 +115,7 @@ fn export_writes_an_image_and_files_that_agree_with_it() {
         .layers()
         .map(|l| (l.desc.inputs, l.desc.outputs))
         .collect();
-    // The preset's streaming actor: 7 codes of each 23-value frame, then 8 over the 10 codes.
-    assert_eq!(shapes, [(23, 7), (70, 8), (8, 2)]);
+    assert_eq!(shapes, [(230, 8), (8, 2)]);
     assert_eq!(report.image, summarize(&bytes).unwrap());
 
     // The manifest describes this image and its source.
@@ -124,13 +123,13 @@ fn export_writes_an_image_and_files_that_agree_with_it() {
     assert_eq!(m["manifest"], "kpol-manifest-1");
     assert_eq!(m["image"]["bytes"], bytes.len());
     assert_eq!(m["image"]["macs_per_step"], view.macs());
-    assert_eq!(m["image"]["format_version"], 2);
-    assert_eq!(m["image"]["layout"], "streaming");
+    assert_eq!(m["image"]["format_version"], 1);
+    assert_eq!(m["image"]["layout"], "dense");
     assert_eq!(m["image"]["task"], "graph");
     assert_eq!(m["image"]["observation"]["input_len"], 230);
     assert_eq!(m["image"]["observation"]["bins"], 21);
     assert_eq!(m["image"]["layers"][0]["activation"], "elu");
-    assert_eq!(m["image"]["layers"][2]["outputs"], 2);
+    assert_eq!(m["image"]["layers"][1]["outputs"], 2);
     let crc = u32::from_le_bytes(bytes[bytes.len() - 4..].try_into().unwrap());
     assert_eq!(m["image"]["crc32"], format!("{crc:#010x}"));
     assert_eq!(m["image"]["kilobot_region"]["address"], "0x4800");

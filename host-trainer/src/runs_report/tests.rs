@@ -177,10 +177,7 @@ fn a_run_in_the_kilobot_model_is_its_own_experiment() {
 #[test]
 fn a_streaming_actor_is_its_own_experiment_per_code_width() {
     let tmp = tempfile::tempdir().unwrap();
-    let dense = TrainConfig {
-        actor_layout: ActorLayout::Dense,
-        ..cfg(Task::Graph, 4, 0)
-    };
+    let dense = cfg(Task::Graph, 4, 0);
     let dense_other_width = TrainConfig {
         actor_code_width: 5,
         seed: 1,
@@ -215,9 +212,9 @@ fn a_streaming_actor_is_its_own_experiment_per_code_width() {
         names,
         [stem(&dense), stem(&streaming(7)), stem(&streaming(8))]
     );
-    // The firmware preset's own actor (streaming, 7 codes) gets no suffix; the others do.
-    assert!(names[0].ends_with("-dense"), "{names:?}");
-    assert!(names[1].ends_with("-firmware-poses"), "{names:?}");
+    // The firmware preset's own actor (dense) gets no suffix; the others do.
+    assert!(names[0].ends_with("-firmware-poses"), "{names:?}");
+    assert!(names[1].ends_with("-streaming7"), "{names:?}");
     assert!(names[2].ends_with("-streaming8"), "{names:?}");
     assert_eq!(groups[0].runs.len(), 2);
 }

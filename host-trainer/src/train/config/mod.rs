@@ -163,6 +163,39 @@ mod tests {
         }
     }
 
+    /// `--actor-layout` picks the actor over the preset's; the run folder names a layout other
+    /// than the preset's own.
+    #[test]
+    fn the_actor_layout_flag_overrides_the_preset() {
+        let dense = Overrides::default().resolve().unwrap();
+        assert_eq!(dense.actor_layout, policy_format::ActorLayout::Dense);
+        assert!(dense.default_run_dir().ends_with("graph-4-firmware-seed0"));
+        let streaming = Overrides {
+            actor_layout: Some(policy_format::ActorLayout::Streaming),
+            ..Overrides::default()
+        };
+        assert!(streaming.changes_more_than_length());
+        let cfg = streaming.resolve().unwrap();
+        assert_eq!(cfg.actor_layout, policy_format::ActorLayout::Streaming);
+        assert_eq!(
+            cfg.actor_code_width,
+            policy_format::FIRMWARE_STREAMING_CODE_WIDTH
+        );
+        assert!(cfg
+            .default_run_dir()
+            .ends_with("graph-4-firmware-streaming7-seed0"));
+        let paper = Overrides {
+            preset: Some(Preset::Paper),
+            actor_layout: Some(policy_format::ActorLayout::Dense),
+            ..Overrides::default()
+        };
+        assert!(paper
+            .resolve()
+            .unwrap()
+            .default_run_dir()
+            .ends_with("graph-4-paper-seed0"));
+    }
+
     /// The flags are held to the same ranges as the file's fields, after the file.
     #[test]
     fn flags_are_held_to_the_fields_ranges() {

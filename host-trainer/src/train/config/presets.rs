@@ -27,9 +27,10 @@ impl TrainConfig {
             envs: 8,
             horizon: 500,
             actor_hidden: policy_format::FIRMWARE_ACTOR_HIDDEN.to_vec(),
-            // A frame encoder shared over the history: 2.7x fewer MACs per step and half the
-            // image of the dense actor, for the same returns (results/FINDINGS.md).
-            actor_layout: policy_format::ActorLayout::Streaming,
+            // Dense: the streaming actor (2.7x fewer MACs, half the image) matches it on 4
+            // agents but not on the 3 → 6 curriculum (results/FINDINGS.md, "The streaming
+            // actor"); `actor_layout = "streaming"` or `--actor-layout streaming` picks it.
+            actor_layout: policy_format::ActorLayout::Dense,
             actor_code_width: super::schema::DEFAULT_CODE_WIDTH,
             critic_hidden: vec![256, 256],
             lr_actor: 3e-4,
@@ -80,7 +81,6 @@ impl TrainConfig {
                 reward_scale: 1.0,
                 minutes: 0.0,
                 critic_input: CriticInput::State,
-                actor_layout: policy_format::ActorLayout::Dense,
                 robot_finetune_episodes: 0,
                 ..firmware
             },
@@ -88,12 +88,10 @@ impl TrainConfig {
     }
 
     /// A run of the firmware preset small enough for tests and smoke checks (seconds in the
-    /// test profile): T = 12, 2 environments, 8 episodes, tiny dense networks (one layer over
-    /// the whole history: the shapes the tests read), an evaluation of 3 episodes every 2
-    /// episodes, a checkpoint every 4.
+    /// test profile): T = 12, 2 environments, 8 episodes, tiny networks, an evaluation of 3
+    /// episodes every 2 episodes, a checkpoint every 4.
     pub fn tiny(task: Task, agents: usize) -> Self {
         TrainConfig {
-            actor_layout: policy_format::ActorLayout::Dense,
             episodes: 8,
             minutes: 0.0,
             envs: 2,
