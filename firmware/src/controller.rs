@@ -458,11 +458,11 @@ impl<S: WeightStore, const N: usize, const HIST: usize, const W: usize> Controll
         // `streaming` feature the reader refused streaming images: the branches compile away.
         let streaming = streaming::code_len(view) > 0;
         let frame_len = obs.frame_len();
-        let (next, spare) = self.history.next_and_spare_mut();
         let (frame, code_slot) = if streaming {
+            let (next, spare) = self.history.next_and_spare_mut();
             (spare.get_mut(..frame_len).unwrap_or(&mut []), Some(next))
         } else {
-            (next, None)
+            (self.history.next_frame_mut(), None)
         };
         build_frame(
             &obs,

@@ -351,7 +351,8 @@ impl<S: WeightStore> Actor<S> for Int8Network {
         history: (&[i8], &[i8]),
         scratch: &mut Scratch<W>,
     ) -> ActionQ {
-        if view.meta().layout != policy_format::ActorLayout::Dense {
+        // Without the feature the reader refused streaming images: no check is compiled.
+        if cfg!(feature = "streaming") && view.meta().layout != policy_format::ActorLayout::Dense {
             return ActionQ::default();
         }
         forward_layers(view, 0, history, scratch)

@@ -118,15 +118,15 @@ pub struct RobotFit {
 }
 
 impl ImageSummary {
-    /// Which robot builds run this image when it fits. The robot firmware and the kilolib
-    /// library read both format versions; a build from before version 2 (the streaming
-    /// actor) refuses a version 2 image with fault 3 and keeps the motors off.
+    /// Which robot builds run this image when it fits: the robot firmware reads both format
+    /// versions; of the kilolib archives, `libkilopolicy.a` reads version 1 (dense) only and
+    /// `libkilopolicy-streaming.a` both.
     pub fn robot_builds(&self) -> &'static str {
         match self.format_version {
             1 => "every robot build",
             _ => {
-                "the robot firmware and libkilopolicy.a that read format version 2 (an older \
-                 build refuses it: fault 3, motors off)"
+                "the robot firmware and libkilopolicy-streaming.a (libkilopolicy.a reads dense \
+                 images only: fault 3, motors off)"
             }
         }
     }
@@ -324,7 +324,9 @@ mod tests {
         assert_eq!(streaming.ram_bytes.total, 103 + 64);
         assert_eq!(streaming.bytes, 4681);
         assert!(streaming.robot_firmware.fits);
-        assert!(streaming.robot_builds().contains("read format version 2"));
+        assert!(streaming
+            .robot_builds()
+            .contains("libkilopolicy-streaming.a"));
         assert_eq!(dense.robot_builds(), "every robot build");
         let header = crate::header::c_header(&image, &streaming);
         assert!(header.contains("Streaming actor"), "{header}");

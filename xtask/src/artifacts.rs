@@ -26,8 +26,10 @@ pub struct Artifacts {
     pub bench_streaming_elf: PathBuf,
     /// The dot-kernel self-test.
     pub kernel_elf: PathBuf,
-    /// The C library for kilolib programs.
+    /// The C library for kilolib programs (dense images).
     pub kilopolicy_lib: PathBuf,
+    /// The same library that also runs streaming images (format version 2).
+    pub kilopolicy_streaming_lib: PathBuf,
     /// Its header.
     pub kilopolicy_header: PathBuf,
     /// A policy image of the default firmware size (graph task), for the checks.
@@ -42,6 +44,7 @@ impl Artifacts {
             ("firmware HEX (policy region empty)", &self.robot_hex),
             ("firmware-in-the-loop ELF (mailbox)", &self.fitl_elf),
             ("kilolib C library", &self.kilopolicy_lib),
+            ("... with streaming images", &self.kilopolicy_streaming_lib),
             ("its header", &self.kilopolicy_header),
             ("built-in test policy", &self.default_policy),
         ] {
@@ -138,6 +141,7 @@ pub fn avr_build() -> Result<Artifacts, Failure> {
         bench_streaming_elf: out.join("bench_streaming.elf"),
         kernel_elf: out.join("kernel.elf"),
         kilopolicy_lib: dir.join("libkilopolicy.a"),
+        kilopolicy_streaming_lib: dir.join("libkilopolicy-streaming.a"),
         kilopolicy_header: dir.join("kilopolicy.h"),
         default_policy: dir.join("default-policy.kpol"),
         dir,
@@ -147,6 +151,11 @@ pub fn avr_build() -> Result<Artifacts, Failure> {
     copy(&out.join("fitl.elf"), &artifacts.fitl_elf)?;
     elf_to_hex(&artifacts.fitl_elf, &artifacts.fitl_hex)?;
     library_without_runtime(&out.join("libkilopolicy.a"), &artifacts.kilopolicy_lib)?;
+    library_without_runtime(
+        &src.join(crate::STREAMING_LIB_TARGET)
+            .join("avr-none/release/libkilopolicy.a"),
+        &artifacts.kilopolicy_streaming_lib,
+    )?;
     copy(
         &kilopolicy_dir().join("include/kilopolicy.h"),
         &artifacts.kilopolicy_header,

@@ -211,6 +211,18 @@ pub fn build_example(
     name: &str,
     cflags: &str,
 ) -> Result<Example, Failure> {
+    build_example_with(art, standin, policy_dir, name, cflags, "libkilopolicy.a")
+}
+
+/// [`build_example`] linking the archive `lib` of `target/robot/` (`KILOPOLICY_LIB`).
+fn build_example_with(
+    art: &Artifacts,
+    standin: &Standin,
+    policy_dir: &Path,
+    name: &str,
+    cflags: &str,
+    lib: &str,
+) -> Result<Example, Failure> {
     let out_dir = art.dir.join("kilolib-example");
     std::fs::create_dir_all(&out_dir).map_err(|e| other(format!("{}: {e}", out_dir.display())))?;
     let script = kilopolicy_dir().join("example/build.sh");
@@ -223,6 +235,7 @@ pub fn build_example(
             .env("POLICY", policy_dir)
             .env("OUT", &out_dir)
             .env("NAME", name)
+            .env("KILOPOLICY_LIB", lib)
             .env("CFLAGS", format!("-Werror {cflags}")),
         &format!("{} ({name})", script.display()),
     )?;
@@ -294,9 +307,96 @@ pub fn shipped_policies(art: &Artifacts) -> Result<Vec<ShippedPolicy>, Failure> 
     Ok(found)
 }
 
+/// `libkilopolicy-streaming.a`, checked as `libkilopolicy.a` is.
+pub struct StreamingLibrary {
+    /// Its defined symbols.
+    pub archive: ArchiveCheck,
+    /// The example linked with it and the largest streaming image the firmware preset makes
+    /// (localization's frame, the default code width).
+    pub example: Example,
+    /// That image's bytes.
+    pub image_bytes: usize,
+    /// The C ABI test (its dense default policy) linked with it: `PASS` or `FAIL`.
+    pub abi_test: Option<String>,
+}
+
+impl StreamingLibrary {
+    /// Prints the figures and adds what breaks a budget to `broken`: the example must leave
+    /// `room_budget` bytes below `bootloader`, the archive define no vector or kilolib name, and
+    /// the C ABI test pass. Returns the bytes left.
+    pub fn check(&self, bootloader: u64, room_budget: u64, broken: &mut Vec<String>) -> u64 {
+        let room = bootloader.saturating_sub(self.example.flash);
+        eprintln!(
+            "kilolib example with libkilopolicy-streaming.a and a streaming image ({} B): {} B \
+             text+data, {room} B free below {bootloader:#x} (budget: {room_budget} B); {} \
+             symbols checked, C ABI test {}",
+            self.image_bytes,
+            self.example.flash,
+            self.archive.symbols,
+            self.abi_test.as_deref().unwrap_or("no result"),
+        );
+        if room < room_budget {
+            broken.push(format!(
+                "kilolib example with libkilopolicy-streaming.a leaves {room} B below \
+                 {bootloader:#x} (< {room_budget} B)"
+            ));
+        }
+        if !self.archive.forbidden.is_empty() {
+            broken.push(format!(
+                "libkilopolicy-streaming.a defines {}",
+                self.archive.forbidden.join(", ")
+            ));
+        }
+        if self.abi_test.as_deref() != Some("PASS") {
+            broken.push("the C ABI test with libkilopolicy-streaming.a did not pass".into());
+        }
+        room
+    }
+}
+
+/// Checks the streaming archive's symbols, links the example with it and a streaming image,
+/// and runs the C ABI test on it in simavr.
+pub fn streaming_library(art: &Artifacts, standin: &Standin) -> Result<StreamingLibrary, Failure> {
+    let archive = check_archive(&art.kilopolicy_streaming_lib)?;
+    let image = policy_format::quant::builtin_streaming_image(
+        policy_format::TaskKind::Localization,
+        policy_format::FIRMWARE_STREAMING_CODE_WIDTH,
+        &policy_format::FIRMWARE_ACTOR_HIDDEN,
+        0x4B50_4F4C_0002,
+    )
+    .map_err(|e| other(format!("streaming test image: {e}")))?;
+    let dir = art.dir.join("kilolib-example/streaming");
+    std::fs::create_dir_all(&dir).map_err(|e| other(format!("{}: {e}", dir.display())))?;
+    let summary = policy_files::summary::summarize(&image)
+        .map_err(|e| other(format!("streaming test image: {e}")))?;
+    let header = dir.join("policy.h");
+    std::fs::write(&header, policy_files::header::c_header(&image, &summary))
+        .map_err(|e| other(format!("{}: {e}", header.display())))?;
+    let example = build_example_with(
+        art,
+        standin,
+        &dir,
+        "policy_bot_streaming",
+        "",
+        "libkilopolicy-streaming.a",
+    )?;
+    let abi = crate::fields(&run_abi_test_with(art, &art.kilopolicy_streaming_lib)?);
+    Ok(StreamingLibrary {
+        archive,
+        example,
+        image_bytes: image.len(),
+        abi_test: abi.get("abi_test").cloned(),
+    })
+}
+
 /// Links `test/abi_test.c` (the C ABI's behaviour, checked on the simulated chip) and runs it
 /// in simavr; returns its `key=value` output, which ends with `abi_test=PASS` or `FAIL`.
 pub fn run_abi_test(art: &Artifacts) -> Result<String, Failure> {
+    run_abi_test_with(art, &art.kilopolicy_lib)
+}
+
+/// [`run_abi_test`] with the archive `lib`.
+fn run_abi_test_with(art: &Artifacts, lib: &Path) -> Result<String, Failure> {
     let dir = default_policy_header(art)?;
     let src = kilopolicy_dir();
     let elf = dir.join("abi_test.elf");
@@ -307,7 +407,7 @@ pub fn run_abi_test(art: &Artifacts) -> Result<String, Failure> {
             .arg(format!("-I{}", src.join("include").display()))
             .arg(format!("-I{}", dir.display()))
             .arg(src.join("test/abi_test.c"))
-            .arg(&art.kilopolicy_lib)
+            .arg(lib)
             .args(["-Wl,--gc-sections", "-o"])
             .arg(&elf),
         "linking the C ABI test",

@@ -132,6 +132,9 @@ pub(crate) fn robot_cargo(dir: &Path) -> Command {
     cmd
 }
 
+/// Where (inside `robot-avr/`) the streaming kilolib archive is built.
+pub(crate) const STREAMING_LIB_TARGET: &str = "target/kilopolicy-streaming";
+
 pub(crate) fn build(dir: &Path) -> Result<(), Failure> {
     // Check the toolchain file took effect: rustup's proxy, in this directory, with this
     // environment, must pick nightly.
@@ -150,7 +153,7 @@ pub(crate) fn build(dir: &Path) -> Result<(), Failure> {
             version.trim()
         )));
     }
-    // Two builds: one `--workspace` build would unify robot-avr's features, giving the
+    // Separate builds: one `--workspace` build would unify robot-avr's features, giving the
     // kilolib library the firmware's `two-row-dot` kernel its flash budget cannot spare.
     for args in [
         &[
@@ -161,6 +164,18 @@ pub(crate) fn build(dir: &Path) -> Result<(), Failure> {
             "kilopolicy",
         ][..],
         &["build", "--release", "-p", "kilopolicy"][..],
+        // libkilopolicy-streaming.a: the same crate with streaming images, in its own
+        // target folder so that neither archive overwrites the other.
+        &[
+            "build",
+            "--release",
+            "-p",
+            "kilopolicy",
+            "--features",
+            "streaming",
+            "--target-dir",
+            STREAMING_LIB_TARGET,
+        ][..],
     ] {
         let status = robot_cargo(dir)
             .args(args)

@@ -37,7 +37,7 @@
 use crate::artifacts::avr_build;
 use crate::kilolib::{
     build_example, build_standin, check_archive, default_policy_header, run_abi_test,
-    shipped_policies, standin_refuses_vector_clash, KILOLIB_BLANK,
+    shipped_policies, standin_refuses_vector_clash, streaming_library, KILOLIB_BLANK,
 };
 use crate::{defines_symbol, fields, number, panic_symbols, simavr, sizes, Failure};
 use serde_json::{json, Map, Value};
@@ -122,6 +122,7 @@ pub fn avr_report(json: bool) -> Result<bool, Failure> {
             .unwrap_or(false);
         shipped.push((p, built.flash, graph));
     }
+    let streaming_lib = streaming_library(&art, &standin)?;
     let abi = fields(&run_abi_test(&art)?);
     let abi_test = abi.get("abi_test").cloned();
     let mut panics = Vec::new();
@@ -200,6 +201,7 @@ pub fn avr_report(json: bool) -> Result<bool, Failure> {
             region.flash
         ));
     }
+    let streaming_room = streaming_lib.check(BOOTLOADER_ADDR, KILOLIB_ROOM_BUDGET, &mut broken);
     for (p, flash, _) in &shipped {
         let room = BOOTLOADER_ADDR.saturating_sub(*flash);
         eprintln!(
@@ -317,6 +319,12 @@ pub fn avr_report(json: bool) -> Result<bool, Failure> {
         "streaming_dot_cycles": number(&streaming_out, "dot_cycles"),
         "streaming_stack_peak_bytes": streaming_stack,
         "streaming_history_bytes": number(&streaming_out, "history_bytes"),
+        "kilolib_streaming_example_flash_bytes": streaming_lib.example.flash,
+        "kilolib_streaming_example_headroom_bytes": streaming_room,
+        "kilolib_streaming_image_bytes": streaming_lib.image_bytes,
+        "kilopolicy_streaming_archive_symbols": streaming_lib.archive.symbols,
+        "kilopolicy_streaming_archive_forbidden": streaming_lib.archive.forbidden,
+        "kilopolicy_streaming_abi_test": streaming_lib.abi_test,
     });
     let mut report = json!({
         "code_bytes": code,
@@ -412,6 +420,14 @@ fn print_table(report: &Value) {
         (
             "kilopolicy_archive_symbols",
             "checked: no vector, no kilolib name".to_string(),
+        ),
+        (
+            "kilolib_streaming_example_flash_bytes",
+            "the same with libkilopolicy-streaming.a, streaming image".to_string(),
+        ),
+        (
+            "kilolib_streaming_example_headroom_bytes",
+            format!("below {BOOTLOADER_ADDR:#x}"),
         ),
         (
             "ram_static_bytes",

@@ -10,6 +10,8 @@
 #   KILOLIB     kilolib's folder: kilolib.h, and build/kilolib.a unless KILOLIB_A says
 #   KILOLIB_A   the kilolib archive               [$KILOLIB/build/kilolib.a]
 #   KILOPOLICY  libkilopolicy.a and kilopolicy.h  [target/robot of this repository]
+#   KILOPOLICY_LIB  the archive in $KILOPOLICY    [libkilopolicy.a; libkilopolicy-streaming.a
+#               also runs streaming images]
 #   POLICY      the folder holding policy.h       [.]
 #   OUT         where the ELF and HEX go          [.]
 #   NAME        their base name                   [policy_bot]
@@ -26,8 +28,9 @@ KILOPOLICY=${KILOPOLICY:-$here/../../../target/robot}
 POLICY=${POLICY:-.}
 OUT=${OUT:-.}
 NAME=${NAME:-policy_bot}
+KILOPOLICY_LIB=${KILOPOLICY_LIB:-libkilopolicy.a}
 # shellcheck disable=SC2086 # CFLAGS is a list of flags
 avr-gcc -mmcu=atmega328p -Os -mrelax -DF_CPU=8000000 -Wall ${CFLAGS:-} \
     -I"$KILOLIB" -I"$KILOPOLICY" -I"$POLICY" "$here/policy_bot.c" \
-    "$KILOLIB_A" "$KILOPOLICY/libkilopolicy.a" -Wl,--gc-sections -o "$OUT/$NAME.elf"
+    "$KILOLIB_A" "$KILOPOLICY/$KILOPOLICY_LIB" -Wl,--gc-sections -o "$OUT/$NAME.elf"
 avr-objcopy -O ihex -R .eeprom "$OUT/$NAME.elf" "$OUT/$NAME.hex"
