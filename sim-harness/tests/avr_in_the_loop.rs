@@ -45,7 +45,27 @@ fn files() -> AvrFiles {
 fn avr_robots_match_host_robots_bit_for_bit() {
     let policy = random_policy_image(TaskKind::Graph, &policy_format::FIRMWARE_ACTOR_HIDDEN, 11)
         .expect("image");
-    let image = SharedImage::new(&policy);
+    avr_and_host_agree(&policy);
+}
+
+/// The same with a streaming image (format version 2): the chips keep the frames' codes in
+/// their rings exactly as the host firmware does.
+#[test]
+fn avr_robots_run_a_streaming_image_bit_for_bit() {
+    let policy = policy_format::quant::builtin_streaming_image(
+        TaskKind::Graph,
+        policy_format::FIRMWARE_STREAMING_CODE_WIDTH,
+        &policy_format::FIRMWARE_ACTOR_HIDDEN,
+        12,
+    )
+    .expect("image");
+    let view = policy_format::PolicyView::parse(policy.as_slice()).unwrap();
+    assert_eq!(view.meta().layout, policy_format::ActorLayout::Streaming);
+    avr_and_host_agree(&policy);
+}
+
+fn avr_and_host_agree(policy: &[u8]) {
+    let image = SharedImage::new(policy);
     let config = KilobotConfig::default();
     let layout = close_layout();
     let seed = 5;
@@ -54,7 +74,7 @@ fn avr_robots_match_host_robots_bit_for_bit() {
     let files = files();
     for robot in [0, 2] {
         let cfg = mixed.robot_config(robot).unwrap();
-        let avr = AvrFirmware::boot(&files, &policy, &cfg).expect("boot in simavr");
+        let avr = AvrFirmware::boot(&files, policy, &cfg).expect("boot in simavr");
         assert_eq!(avr.status(), 0, "the AVR refused the policy");
         mixed.attach_external(robot, Box::new(avr)).expect("attach");
     }
