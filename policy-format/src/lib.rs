@@ -77,11 +77,11 @@ pub const MAGIC: [u8; 4] = *b"KPOL";
 /// describe it, [`ActorLayout::min_version`]: a dense actor is still version 1, byte for byte).
 pub const FORMAT_VERSION: u16 = 2;
 /// The versions this crate reads: with the `streaming` feature (on with `std`) version 2 as
-/// well; a reader without it (the kilolib library) refuses version 2 images.
+/// well; a reader without it (`libkilopolicy.a`) refuses version 2 images.
 #[cfg(feature = "streaming")]
 pub const SUPPORTED_VERSIONS: &[u16] = &[1, 2];
 /// The versions this crate reads: with the `streaming` feature (on with `std`) version 2 as
-/// well; a reader without it (the kilolib library) refuses version 2 images.
+/// well; a reader without it (`libkilopolicy.a`) refuses version 2 images.
 #[cfg(not(feature = "streaming"))]
 pub const SUPPORTED_VERSIONS: &[u16] = &[1];
 /// Bytes before the metadata.

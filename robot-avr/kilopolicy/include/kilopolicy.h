@@ -1,8 +1,9 @@
 /*
  * kilopolicy.h: the swarm policy firmware core as a C library for kilolib programs.
  *
- * Link libkilopolicy.a (built by `cargo xtask avr-build`, ATmega328P) into a kilolib bot
- * (example/build.sh is the build line), or libkilopolicy_host.a (crate kilopolicy-host,
+ * Link libkilopolicy.a (built by `cargo xtask avr-build`, ATmega328P; dense images) or
+ * libkilopolicy-streaming.a (the same calls; streaming images too, 1.3 KB more flash) into a
+ * kilolib bot (example/build.sh is the build line), or libkilopolicy_host.a (crate kilopolicy-host,
  * `cargo build --release -p kilopolicy-host`) into a host program such as a Kilombo bot.
  * kilolib keeps the hardware (IR, motors, LED, timers); the library keeps the policy: it
  * validates a policy image in program memory, tracks neighbours from received messages,

@@ -4,7 +4,9 @@
 //! library owns the policy: it validates an image in program memory, keeps the neighbour
 //! table and history, runs int8 inference and plans motor phases, exactly as the `robot`
 //! binary does (same `firmware::Controller`, same capacity). The header is
-//! `include/kilopolicy.h`; `example/` shows the whole bot program and its build line.
+//! `include/kilopolicy.h`; `example/` shows the whole bot program and its build line. Built
+//! with the `streaming` feature it is `libkilopolicy-streaming.a`, which also runs streaming
+//! images (format version 2); without, it refuses them (fault 3) and keeps its flash.
 //!
 //! It must not touch hardware registers, define interrupt vectors or any of kilolib's names
 //! (kilolib's would clash: `cargo xtask avr-report` lists the archive's symbols and fails on
