@@ -106,6 +106,7 @@ fn shipped_images_decode_and_match_their_manifests() {
         "graph-6-robot",
         "graph-4-robot",
         "localization",
+        "localization-nocomm",
     ] {
         let bytes = std::fs::read(shipped(&format!("{stem}.kpol"))).expect("image");
         let view = PolicyView::parse(bytes.as_slice()).expect("valid image");
@@ -115,7 +116,7 @@ fn shipped_images_decode_and_match_their_manifests() {
             text.contains(&bytes.len().to_string()),
             "{stem}: size not in the manifest"
         );
-        let want = if stem == "localization" {
+        let want = if stem.starts_with("localization") {
             TaskKind::Localization
         } else {
             TaskKind::Graph
@@ -255,4 +256,38 @@ fn localization_firmware_in_the_kilobot_world_stays_within_5_percent_of_float() 
     // Measured when shipped: firmware 1830.7, float 1854.7 (100 episodes, seed 11: 98.7 %).
     let end = report.localized_fraction_at_end.unwrap();
     assert!(end >= 0.45, "{end} localized at the end");
+}
+
+/// The no-communication baseline: a checkpoint trained with only each frame's `l` and `d_T`,
+/// whose first layer holds zeros for every other input, so its image ignores what the
+/// firmware's frames carry beyond them; int8 within 5 % of float, and its level.
+#[test]
+fn localization_nocomm_is_a_baseline_that_hears_nothing() {
+    use host_trainer::train::config::Observation;
+    let (cfg, actor) = host_trainer::train::checkpoint::load_checkpoint_actor(&shipped(
+        "localization-nocomm.safetensors",
+    ))
+    .expect("checkpoint");
+    assert_eq!(cfg.observation, Observation::NoCommunication);
+    let obs = policy_format::ObservationSpec::paper(TaskKind::Localization);
+    let first = &actor.layers()[0];
+    let heard: usize = actor
+        .weights(0)
+        .chunks_exact(first.inputs)
+        .map(|row| {
+            row.iter()
+                .enumerate()
+                .filter(|&(j, &w)| j % obs.frame_len() >= 2 && w != 0.0)
+                .count()
+        })
+        .sum();
+    assert_eq!(heard, 0, "weights on inputs the baseline must not hear");
+    let float = float_with_int8_within_5_percent("localization-nocomm", 8);
+    // Measured when shipped: return 2,767.0 and 96.7 % localized at the end (float, 30
+    // episodes, seed 11); int8 2,763.3.
+    let end = float.localized_fraction_at_end.unwrap();
+    assert!(
+        end >= 0.9,
+        "localization-nocomm: {end} localized at the end"
+    );
 }
