@@ -268,18 +268,19 @@ fn train_then_eval_float_int8_and_baselines() {
 
     // The float checkpoint against that image on the same episodes: the paired figures are
     // the per-episode returns' differences.
-    let c = json(&run(&[
-        "eval",
-        "--checkpoint",
-        ckpt.to_str().unwrap(),
-        "--against",
-        kpol.to_str().unwrap(),
-        "--agents",
-        "4",
-        "--episodes",
-        "2",
-        "--json",
-    ]));
+    let paired = |first: [&str; 2], against: &std::path::Path| {
+        let mut args = vec!["eval", first[0], first[1], "--against"];
+        args.extend([
+            against.to_str().unwrap(),
+            "--agents",
+            "4",
+            "--episodes",
+            "2",
+        ]);
+        args.push("--json");
+        json(&run(&args))
+    };
+    let c = paired(["--checkpoint", ckpt.to_str().unwrap()], &kpol);
     assert_eq!(
         (c["a"]["inference"].as_str(), c["b"]["inference"].as_str()),
         (Some("float"), Some("int8"))
@@ -306,18 +307,7 @@ fn train_then_eval_float_int8_and_baselines() {
         "{c}"
     );
     // The same file against itself differs by nothing.
-    let same = json(&run(&[
-        "eval",
-        "--policy",
-        kpol.to_str().unwrap(),
-        "--against",
-        kpol.to_str().unwrap(),
-        "--agents",
-        "4",
-        "--episodes",
-        "2",
-        "--json",
-    ]));
+    let same = paired(["--policy", kpol.to_str().unwrap()], &kpol);
     assert_eq!(
         (
             same["mean_difference"].as_f64(),
