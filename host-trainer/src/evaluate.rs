@@ -56,6 +56,10 @@ pub struct EvalRequest {
     pub robot_off: Vec<RobotEffect>,
     /// Float inference (the only path for a checkpoint; a `.kpol` holds int8 weights only).
     pub float: bool,
+    /// A checkpoint's actor sees only what this observation keeps (the rest of each frame
+    /// zeroed), whatever it was trained with: an ablation, e.g. a policy trained with
+    /// communication run without it. `None`: the observation it was trained with.
+    pub observation: Option<Observation>,
     /// Report progress on stderr ([`crate::progress`]).
     pub progress: bool,
 }
@@ -113,6 +117,8 @@ pub fn compare(a: &EvalRequest, against: &std::path::Path) -> anyhow::Result<Com
         task: Some(first.task),
         agents: Some(first.agents),
         float: a.float && !is_image,
+        // The second policy sees what it was trained with: `a` may be an ablation of it.
+        observation: None,
         ..a.clone()
     })
     .map_err(|e| {
@@ -203,7 +209,8 @@ pub fn evaluate(args: &EvalRequest) -> anyhow::Result<EvalOutput> {
             let task = check_task(args.task, cfg.task)?;
             let agents = args.agents.unwrap_or(cfg.agents);
             let spec = ablated_world(task, agents, args.world, &args.robot_off);
-            let mut policy = ActorPolicy::new(actor, input_mask(&spec.obs, cfg.observation));
+            let seen = args.observation.unwrap_or(cfg.observation);
+            let mut policy = ActorPolicy::new(actor, input_mask(&spec.obs, seen));
             let bar = bar(args.episodes, spec.horizon, show)?;
             let report = run_episodes_spec(spec, args.episodes, args.seed, &mut |x, rows, out| {
                 policy.act(x, rows, out);
@@ -213,6 +220,13 @@ pub fn evaluate(args: &EvalRequest) -> anyhow::Result<EvalOutput> {
             (task, agents, "float", report)
         }
         "policy" => {
+            if args.observation.is_some() {
+                return Err(BadInput(
+                    "--observation needs --checkpoint: the int8 path runs the image as it is"
+                        .into(),
+                )
+                .into());
+            }
             if args.float {
                 return Err(BadInput(
                     "--float needs --checkpoint: a .kpol holds int8 weights only".into(),

@@ -394,6 +394,18 @@ fn bad_input_is_one_line_and_exit_code_2() {
     );
     std::fs::write(p("junk.kpol"), b"KPOL\x01\x00garbage").unwrap();
     assert_bad_input(&run(&["eval", "--policy", &p("junk.kpol")]), "junk.kpol");
+    // The ablation masks a float actor's inputs; an image runs as it is.
+    let shipped_image = concat!(env!("CARGO_MANIFEST_DIR"), "/../policies/localization.kpol");
+    assert_bad_input(
+        &run(&[
+            "eval",
+            "--policy",
+            shipped_image,
+            "--observation",
+            "no-communication",
+        ]),
+        "--observation",
+    );
     // A broken `--against` file is named, whichever file comes first.
     assert_bad_input(
         &run(&[

@@ -33,6 +33,7 @@ fn eval(
         world: Default::default(),
         robot_off: Vec::new(),
         float: false,
+        observation: None,
         progress: false,
     };
     evaluate(&args).expect("evaluation").summary
@@ -289,5 +290,40 @@ fn localization_nocomm_is_a_baseline_that_hears_nothing() {
     assert!(
         end >= 0.9,
         "localization-nocomm: {end} localized at the end"
+    );
+}
+
+/// `policies/localization` leans on what its neighbours tell it: run without it (each frame's
+/// `l` and `d_T` only, `eval --observation no-communication`) it loses about half its return,
+/// while `localization-nocomm`, trained without, does as well as it with everything.
+#[test]
+fn localization_without_its_neighbours_loses_half_its_return() {
+    let run = |stem: &str, observation| {
+        let args = EvalRequest {
+            checkpoint: Some(shipped(&format!("{stem}.safetensors"))),
+            policy: None,
+            baseline: None,
+            task: None,
+            agents: Some(8),
+            episodes: 30,
+            seed: 11,
+            world: Default::default(),
+            robot_off: Vec::new(),
+            float: false,
+            observation,
+            progress: false,
+        };
+        evaluate(&args).expect("evaluation").summary.mean_return
+    };
+    use host_trainer::train::config::Observation;
+    let full = run("localization", None);
+    let deaf = run("localization", Some(Observation::NoCommunication));
+    let baseline = run("localization-nocomm", None);
+    // Measured when shipped: 3,021.0 with its neighbours, 1,719.2 without (56.9 %); the
+    // baseline 2,767.0.
+    assert!(deaf < 0.75 * full, "without neighbours {deaf}, with {full}");
+    assert!(
+        baseline > 0.85 * full,
+        "baseline {baseline}, localization {full}"
     );
 }

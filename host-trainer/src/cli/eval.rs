@@ -3,7 +3,7 @@
 //! ([`crate::evaluate`]).
 
 use crate::evaluate::{compare, evaluate, Baseline, EvalOutput, EvalRequest, RobotEffect};
-use crate::train::config::{Task, TrainWorld};
+use crate::train::config::{Observation, Task, TrainWorld};
 use crate::train::metrics::REPORT_STEPS;
 use clap::Args;
 use std::path::PathBuf;
@@ -43,6 +43,10 @@ pub struct EvalArgs {
     /// Float inference (the only path for a checkpoint; a `.kpol` holds int8 weights only).
     #[arg(long)]
     pub float: bool,
+    /// With `--checkpoint`: the actor sees only what this observation keeps (no-communication:
+    /// each frame's `l` and `d_T`, the rest zeroed), an ablation of what it was trained with.
+    #[arg(long, value_enum)]
+    pub observation: Option<Observation>,
     /// Also run this checkpoint or policy image (`.kpol`) on the same episodes, and print
     /// the paired difference of the returns, its standard error and the ratio.
     #[arg(long)]
@@ -66,6 +70,7 @@ impl EvalArgs {
             world: self.world,
             robot_off: self.robot_off.clone(),
             float: self.float,
+            observation: self.observation,
             progress: true,
         }
     }
