@@ -196,7 +196,7 @@ fn the_dense_entry_point_stops_a_streaming_image() {
     use firmware::inference::{ActionQ, Actor, Int8Network};
     let bytes = streaming_image(TaskKind::Graph, 7, &[32, 16], 9);
     let view = PolicyView::parse(bytes.as_slice()).unwrap();
-    let frames: Vec<i8> = (0..230).map(|j| ((j * 37) % 200) as i8 - 100).collect();
+    let frames: Vec<i8> = (0..230).map(|j| ((j * 37) % 200 - 100) as i8).collect();
     let mut scratch = Scratch::<64>::new();
     let act = Int8Network.act(&view, (&frames[..], &[]), &mut scratch);
     assert_eq!(act, ActionQ::default());
