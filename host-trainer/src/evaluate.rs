@@ -128,11 +128,12 @@ pub fn compare(a: &EvalRequest, against: &std::path::Path) -> anyhow::Result<Com
             false => BadInput(format!("--against {}: {text}", against.display())).into(),
         }
     })?;
-    let (b_minus_a, paired_standard_error) =
-        crate::export::outcome::paired(&first.episode_returns, &second.episode_returns);
+    // `paired(x, y)` is the mean of y − x: a − b here.
+    let (mean_difference, paired_standard_error) =
+        crate::export::outcome::paired(&second.episode_returns, &first.episode_returns);
     let (ma, mb) = (first.summary.mean_return, second.summary.mean_return);
     Ok(Comparison {
-        mean_difference: -b_minus_a,
+        mean_difference,
         paired_standard_error,
         ratio: (mb > 0.0).then(|| ma / mb),
         a: first,
