@@ -22,6 +22,9 @@ use std::time::Instant;
 pub const PROGRESSION_AGENTS: usize = 8;
 /// Policies whose progressions Fig. 3 shows (trained with 3 and with 6 agents).
 pub const PROGRESSION_POLICIES: [usize; 2] = [3, 6];
+/// The swarm sizes of the paper's Fig. 9 (localization policies run on 3, 5, 8 and 16
+/// agents): the localization matrix has these columns besides the trained sizes.
+pub const PAPER_LOCALIZATION_SIZES: [usize; 4] = [3, 5, 8, 16];
 /// Mixed into the seed for the progression episodes.
 pub const PROGRESSION_SALT: u64 = 0x0F16_0003_0000_0000;
 
@@ -234,7 +237,20 @@ pub fn progressions(
         .collect()
 }
 
-/// The cross-evaluation of every task's policies on that task's swarm sizes, and the
+/// The columns of `task`'s cross-evaluation: the swarm sizes its policies were trained on,
+/// and for localization also [`PAPER_LOCALIZATION_SIZES`]; ascending, each once.
+pub fn cross_sizes(task: Task, trained: &[usize]) -> Vec<usize> {
+    let mut v = trained.to_vec();
+    if task == Task::Localization {
+        v.extend(PAPER_LOCALIZATION_SIZES);
+    }
+    v.sort_unstable();
+    v.dedup();
+    v
+}
+
+/// The cross-evaluation of every task's policies on that task's swarm sizes (and, for
+/// localization, [`PAPER_LOCALIZATION_SIZES`]), and the
 /// progressions of the 3- and 6-agent guided graph policies; with the seconds each took.
 pub fn evaluate_all(
     policies: &[LoadedPolicy],
@@ -247,10 +263,8 @@ pub fn evaluate_all(
         policies.iter().filter(|p| p.config.task == task).collect()
     };
     let sizes_of = |task: Task| -> Vec<usize> {
-        let mut v: Vec<usize> = per_task(task).iter().map(|p| p.config.agents).collect();
-        v.sort_unstable();
-        v.dedup();
-        v
+        let trained: Vec<usize> = per_task(task).iter().map(|p| p.config.agents).collect();
+        cross_sizes(task, &trained)
     };
     let total: u64 = tasks
         .iter()

@@ -276,6 +276,16 @@ fn curves_are_mean_and_two_sigma_over_the_trials_at_each_episode() {
 }
 
 #[test]
+fn localization_is_cross_evaluated_on_the_papers_swarm_sizes_too() {
+    use super::cross::cross_sizes;
+    assert_eq!(
+        cross_sizes(Task::Localization, &[8, 2, 4, 8]),
+        vec![2, 3, 4, 5, 8, 16]
+    );
+    assert_eq!(cross_sizes(Task::Graph, &[6, 2, 4, 6]), vec![2, 4, 6]);
+}
+
+#[test]
 fn markdown_tables_escape_pipes_and_pad_short_rows() {
     let t = table(
         &["a", "b"],
