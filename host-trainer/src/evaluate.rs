@@ -4,7 +4,7 @@
 
 use crate::train::checkpoint::load_checkpoint_actor;
 use crate::train::config::{one_line, Observation, Task, TrainWorld};
-use crate::train::metrics::{spread_at, EpisodeSpread, EvalSummary};
+use crate::train::metrics::{gathered_at, spread_at, EpisodeSpread, EvalSummary, Gathered};
 use crate::train::policy::{input_mask, ActorPolicy};
 use crate::BadInput;
 use indicatif::ProgressBar;
@@ -60,6 +60,9 @@ pub struct EvalRequest {
     /// zeroed), whatever it was trained with: an ablation, e.g. a policy trained with
     /// communication run without it. `None`: the observation it was trained with.
     pub observation: Option<Observation>,
+    /// Agents start uniformly in a square of this side (world units) at the centre instead
+    /// of over the whole torus: a swarm that starts gathered. `None`: the paper's start.
+    pub start_square: Option<f32>,
     /// Report progress on stderr ([`crate::progress`]).
     pub progress: bool,
 }
@@ -85,6 +88,9 @@ pub struct EvalOutput {
     /// How the edges (graph) or the localized fraction (localization) spread over the
     /// episodes at each reported step.
     pub spread_at: BTreeMap<String, EpisodeSpread>,
+    /// At each reported step, the share of episodes whose swarm is one sensing group, and the
+    /// edges of those and of the rest.
+    pub gathered_at: BTreeMap<String, Gathered>,
     /// Each episode's return, episode `k` first (episode `k` starts from world stream `k` of
     /// the seed, so two evaluations with the same seed pair episode by episode).
     pub episode_returns: Vec<f64>,
@@ -209,7 +215,7 @@ pub fn evaluate(args: &EvalRequest) -> anyhow::Result<EvalOutput> {
             }
             let task = check_task(args.task, cfg.task)?;
             let agents = args.agents.unwrap_or(cfg.agents);
-            let spec = ablated_world(task, agents, args.world, &args.robot_off);
+            let spec = ablated_world(task, agents, args)?;
             let seen = args.observation.unwrap_or(cfg.observation);
             let mut policy = ActorPolicy::new(actor, input_mask(&spec.obs, seen));
             let bar = bar(args.episodes, spec.horizon, show)?;
@@ -243,7 +249,7 @@ pub fn evaluate(args: &EvalRequest) -> anyhow::Result<EvalOutput> {
         _ => {
             let task = args.task.unwrap_or(Task::Graph);
             let agents = args.agents.unwrap_or(4);
-            let spec = ablated_world(task, agents, args.world, &args.robot_off);
+            let spec = ablated_world(task, agents, args)?;
             (
                 task,
                 agents,
@@ -261,6 +267,7 @@ pub fn evaluate(args: &EvalRequest) -> anyhow::Result<EvalOutput> {
         seed: args.seed,
         summary: EvalSummary::from_report(task, &report),
         spread_at: spread_at(task, &report),
+        gathered_at: gathered_at(&report),
         episode_returns: report.returns,
     })
 }
@@ -295,20 +302,27 @@ impl RobotEffect {
     }
 }
 
-/// The evaluation world: the paper's for `task` and `agents`, with `world`'s robot model
-/// less the effects in `without`.
-fn ablated_world(
-    task: Task,
-    agents: usize,
-    world: TrainWorld,
-    without: &[RobotEffect],
-) -> WorldSpec {
+/// The evaluation world: the paper's for `task` and `agents`, with the request's robot model
+/// less the effects it switches off, and its start square.
+fn ablated_world(task: Task, agents: usize, args: &EvalRequest) -> anyhow::Result<WorldSpec> {
     let mut spec = WorldSpec::paper(task.kind(), agents);
-    spec.robot = world.robot_model(&spec.obs);
-    for effect in without {
+    if let Some(s) = args.start_square {
+        if !(s.is_finite() && s > 0.0 && s <= spec.side) {
+            return Err(BadInput(format!(
+                "--start-square {s}: must be within (0, {}], the {} task's torus side in \
+                 world units",
+                spec.side,
+                task.name()
+            ))
+            .into());
+        }
+    }
+    spec.robot = args.world.robot_model(&spec.obs);
+    for effect in &args.robot_off {
         effect.switch_off(&mut spec.robot);
     }
-    spec
+    spec.start_square = args.start_square;
+    Ok(spec)
 }
 
 fn check_task(asked: Option<Task>, trained: Task) -> anyhow::Result<Task> {
@@ -343,7 +357,7 @@ fn eval_image(
     let spec = WorldSpec {
         obs: meta.obs,
         action: meta.action,
-        ..ablated_world(task, agents, args.world, &args.robot_off)
+        ..ablated_world(task, agents, args)?
     };
     spec.validate()?;
     let len = spec.input_len();

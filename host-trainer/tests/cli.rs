@@ -226,6 +226,9 @@ fn train_then_eval_float_int8_and_baselines() {
         );
         assert!(low <= mean && mean <= best && best <= 10.0, "{e}");
         assert_eq!((low.fract(), best.fract()), (0.0, 0.0), "{e}");
+        // Of two episodes, none, one or both are one sensing group.
+        let share = e["gathered_at"][k]["share"].as_f64().unwrap();
+        assert!([0.0, 0.5, 1.0].contains(&share), "{e}");
     }
     assert!(e["mean_edges_last_100"].is_number() && e["std_return"].is_number());
 
@@ -406,6 +409,14 @@ fn bad_input_is_one_line_and_exit_code_2() {
         ]),
         "--observation",
     );
+    // A start square must fit the task's torus (20 u for the graph task).
+    for side in ["0", "-1", "21", "nan"] {
+        let flag = format!("--start-square={side}");
+        assert_bad_input(
+            &run(&["eval", "--baseline", "random", "--episodes", "1", &flag]),
+            "--start-square",
+        );
+    }
     // A broken `--against` file is named, whichever file comes first.
     assert_bad_input(
         &run(&[

@@ -95,3 +95,81 @@ fn paper_env_steps_one_environment() {
     env.reset();
     assert_eq!(env.batch().t(), 0);
 }
+
+#[test]
+fn sensing_groups_are_the_components_within_the_comm_radius() {
+    let spec = WorldSpec::paper(TaskKind::Graph, 4);
+    let mut env = BatchEnv::new(spec, 1, 0).unwrap();
+    // A chain 0 - 1 - 2 (3.5 u apart, within d = 4; 0 and 2 are 7 u apart), agent 3 far off.
+    env.set_state(
+        0,
+        &[0.0, 3.5, 7.0, -7.0],
+        &[0.0, 0.0, 0.0, 7.0],
+        &[0.0; 4],
+        None,
+    );
+    assert_eq!(env.sensing_groups(0), 2);
+    // 6 u from agent 0, 7 u from agent 2 the short way round the seam: still apart.
+    env.set_state(
+        0,
+        &[0.0, 3.5, 7.0, -6.0],
+        &[0.0, 0.0, 0.0, 0.0],
+        &[0.0; 4],
+        None,
+    );
+    assert_eq!(env.sensing_groups(0), 2);
+    // Across the seam: -9.5 is 3.5 u from 7.0 on the torus of side 20 (16.5 u the long way).
+    env.set_state(
+        0,
+        &[0.0, 3.5, 7.0, -9.5],
+        &[0.0, 0.0, 0.0, 0.0],
+        &[0.0; 4],
+        None,
+    );
+    assert_eq!(env.sensing_groups(0), 1);
+    // Everyone apart.
+    env.set_state(
+        0,
+        &[-8.0, -2.0, 4.0, 0.0],
+        &[0.0, 0.0, 0.0, 8.0],
+        &[0.0; 4],
+        None,
+    );
+    assert_eq!(env.sensing_groups(0), 4);
+}
+
+#[test]
+fn a_start_square_starts_the_swarm_inside_it_and_the_report_counts_its_groups() {
+    let spec = WorldSpec {
+        start_square: Some(2.0),
+        ..WorldSpec::paper(TaskKind::Graph, 8)
+    };
+    let env = BatchEnv::new(spec, 16, 3).unwrap();
+    for e in 0..16 {
+        let v = env.agent_view(e);
+        assert!(v.x.iter().chain(v.y).all(|c| c.abs() <= 1.0), "{v:?}");
+        // Within a 2 u square every pair is within d = 4: one group.
+        assert_eq!(env.sensing_groups(e), 1);
+    }
+    let report = sim_harness::paper::run_episodes_spec(spec, 3, 3, &mut |_, rows, a| {
+        a[..rows * 2].fill(0.0)
+    })
+    .unwrap();
+    assert_eq!(report.groups.len(), 3);
+    assert!(report.groups.iter().all(|g| g.len() == spec.horizon + 1));
+    assert!(report.groups.iter().flatten().all(|&g| g == 1));
+    // The paper's start spreads 8 agents over the whole torus: most episodes start split.
+    let paper = WorldSpec::paper(TaskKind::Graph, 8);
+    let report = sim_harness::paper::run_episodes_spec(paper, 32, 3, &mut |_, rows, a| {
+        a[..rows * 2].fill(0.0)
+    })
+    .unwrap();
+    let split = report.groups.iter().filter(|g| g[0] > 1).count();
+    assert!(split > 16, "{split} of 32 start split");
+    // A square larger than the torus is refused.
+    let too_big = WorldSpec {
+        start_square: Some(21.0),
+        ..paper
+    };
+    assert!(BatchEnv::new(too_big, 1, 0).is_err());
+}

@@ -34,6 +34,7 @@ fn eval(
         robot_off: Vec::new(),
         float: false,
         observation: None,
+        start_square: None,
         progress: false,
     };
     evaluate(&args).expect("evaluation").summary
@@ -311,6 +312,7 @@ fn localization_without_its_neighbours_loses_half_its_return() {
             robot_off: Vec::new(),
             float: false,
             observation,
+            start_square: None,
             progress: false,
         };
         evaluate(&args).expect("evaluation").summary.mean_return

@@ -47,6 +47,10 @@ pub struct EvalArgs {
     /// each frame's `l` and `d_T`, the rest zeroed), an ablation of what it was trained with.
     #[arg(long, value_enum)]
     pub observation: Option<Observation>,
+    /// Agents start uniformly in a square of this side (world units, at most the torus
+    /// side) instead of over the whole torus: how the policy does once the swarm has gathered.
+    #[arg(long, value_name = "U")]
+    pub start_square: Option<f32>,
     /// Also run this checkpoint or policy image (`.kpol`) on the same episodes, and print
     /// the paired difference of the returns, its standard error and the ratio.
     #[arg(long)]
@@ -71,6 +75,7 @@ impl EvalArgs {
             robot_off: self.robot_off.clone(),
             float: self.float,
             observation: self.observation,
+            start_square: self.start_square,
             progress: true,
         }
     }
@@ -136,5 +141,17 @@ fn print_summary(out: &EvalOutput) {
                 scale * p.p90,
                 scale * p.max
             );
+    }
+    for (t, g) in REPORT_STEPS
+        .iter()
+        .filter_map(|t| Some((t, out.gathered_at.get(&t.to_string())?)))
+    {
+        let edges = |e: Option<f64>| e.map_or("-".into(), |e| format!("{e:.2}"));
+        println!(
+            "  t = {t}: one sensing group in {:.1} % of episodes (edges {} there, {} in the rest)",
+            100.0 * g.share,
+            edges(g.edges_gathered),
+            edges(g.edges_split)
+        );
     }
 }

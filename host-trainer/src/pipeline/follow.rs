@@ -3,7 +3,7 @@
 //! evaluation without the training loop knowing about observers.
 
 use super::{PipelineObserver, Stage};
-use crate::train::metrics::{read_jsonl, EvalRecord};
+use crate::train::metrics::{read_jsonl, BestBy, EvalRecord};
 use crate::train::{train_with_notes, TrainOptions, TrainOutcome};
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -25,14 +25,15 @@ pub fn train_observed(
     // A resumed session reports only its own evaluations.
     let mut seen = if opts.resume { records(&file).len() } else { 0 };
     let total = opts.config.episodes as u64;
+    let by = opts.config.best_by;
     let done = AtomicBool::new(false);
     let outcome = std::thread::scope(|scope| {
         let follower = scope.spawn(|| {
             while !done.load(Ordering::Acquire) {
-                report_new(&file, &mut seen, stage, total, observer);
+                report_new(&file, &mut seen, (stage, by), total, observer);
                 std::thread::sleep(POLL);
             }
-            report_new(&file, &mut seen, stage, total, observer);
+            report_new(&file, &mut seen, (stage, by), total, observer);
         });
         let outcome = train_with_notes(opts, &|text| observer.note(text));
         done.store(true, Ordering::Release);
@@ -51,7 +52,7 @@ fn records(file: &Path) -> Vec<EvalRecord> {
 fn report_new(
     file: &Path,
     seen: &mut usize,
-    stage: Stage,
+    (stage, by): (Stage, BestBy),
     total: u64,
     observer: &dyn PipelineObserver,
 ) {
@@ -59,7 +60,7 @@ fn report_new(
     for i in *seen..all.len() {
         let mut best = &all[0];
         for r in &all[1..=i] {
-            if r.eval.headline() > best.eval.headline() {
+            if r.eval.score(by) > best.eval.score(by) {
                 best = r;
             }
         }

@@ -14,6 +14,27 @@ pub const REPORT_STEPS: [usize; 4] = [50, 150, 350, 500];
 /// Steps at the end of an episode averaged into `mean_edges_last_100`.
 pub const LAST_STEPS: usize = 100;
 
+/// Which figure of an evaluation ranks the checkpoints: `best.safetensors` and the kept
+/// candidates are those of the highest.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum BestBy {
+    /// The headline figure ([`EvalSummary::headline`]): edges over the last 100 steps, or
+    /// the localized fraction at the end.
+    #[default]
+    Headline,
+    /// The mean return: the paper's measure for localization (Fig. 9), where the fraction
+    /// localized at the end saturates near 1 and cannot tell a fast search from a slow one.
+    Return,
+}
+
+impl BestBy {
+    /// True for the default (configs that leave it out).
+    pub fn is_headline(&self) -> bool {
+        *self == BestBy::Headline
+    }
+}
+
 /// Figures of one evaluation: noise-free episodes of one policy.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct EvalSummary {
@@ -97,6 +118,14 @@ impl EvalSummary {
             .or(self.localized_fraction_at_end)
             .unwrap_or(self.mean_return)
     }
+
+    /// The figure `by` ranks checkpoints on.
+    pub fn score(&self, by: BestBy) -> f64 {
+        match by {
+            BestBy::Headline => self.headline(),
+            BestBy::Return => self.mean_return,
+        }
+    }
 }
 
 /// How one figure spreads over the episodes at one step: nearest-rank quantiles, so each is
@@ -154,6 +183,48 @@ pub fn spread_at(task: Task, report: &EvalReport) -> BTreeMap<String, EpisodeSpr
     REPORT_STEPS
         .iter()
         .filter_map(|&t| EpisodeSpread::of(&mut at(t)).map(|s| (t.to_string(), s)))
+        .collect()
+}
+
+/// Whether the swarm has gathered at one step: the share of episodes whose agents form one
+/// sensing group (each within the comm radius of another, so none is out of the others'
+/// reach), and the mean edges of those episodes and of the rest.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Gathered {
+    /// Share of episodes in one sensing group.
+    pub share: f64,
+    /// Mean edges of the episodes in one group (`None`: there are none).
+    pub edges_gathered: Option<f64>,
+    /// Mean edges of the episodes still split into several groups (`None`: none is).
+    pub edges_split: Option<f64>,
+}
+
+/// [`Gathered`] at each of [`REPORT_STEPS`] within the episodes.
+pub fn gathered_at(report: &EvalReport) -> BTreeMap<String, Gathered> {
+    let mean = |v: &[f64]| (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64);
+    REPORT_STEPS
+        .iter()
+        .filter_map(|&t| {
+            let (mut gathered, mut split) = (Vec::new(), Vec::new());
+            for (groups, edges) in report.groups.iter().zip(&report.edges) {
+                let (Some(&g), Some(&e)) = (groups.get(t), edges.get(t)) else {
+                    continue;
+                };
+                match g {
+                    1 => gathered.push(e as f64),
+                    _ => split.push(e as f64),
+                }
+            }
+            let n = gathered.len() + split.len();
+            (n > 0).then(|| {
+                let g = Gathered {
+                    share: gathered.len() as f64 / n as f64,
+                    edges_gathered: mean(&gathered),
+                    edges_split: mean(&split),
+                };
+                (t.to_string(), g)
+            })
+        })
         .collect()
 }
 
@@ -226,6 +297,7 @@ mod tests {
             returns: vec![0.0; 20],
             edges: episodes,
             localized_fraction: vec![vec![0.0; 501]; 20],
+            groups: Vec::new(),
         };
         let at = spread_at(Task::Graph, &report);
         assert_eq!(at["50"].max, 0.0);
@@ -234,6 +306,49 @@ mod tests {
         assert_eq!(at.len(), REPORT_STEPS.len());
         // Localization reads the fraction instead.
         assert_eq!(spread_at(Task::Localization, &report)["500"].max, 0.0);
+    }
+
+    #[test]
+    fn gathered_splits_the_episodes_by_their_sensing_groups() {
+        // Episode k is one group from step 100 on when k is even, two groups otherwise.
+        let groups: Vec<Vec<u32>> = (0..4)
+            .map(|k| {
+                (0..=500)
+                    .map(|t| if t >= 100 && k % 2 == 0 { 1 } else { 2 })
+                    .collect()
+            })
+            .collect();
+        let edges: Vec<Vec<u32>> = (0..4).map(|k| vec![k; 501]).collect();
+        let report = EvalReport {
+            returns: vec![0.0; 4],
+            edges,
+            localized_fraction: vec![vec![0.0; 501]; 4],
+            groups,
+        };
+        let at = gathered_at(&report);
+        assert_eq!(at.len(), REPORT_STEPS.len());
+        assert_eq!(
+            at["50"],
+            Gathered {
+                share: 0.0,
+                edges_gathered: None,
+                edges_split: Some(1.5)
+            }
+        );
+        assert_eq!(
+            at["150"],
+            Gathered {
+                share: 0.5,
+                edges_gathered: Some(1.0),
+                edges_split: Some(2.0)
+            }
+        );
+        // Without group counts (the Kilobot world) there is nothing to report.
+        let none = EvalReport {
+            groups: Vec::new(),
+            ..report
+        };
+        assert!(gathered_at(&none).is_empty());
     }
 
     /// Checkpoints and `metrics.jsonl` keep evaluations as JSON: what is read back must be the
@@ -264,6 +379,7 @@ mod tests {
             returns: vec![1.0, 3.0],
             edges: vec![edges.clone(), edges],
             localized_fraction: vec![vec![0.0; 501]; 2],
+            groups: Vec::new(),
         };
         let s = EvalSummary::from_report(Task::Graph, &report);
         assert_eq!((s.mean_return, s.std_return), (2.0, 1.0));

@@ -246,6 +246,14 @@ impl BatchEnv {
         &self.edges
     }
 
+    /// Sensing groups of environment `env` in the current state
+    /// (connected components of the pairs within the comm radius): 1 once its agents
+    /// have gathered within range of one another.
+    pub fn sensing_groups(&self, env: usize) -> u32 {
+        let w = &self.worlds[env];
+        w.sensing_groups(of(&self.params, &self.open, w))
+    }
+
     /// Localized agents (`Σ l^i`) per environment (0 for the graph task).
     pub fn localized(&self) -> &[u32] {
         &self.localized

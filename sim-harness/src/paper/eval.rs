@@ -107,6 +107,9 @@ pub struct EvalReport {
     pub edges: Vec<Vec<u32>>,
     /// `localized_fraction[k][t]`: `Σ l^i / M` in episode `k` at time `t`, `t = 0..=T`.
     pub localized_fraction: Vec<Vec<f32>>,
+    /// `groups[k][t]`: sensing groups in episode `k` at time `t` ([`BatchEnv::sensing_groups`];
+    /// 1: gathered), `t = 0..=T`.
+    pub groups: Vec<Vec<u32>>,
 }
 
 impl EvalReport {
@@ -206,13 +209,20 @@ fn run(
         let mut loc: Vec<Vec<f32>> = (0..n)
             .map(|_| Vec::with_capacity(spec.horizon + 1))
             .collect();
-        let record = |env: &BatchEnv, edges: &mut [Vec<u32>], loc: &mut [Vec<f32>]| {
+        let mut groups: Vec<Vec<u32>> = (0..n)
+            .map(|_| Vec::with_capacity(spec.horizon + 1))
+            .collect();
+        let record = |env: &BatchEnv,
+                      edges: &mut [Vec<u32>],
+                      loc: &mut [Vec<f32>],
+                      groups: &mut [Vec<u32>]| {
             for e in 0..env.envs() {
                 edges[e].push(env.edges()[e]);
                 loc[e].push(env.localized()[e] as f32 / m);
+                groups[e].push(env.sensing_groups(e));
             }
         };
-        record(&env, &mut edges, &mut loc);
+        record(&env, &mut edges, &mut loc, &mut groups);
         let mut actions = vec![0.0f32; env.rows() * 2];
         while !env.done() {
             act(&env, &mut actions);
@@ -220,11 +230,12 @@ fn run(
             for (r, &x) in returns.iter_mut().zip(env.rewards()) {
                 *r += x as f64;
             }
-            record(&env, &mut edges, &mut loc);
+            record(&env, &mut edges, &mut loc, &mut groups);
         }
         report.returns.extend(returns);
         report.edges.extend(edges);
         report.localized_fraction.extend(loc);
+        report.groups.extend(groups);
         first += n;
     }
     Ok(report)

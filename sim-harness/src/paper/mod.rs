@@ -143,6 +143,10 @@ pub struct WorldSpec {
     /// Kilobot effects folded into the paper step ([`robot_model`]); [`RobotModel::NONE`] is the
     /// paper's world.
     pub robot: RobotModel,
+    /// Side of the square, centred on the origin, that agents (and the target) start in;
+    /// `None`: the paper's start, uniform over the whole torus (the open arena: its start
+    /// square). A small square starts the swarm gathered, within range of one another.
+    pub start_square: Option<f32>,
 }
 
 impl WorldSpec {
@@ -164,6 +168,7 @@ impl WorldSpec {
             search: NeighbourSearch::Auto,
             critic_state: CriticState::Poses,
             robot: RobotModel::NONE,
+            start_square: None,
         }
     }
 
@@ -192,6 +197,13 @@ impl WorldSpec {
             "torus side must be positive"
         );
         anyhow::ensure!(self.horizon >= 1, "horizon must be at least one step");
+        if let Some(s) = self.start_square {
+            anyhow::ensure!(
+                s.is_finite() && s > 0.0 && (self.robot.open_arena || s <= self.side),
+                "start square side {s} must be positive and at most the torus side {}",
+                self.side
+            );
+        }
         anyhow::ensure!(
             self.obs.task_features == self.task.task_features(),
             "observation spec has {} task features, task {:?} needs {}",

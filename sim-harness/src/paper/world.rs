@@ -65,11 +65,11 @@ impl Params {
             } else {
                 spec.side
             }),
-            start_side: if open {
+            start_side: spec.start_square.unwrap_or(if open {
                 robot_model::open_start_side(spec.agents)
             } else {
                 spec.side
-            },
+            }),
             hist: HistogramSpec::new(&spec.obs),
             radius_q8,
             cull2: cull * cull,
@@ -461,6 +461,35 @@ impl World {
                 }
             }
         }
+    }
+
+    /// Sensing groups: the connected components of the graph whose links are the pairs
+    /// within the comm radius (who observes whom). 1: the swarm has gathered; each group
+    /// beyond that is one no member of the others can sense.
+    pub fn sensing_groups(&self, p: &Params) -> u32 {
+        let m = p.spec.agents;
+        let r = p.radius_q8 as f32 / 256.0;
+        let mut parent: Vec<u32> = (0..m as u32).collect();
+        fn root(parent: &mut [u32], mut i: u32) -> u32 {
+            while parent[i as usize] != i {
+                parent[i as usize] = parent[parent[i as usize] as usize];
+                i = parent[i as usize];
+            }
+            i
+        }
+        let mut groups = m as u32;
+        for i in 0..m {
+            for j in i + 1..m {
+                if p.torus.dist2(self.x[i], self.y[i], self.x[j], self.y[j]) <= r * r {
+                    let (a, b) = (root(&mut parent, i as u32), root(&mut parent, j as u32));
+                    if a != b {
+                        parent[a as usize] = b;
+                        groups -= 1;
+                    }
+                }
+            }
+        }
+        groups
     }
 
     /// Writes every agent's history, dequantized, oldest frame first (`M × input_len`).

@@ -13,7 +13,7 @@ pub mod world;
 
 pub use layers::Overrides;
 pub use presets::{ACTOR_OUTPUT_INIT, CRITIC_OUTPUT_INIT, ROBOT_STAGE_CANDIDATES};
-pub use schema::{CriticInput, Observation, Preset, Task, TrainConfig, TrainWorld};
+pub use schema::{BestBy, CriticInput, Observation, Preset, Task, TrainConfig, TrainWorld};
 
 /// An error message on one line.
 pub fn one_line(e: &dyn std::fmt::Display) -> String {
@@ -45,6 +45,20 @@ mod tests {
         assert_eq!(paper.critic_hidden, [512, 256, 128]);
         assert_eq!((paper.batch, paper.lr_actor, paper.tau), (32, 1e-4, 1e-4));
         assert_eq!(paper.replay_capacity, 500_000);
+    }
+
+    #[test]
+    fn best_by_defaults_to_the_headline_and_stays_out_of_old_configs() {
+        let c = TrainConfig::preset(Preset::Firmware, Task::Localization, 8);
+        assert_eq!(c.best_by, BestBy::Headline);
+        assert!(!c.to_toml().unwrap().contains("best_by"));
+        let r = TrainConfig::from_toml_layers(Some("best_by = \"return\"\n"), None, None, None)
+            .unwrap();
+        assert_eq!(r.best_by, BestBy::Return);
+        assert!(r.to_toml().unwrap().contains("best_by = \"return\""));
+        let e = TrainConfig::from_toml_layers(Some("best_by = \"edges\"\n"), None, None, None)
+            .unwrap_err();
+        assert!(format!("{e:#}").contains("best_by"), "{e:#}");
     }
 
     #[test]

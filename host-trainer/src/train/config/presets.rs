@@ -3,6 +3,7 @@
 //! tests use, and the robot stage derived from a run.
 
 use super::schema::{CriticInput, Observation, Preset, Task, TrainConfig, TrainWorld};
+use crate::train::metrics::BestBy;
 use std::path::Path;
 
 /// Candidates the robot stage keeps for the Kilobot-world selection.
@@ -65,6 +66,7 @@ impl TrainConfig {
             target_noise: 0.0,
             actor_every: 1,
             robot_selection_candidates: 0,
+            best_by: BestBy::Headline,
             eval_agents: 0,
             twin_critics: false,
             robot_worlds: None,

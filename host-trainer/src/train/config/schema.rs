@@ -4,6 +4,7 @@
 //! otherwise) or "not stated: chosen"; the values themselves are written once, in
 //! [`super::presets`].
 
+pub use crate::train::metrics::BestBy;
 use policy_format::TaskKind;
 use serde::{Deserialize, Serialize};
 
@@ -221,6 +222,11 @@ pub struct TrainConfig {
     /// Kilobot world the firmware runs in.
     #[serde(default)]
     pub robot_selection_candidates: usize,
+    /// Which evaluation figure picks `best.safetensors` and the kept candidates:
+    /// `"headline"` (the default: edges over the last 100 steps, or the localized fraction
+    /// at the end) or `"return"` (the mean return).
+    #[serde(default, skip_serializing_if = "BestBy::is_headline")]
+    pub best_by: BestBy,
     /// Evaluate on this many agents instead of `agents` (0: the training swarm). The shared
     /// actor runs on any swarm size, so `best.safetensors` and the learning curve can then
     /// follow how it transfers, e.g. 8 for a 6-agent run (the paper's Fig. 3 setting).

@@ -4,7 +4,7 @@
 use super::Run;
 use crate::train::checkpoint::{self, BEST};
 use crate::train::config::TrainConfig;
-use crate::train::metrics::{self, EvalRecord, EvalSummary};
+use crate::train::metrics::{self, BestBy, EvalRecord, EvalSummary};
 use crate::train::plot;
 use crate::train::policy::ActorPolicy;
 use anyhow::Context;
@@ -12,13 +12,14 @@ use sim_harness::paper::{run_episodes_spec, WorldSpec};
 use std::path::Path;
 
 impl Run {
-    /// The evaluation with the best headline figure (the first of equals).
+    /// The evaluation with the best figure by `best_by` (the first of equals).
     pub(super) fn best(&self) -> Option<&EvalRecord> {
+        let by = self.cfg.best_by;
         self.state
             .evals
             .iter()
             .fold(None, |best: Option<&EvalRecord>, r| match best {
-                Some(b) if b.eval.headline() >= r.eval.headline() => Some(b),
+                Some(b) if b.eval.score(by) >= r.eval.score(by) => Some(b),
                 _ => Some(r),
             })
     }
@@ -36,7 +37,11 @@ impl Run {
     /// to evaluations lost to a kill).
     fn keep_candidates(&mut self) -> anyhow::Result<()> {
         let dir = self.dir.join(checkpoint::CANDIDATES);
-        let keep = top_evaluations(&self.state.evals, self.cfg.robot_selection_candidates);
+        let keep = top_evaluations(
+            &self.state.evals,
+            self.cfg.robot_selection_candidates,
+            self.cfg.best_by,
+        );
         if keep.contains(&self.state.episodes) {
             std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
             self.write_snapshot(&dir.join(checkpoint::candidate_file(self.state.episodes)))?;
@@ -118,14 +123,56 @@ fn evaluate(
     Ok(EvalSummary::from_report(cfg.task, &report))
 }
 
-/// The episodes of the `k` best evaluations by headline figure (the earlier of equals first).
-fn top_evaluations(evals: &[EvalRecord], k: usize) -> Vec<u64> {
+/// The episodes of the `k` best evaluations by `by` (the earlier of equals first).
+fn top_evaluations(evals: &[EvalRecord], k: usize, by: BestBy) -> Vec<u64> {
     let mut ranked: Vec<&EvalRecord> = evals.iter().collect();
     ranked.sort_by(|a, b| {
         b.eval
-            .headline()
-            .total_cmp(&a.eval.headline())
+            .score(by)
+            .total_cmp(&a.eval.score(by))
             .then(a.episode.cmp(&b.episode))
     });
     ranked.iter().take(k).map(|r| r.episode).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn record(episode: u64, fraction: f64, mean_return: f64) -> EvalRecord {
+        EvalRecord {
+            episode,
+            updates: 0,
+            transitions: 0,
+            wall_s: 0.0,
+            eval: EvalSummary {
+                episodes: 50,
+                mean_return,
+                std_return: 0.0,
+                edges_per_step_at: None,
+                mean_edges_last_100: None,
+                localized_fraction_at: None,
+                localized_fraction_at_end: Some(fraction),
+            },
+            critic_loss: 0.0,
+            mean_q: 0.0,
+            noise: 0.0,
+        }
+    }
+
+    #[test]
+    fn checkpoints_rank_by_the_chosen_figure() {
+        // A saturated localized fraction (0.99) against a faster search (a higher return).
+        let evals = [
+            record(20, 0.99, 4_000.0),
+            record(40, 0.97, 5_900.0),
+            record(60, 0.99, 5_000.0),
+        ];
+        assert_eq!(top_evaluations(&evals, 2, BestBy::Headline), [20, 60]);
+        assert_eq!(top_evaluations(&evals, 2, BestBy::Return), [40, 60]);
+        assert_eq!(
+            top_evaluations(&evals, 0, BestBy::Return),
+            Vec::<u64>::new()
+        );
+    }
 }
