@@ -160,6 +160,37 @@ fn the_shipped_grids_expand() {
         .filter(|r| r.config.observation == Observation::NoCommunication)
         .map(|r| (r.config.task, r.config.agents));
     assert!(nocomm.eq([(Task::Localization, 1); 4]));
+    // The claims grid: 2 trials of the critics on graph-4 per preset, and one matched
+    // localization pair on 16 agents picked by return.
+    let claims = expand(include_str!("../../../sweeps/claims.toml"), Path::new("o")).unwrap();
+    assert_eq!(claims.runs.len(), 10);
+    let paper: Vec<_> = claims
+        .runs
+        .iter()
+        .filter(|r| r.config.preset == Preset::Paper)
+        .map(|r| (r.config.critic_input, r.config.seed, r.config.episodes))
+        .collect();
+    assert_eq!(
+        paper,
+        [
+            (CriticInput::State, 0, 1600),
+            (CriticInput::State, 1, 1600),
+            (CriticInput::Histories, 0, 1600),
+            (CriticInput::Histories, 1, 1600)
+        ]
+    );
+    assert!(
+        claims
+            .runs
+            .iter()
+            .filter(|r| r.config.task == Task::Localization)
+            .all(|r| r.config.agents == 16
+                && r.config.best_by == crate::train::config::BestBy::Return)
+    );
+    assert!(claims
+        .runs
+        .iter()
+        .all(|r| r.config.minutes == 0.0 && r.config.robot_finetune_episodes == 0));
     let quick = expand(include_str!("../../../sweeps/quick.toml"), Path::new("o")).unwrap();
     assert!(quick.runs.len() >= 4);
     assert!(quick
