@@ -100,42 +100,18 @@ fn paper_env_steps_one_environment() {
 fn sensing_groups_are_the_components_within_the_comm_radius() {
     let spec = WorldSpec::paper(TaskKind::Graph, 4);
     let mut env = BatchEnv::new(spec, 1, 0).unwrap();
+    let mut groups = |x: [f32; 4], y: [f32; 4]| {
+        env.set_state(0, &x, &y, &[0.0; 4], None);
+        env.sensing_groups(0)
+    };
     // A chain 0 - 1 - 2 (3.5 u apart, within d = 4; 0 and 2 are 7 u apart), agent 3 far off.
-    env.set_state(
-        0,
-        &[0.0, 3.5, 7.0, -7.0],
-        &[0.0, 0.0, 0.0, 7.0],
-        &[0.0; 4],
-        None,
-    );
-    assert_eq!(env.sensing_groups(0), 2);
+    assert_eq!(groups([0.0, 3.5, 7.0, -7.0], [0.0, 0.0, 0.0, 7.0]), 2);
     // 6 u from agent 0, 7 u from agent 2 the short way round the seam: still apart.
-    env.set_state(
-        0,
-        &[0.0, 3.5, 7.0, -6.0],
-        &[0.0, 0.0, 0.0, 0.0],
-        &[0.0; 4],
-        None,
-    );
-    assert_eq!(env.sensing_groups(0), 2);
+    assert_eq!(groups([0.0, 3.5, 7.0, -6.0], [0.0; 4]), 2);
     // Across the seam: -9.5 is 3.5 u from 7.0 on the torus of side 20 (16.5 u the long way).
-    env.set_state(
-        0,
-        &[0.0, 3.5, 7.0, -9.5],
-        &[0.0, 0.0, 0.0, 0.0],
-        &[0.0; 4],
-        None,
-    );
-    assert_eq!(env.sensing_groups(0), 1);
+    assert_eq!(groups([0.0, 3.5, 7.0, -9.5], [0.0; 4]), 1);
     // Everyone apart.
-    env.set_state(
-        0,
-        &[-8.0, -2.0, 4.0, 0.0],
-        &[0.0, 0.0, 0.0, 8.0],
-        &[0.0; 4],
-        None,
-    );
-    assert_eq!(env.sensing_groups(0), 4);
+    assert_eq!(groups([-8.0, -2.0, 4.0, 0.0], [0.0, 0.0, 0.0, 8.0]), 4);
 }
 
 #[test]
