@@ -2,7 +2,7 @@
 //! manifest and export record (`<stem>.report.json`), and on request an Intel HEX for the Kilobot policy region, a firmware+policy HEX
 //! and a C header (the steps and files are in [`crate::export`]).
 
-use crate::export::{self, ExportOptions};
+use crate::export::{self, BiasCorrection, ExportOptions};
 use crate::train::checkpoint::load_checkpoint_actor;
 use clap::Args;
 use std::path::PathBuf;
@@ -35,9 +35,12 @@ pub struct ExportArgs {
     /// Validation episodes per calibration candidate.
     #[arg(long, default_value_t = export::DEFAULT_VALIDATION_EPISODES)]
     pub validation_episodes: usize,
-    /// Quantize without bias correction (by default the int8 biases absorb the mean int8
-    /// error each layer shows on the calibration histories).
-    #[arg(long)]
+    /// Whether the int8 biases absorb the mean int8 error each layer shows on the calibration
+    /// histories: `search` tries each calibration both ways and keeps what validates best.
+    #[arg(long, value_enum, default_value = "search")]
+    pub bias_correction: BiasCorrection,
+    /// The same as `--bias-correction off`.
+    #[arg(long, conflicts_with = "bias_correction")]
     pub no_bias_correction: bool,
     /// Held-out paper-world episodes for the float and int8 returns and the action errors.
     #[arg(long, default_value_t = export::DEFAULT_EVAL_EPISODES)]
@@ -71,7 +74,11 @@ impl ExportArgs {
                 None => export::DEFAULT_CALIBRATION_SEARCH.to_vec(),
             },
             validation_episodes: self.validation_episodes,
-            bias_correction: !self.no_bias_correction,
+            bias_correction: if self.no_bias_correction {
+                BiasCorrection::Off
+            } else {
+                self.bias_correction
+            },
             eval_episodes: self.eval_episodes,
             kilobot_episodes: self.kilobot_episodes,
             seed: self.seed,

@@ -2,6 +2,7 @@
 //! config and JSON files use (kebab case), so a flag and a `config.toml` say the same thing.
 
 use crate::evaluate::{Baseline, RobotEffect};
+use crate::export::BiasCorrection;
 use crate::train::config::{CriticInput, Observation, Preset, Task, TrainWorld};
 use clap::builder::PossibleValue;
 use clap::ValueEnum;
@@ -63,6 +64,12 @@ value_enum!(RobotEffect {
     MotionNoise => "motion-noise": "no per-step motion or heading noise",
     DistanceNoise => "distance-noise": "exact distances",
     Lag => "lag": "neighbours observed where they are now",
+});
+
+value_enum!(BiasCorrection {
+    Search => "search": "each calibration corrected and plain; keep what validates best",
+    On => "on": "always correct the biases (the images shipped before the search)",
+    Off => "off": "plain quantization only",
 });
 
 #[cfg(test)]

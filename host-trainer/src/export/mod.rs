@@ -98,9 +98,9 @@ pub struct ExportOptions {
     pub calibration_search: Vec<usize>,
     /// Validation episodes per candidate of the search.
     pub validation_episodes: usize,
-    /// Correct the int8 biases on the calibration histories (default; off: plain
-    /// quantization, for comparison).
-    pub bias_correction: bool,
+    /// Whether the int8 biases absorb the mean int8 error each layer shows on the
+    /// calibration histories ([`BiasCorrection`]).
+    pub bias_correction: BiasCorrection,
     /// Held-out paper-world episodes for the float and int8 returns (at least 1).
     pub eval_episodes: usize,
     /// Kilobot-world episodes of the firmware (0 skips the Kilobot figures and goal).
@@ -118,6 +118,19 @@ pub struct ExportOptions {
     pub progress: bool,
 }
 
+/// Bias correction in the export.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum BiasCorrection {
+    /// Each calibration with and without the correction, keeping the image that validates
+    /// best: on some policies the correction, fitted to the mean error, costs return.
+    #[default]
+    Search,
+    /// Always correct (the images shipped before the search tried plain ones were made so).
+    On,
+    /// Plain quantization only, for comparison.
+    Off,
+}
+
 impl ExportOptions {
     /// The defaults, writing the image to `out`.
     pub fn new(out: impl Into<PathBuf>) -> Self {
@@ -129,7 +142,7 @@ impl ExportOptions {
             calibration_episodes: DEFAULT_CALIBRATION_EPISODES,
             calibration_search: DEFAULT_CALIBRATION_SEARCH.to_vec(),
             validation_episodes: DEFAULT_VALIDATION_EPISODES,
-            bias_correction: true,
+            bias_correction: BiasCorrection::Search,
             eval_episodes: DEFAULT_EVAL_EPISODES,
             kilobot_episodes: DEFAULT_KILOBOT_EPISODES,
             seed: 0,
@@ -307,8 +320,15 @@ pub fn export(
         [] => vec![opts.calibration_episodes],
         c => c.to_vec(),
     };
-    // (episodes, image, histories, validation return) of the best candidate so far.
-    let mut chosen: Option<(usize, Vec<u8>, usize, f64)> = None;
+    // Corrected first, so a tie keeps the correction.
+    let corrections: &[bool] = match opts.bias_correction {
+        BiasCorrection::Search => &[true, false],
+        BiasCorrection::On => &[true],
+        BiasCorrection::Off => &[false],
+    };
+    let searching = candidates.len() * corrections.len() > 1;
+    // (episodes, correction, image, histories, validation return) of the best so far.
+    let mut chosen: Option<(usize, bool, Vec<u8>, usize, f64)> = None;
     let mut search = Vec::new();
     for &n in &candidates {
         let (_, calib) = measure::float_episodes(
@@ -318,30 +338,34 @@ pub fn export(
             SAMPLE_HISTORIES,
             &bars.paper("calibrate", spec, n)?,
         )?;
-        let bytes = quantize_actor(actor, &spec, &calib, opts.bias_correction)?;
         let histories = calib.len() / spec.input_len();
-        let score = if candidates.len() > 1 {
-            let view = PolicyView::parse(bytes.as_slice()).map_err(|e| anyhow::anyhow!("{e}"))?;
-            let validation = (opts.validation_episodes, opts.seed ^ VALIDATION_SALT);
-            let r = measure::int8_episodes(
-                spec,
-                &view,
-                validation,
-                &bars.paper("validate", spec, opts.validation_episodes)?,
-            )?;
-            search.push(outcome::CalibrationTrial {
-                calibration_episodes: n,
-                validation_int8_return: r.mean_return(),
-            });
-            r.mean_return()
-        } else {
-            0.0
-        };
-        if chosen.as_ref().is_none_or(|c| score > c.3) {
-            chosen = Some((n, bytes, histories, score));
+        for &bias_correction in corrections {
+            let bytes = quantize_actor(actor, &spec, &calib, bias_correction)?;
+            let score = if searching {
+                let view =
+                    PolicyView::parse(bytes.as_slice()).map_err(|e| anyhow::anyhow!("{e}"))?;
+                let validation = (opts.validation_episodes, opts.seed ^ VALIDATION_SALT);
+                let r = measure::int8_episodes(
+                    spec,
+                    &view,
+                    validation,
+                    &bars.paper("validate", spec, opts.validation_episodes)?,
+                )?;
+                search.push(outcome::CalibrationTrial {
+                    calibration_episodes: n,
+                    bias_correction,
+                    validation_int8_return: r.mean_return(),
+                });
+                r.mean_return()
+            } else {
+                0.0
+            };
+            if chosen.as_ref().is_none_or(|c| score > c.4) {
+                chosen = Some((n, bias_correction, bytes, histories, score));
+            }
         }
     }
-    let (chosen_episodes, bytes, calibration_histories, _) =
+    let (chosen_episodes, chosen_correction, bytes, calibration_histories, _) =
         chosen.expect("at least one calibration candidate");
     let view = PolicyView::parse(bytes.as_slice()).map_err(|e| anyhow::anyhow!("{e}"))?;
 
@@ -379,7 +403,7 @@ pub fn export(
         episodes: chosen_episodes,
         seed: calibration_seed,
         histories: calibration_histories,
-        bias_correction: opts.bias_correction,
+        bias_correction: chosen_correction,
         search,
     };
     let figures = ExportFigures::new(

@@ -202,6 +202,8 @@ pub struct CalibrationChoice {
 pub struct CalibrationTrial {
     /// Calibration episodes.
     pub calibration_episodes: usize,
+    /// Whether the int8 biases were corrected on them.
+    pub bias_correction: bool,
     /// The image's mean int8 return on the validation episodes.
     pub validation_int8_return: f64,
 }

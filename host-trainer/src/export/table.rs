@@ -72,14 +72,15 @@ impl ExportOutcome {
                 .calibration_search
                 .iter()
                 .map(|t| {
+                    let plain = if t.bias_correction { "" } else { " plain" };
                     format!(
-                        "{} → {:.1}",
+                        "{}{plain} → {:.1}",
                         t.calibration_episodes, t.validation_int8_return
                     )
                 })
                 .collect();
             row(
-                "calibration search (episodes → int8 validation return)",
+                "calibration search (episodes, plain: no bias correction → int8 validation return)",
                 tried.join(", "),
             );
         }

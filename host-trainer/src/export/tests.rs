@@ -3,7 +3,7 @@
 
 use super::inspect::{inspect_file, summarize, KILOBOT_CAPACITY};
 use super::manifest::sha256_hex;
-use super::{export, export_world, header, hex, ExportOptions};
+use super::{export, export_world, header, hex, BiasCorrection, ExportOptions};
 use crate::nn::Mlp;
 use crate::train::config::{Preset, Task, TrainConfig};
 use crate::BadInput;
@@ -57,12 +57,23 @@ fn the_calibration_search_keeps_the_best_validated_candidate() {
     };
     let report = export(&actor, &cfg, &opts).unwrap();
     let f = &report.figures;
-    let tried: Vec<usize> = f
+    let tried: Vec<(usize, bool)> = f
         .calibration_search
         .iter()
-        .map(|t| t.calibration_episodes)
+        .map(|t| (t.calibration_episodes, t.bias_correction))
         .collect();
-    assert_eq!(tried, [1, 2, 4]);
+    // Each calibration corrected, then plain.
+    assert_eq!(
+        tried,
+        [
+            (1, true),
+            (1, false),
+            (2, true),
+            (2, false),
+            (4, true),
+            (4, false)
+        ]
+    );
     // The first of the best (ties keep the earlier candidate).
     let best = f
         .calibration_search
@@ -73,9 +84,15 @@ fn the_calibration_search_keeps_the_best_validated_candidate() {
         })
         .unwrap();
     assert_eq!(f.calibration_episodes, best.calibration_episodes);
+    assert_eq!(f.bias_correction, best.bias_correction);
     // The image on disk is that candidate's: exporting it alone gives the same bytes.
     let alone = ExportOptions {
         calibration_episodes: best.calibration_episodes,
+        bias_correction: if best.bias_correction {
+            BiasCorrection::On
+        } else {
+            BiasCorrection::Off
+        },
         out: dir.path().join("alone").join("policy.kpol"),
         kilobot_episodes: 0,
         ..options(dir.path())
@@ -85,6 +102,25 @@ fn the_calibration_search_keeps_the_best_validated_candidate() {
         std::fs::read(dir.path().join("out/policy.kpol")).unwrap(),
         std::fs::read(dir.path().join("alone/policy.kpol")).unwrap()
     );
+    // `--bias-correction off` searches plain images only, `on` corrected ones only.
+    let only = |correction| ExportOptions {
+        calibration_search: vec![1, 2],
+        validation_episodes: 3,
+        bias_correction: correction,
+        kilobot_episodes: 0,
+        out: dir.path().join("only").join("policy.kpol"),
+        ..options(dir.path())
+    };
+    for (correction, corrected) in [(BiasCorrection::Off, false), (BiasCorrection::On, true)] {
+        let f = export(&actor, &cfg, &only(correction)).unwrap().figures;
+        let tried: Vec<bool> = f
+            .calibration_search
+            .iter()
+            .map(|t| t.bias_correction)
+            .collect();
+        assert_eq!(tried, [corrected, corrected]);
+        assert_eq!(f.bias_correction, corrected);
+    }
     // A zero candidate is refused.
     let bad = ExportOptions {
         calibration_search: vec![0, 2],
