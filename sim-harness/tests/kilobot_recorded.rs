@@ -2,7 +2,9 @@
 //! per-episode figures and a hash of every tick's poses, motor duties and outgoing messages for
 //! a handful of worlds (box and torus, graph and localization, small and crowded swarms, loss,
 //! noise and corruption on), recorded before the spatial index replaced the all-pairs loops. A
-//! fresh run must match it exactly, bit for bit.
+//! fresh run must match it exactly, bit for bit. The graph cases run the image they were
+//! recorded with, the box-only graph-6-robot (tests/data/graph-6-robot-box-only.kpol, CRC-32
+//! 0x20df7cb5), which policies/ no longer ships.
 //!
 //! To re-record after a deliberate change of the world's behaviour:
 //! `cargo test -p sim-harness --test kilobot_recorded -- --ignored record`.
@@ -16,6 +18,7 @@ const FIXTURE: &str = "tests/data/kilobot_recorded.json";
 
 struct Case {
     name: &'static str,
+    /// The image, relative to this crate.
     policy: &'static str,
     task: TaskKind,
     boundary: Boundary,
@@ -30,7 +33,7 @@ struct Case {
 fn cases() -> Vec<Case> {
     let graph = |name, boundary, agents, side_mm, episodes, steps, seed, loss| Case {
         name,
-        policy: "graph-6-robot.kpol",
+        policy: "tests/data/graph-6-robot-box-only.kpol",
         task: TaskKind::Graph,
         boundary,
         agents,
@@ -84,7 +87,7 @@ fn cases() -> Vec<Case> {
         ),
         Case {
             name: "localization-box-10",
-            policy: "localization.kpol",
+            policy: "../policies/localization.kpol",
             task: TaskKind::Localization,
             boundary: Boundary::Walls,
             agents: 10,
@@ -134,9 +137,7 @@ impl EpisodeObserver for TickHash {
 }
 
 fn run_case(case: &Case) -> serde_json::Value {
-    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../policies")
-        .join(case.policy);
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(case.policy);
     let image = std::fs::read(&path).unwrap();
     let mut config = KilobotConfig::default();
     config.arena.boundary = case.boundary;
