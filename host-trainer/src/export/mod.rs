@@ -245,6 +245,17 @@ pub fn quantize_actor(
     histories: &[f32],
     bias_correction: bool,
 ) -> anyhow::Result<Vec<u8>> {
+    let mut images = quantize_actor_each(actor, spec, histories, &[bias_correction])?;
+    Ok(images.remove(0))
+}
+
+/// [`quantize_actor`] once per entry of `corrections`, on one calibration of `histories`.
+fn quantize_actor_each(
+    actor: &Mlp,
+    spec: &WorldSpec,
+    histories: &[f32],
+    corrections: &[bool],
+) -> anyhow::Result<Vec<Vec<u8>>> {
     let float = actor.to_float_mlp();
     let len = spec.input_len();
     let reads = float.input_len(spec.obs.history as usize);
@@ -253,21 +264,26 @@ pub fn quantize_actor(
         "the actor takes {reads} inputs, the world's history has {len}"
     );
     let calibration = Calibration::record(&float, histories.chunks_exact(len));
-    let image = if bias_correction {
-        quantize_bias_corrected(
-            &float,
-            spec.task,
-            (spec.obs, ActionSpec::PAPER),
-            &calibration,
-            histories.chunks_exact(len),
-        )
-    } else {
-        quantize(&float, spec.task, spec.obs, ActionSpec::PAPER, &calibration)
-    }
-    .map_err(|e| anyhow::anyhow!("quantizing the actor: {e}"))?;
-    image
-        .to_bytes()
-        .map_err(|e| anyhow::anyhow!("writing the image: {e}"))
+    corrections
+        .iter()
+        .map(|&bias_correction| {
+            let image = if bias_correction {
+                quantize_bias_corrected(
+                    &float,
+                    spec.task,
+                    (spec.obs, ActionSpec::PAPER),
+                    &calibration,
+                    histories.chunks_exact(len),
+                )
+            } else {
+                quantize(&float, spec.task, spec.obs, ActionSpec::PAPER, &calibration)
+            }
+            .map_err(|e| anyhow::anyhow!("quantizing the actor: {e}"))?;
+            image
+                .to_bytes()
+                .map_err(|e| anyhow::anyhow!("writing the image: {e}"))
+        })
+        .collect()
 }
 
 /// Exports `actor` (trained with `cfg`) as `opts` says: calibrates, quantizes, measures, writes
@@ -339,16 +355,15 @@ pub fn export(
             &bars.paper("calibrate", spec, n)?,
         )?;
         let histories = calib.len() / spec.input_len();
-        for &bias_correction in corrections {
-            let bytes = quantize_actor(actor, &spec, &calib, bias_correction)?;
+        let images = quantize_actor_each(actor, &spec, &calib, corrections)?;
+        for (&bias_correction, bytes) in corrections.iter().zip(images) {
             let score = if searching {
                 let view =
                     PolicyView::parse(bytes.as_slice()).map_err(|e| anyhow::anyhow!("{e}"))?;
-                let validation = (opts.validation_episodes, opts.seed ^ VALIDATION_SALT);
                 let r = measure::int8_episodes(
                     spec,
                     &view,
-                    validation,
+                    (opts.validation_episodes, opts.seed ^ VALIDATION_SALT),
                     &bars.paper("validate", spec, opts.validation_episodes)?,
                 )?;
                 search.push(outcome::CalibrationTrial {
