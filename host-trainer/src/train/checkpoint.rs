@@ -174,13 +174,40 @@ fn net_views<'a>(name: &str, net: &'a Mlp, out: &mut Vec<(String, TensorView<'a>
 }
 
 fn load_net(st: &SafeTensors<'_>, name: &str, net: &mut Mlp) -> anyhow::Result<()> {
+    load_net_widened(st, name, net, None)
+}
+
+/// [`load_net`], where `widen = Some((at, count))` says the net's first layer has `count`
+/// more inputs than the checkpoint's, starting at input `at`: their weights start at zero.
+fn load_net_widened(
+    st: &SafeTensors<'_>,
+    name: &str,
+    net: &mut Mlp,
+    widen: Option<(usize, usize)>,
+) -> anyhow::Result<()> {
     let layers = net.layers().to_vec();
     for (l, layer) in layers.iter().enumerate() {
-        let w = read_f32(
-            st,
-            &format!("{name}.{l}.weight"),
-            layer.inputs * layer.outputs,
-        )?;
+        let (at, count) = widen.filter(|_| l == 0).unwrap_or((0, 0));
+        let stored = layer.inputs.checked_sub(count).ok_or_else(|| {
+            BadInput(format!(
+                "checkpoint: {name} has {} inputs, fewer than the {count} added",
+                layer.inputs
+            ))
+        })?;
+        let w = read_f32(st, &format!("{name}.{l}.weight"), stored * layer.outputs)?;
+        let w: Vec<f32> = if count == 0 {
+            w
+        } else {
+            w.chunks_exact(stored)
+                .flat_map(|row| {
+                    let (head, tail) = row.split_at(at.min(stored));
+                    head.iter()
+                        .copied()
+                        .chain(std::iter::repeat_n(0.0, count))
+                        .chain(tail.iter().copied())
+                })
+                .collect()
+        };
         let b = read_f32(st, &format!("{name}.{l}.bias"), layer.outputs)?;
         net.params_mut()[layer.weights.clone()].copy_from_slice(&w);
         net.params_mut()[layer.bias.clone()].copy_from_slice(&b);
@@ -377,6 +404,32 @@ pub fn restore(bytes: &[u8], state: &TrainState, learner: &mut GuidedDdpg) -> an
         opt.restore(&m, &v, steps).map_err(BadInput)?;
     }
     learner.set_updates(state.updates);
+    Ok(())
+}
+
+/// [`warm_start`] into critics whose state has `count` more values, from index `at`, than the
+/// checkpoint's (a `critic_motors` run from a checkpoint without): the new inputs start with
+/// zero weights, so the critics compute exactly what the checkpoint's did until they learn to
+/// use them.
+pub fn warm_start_widened(
+    bytes: &[u8],
+    learner: &mut GuidedDdpg,
+    at: usize,
+    count: usize,
+) -> anyhow::Result<()> {
+    let st = SafeTensors::deserialize(bytes).map_err(|e| BadInput(format!("checkpoint: {e}")))?;
+    let parts = learner.parts_mut();
+    let widen = Some((at, count));
+    load_net(&st, "actor", parts.actor)?;
+    load_net(&st, "actor_target", parts.actor_target)?;
+    load_net_widened(&st, "critic", parts.critic, widen)?;
+    load_net_widened(&st, "critic_target", parts.critic_target, widen)?;
+    if let Some((critic2, target2, _)) = parts.twin {
+        if st.names().iter().any(|n| n.starts_with("critic2.")) {
+            load_net_widened(&st, "critic2", critic2, widen)?;
+            load_net_widened(&st, "critic2_target", target2, widen)?;
+        }
+    }
     Ok(())
 }
 

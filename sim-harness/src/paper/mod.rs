@@ -49,6 +49,8 @@
 //! (M−2, M−1)`), and for localization each agent's distance to the target `/ d`, appended in
 //! that order: `M(M−1)/2` more (graph), `M(M−1)/2 + M` more (localization). Still a function of
 //! the true state only; the critic no longer has to learn torus geometry from coordinates.
+//! [`CriticState::PosesDistancesAndMotors`] then appends each agent's motor multipliers
+//! `[turn_left, turn_right, speed]` (agents in order, `3 M` more; all 1 without a robot model).
 //!
 //! # Robot model (off by default)
 //! [`WorldSpec::robot`] folds the Kilobot's effects into each step (bodies, leg pivots, motor
@@ -115,6 +117,12 @@ pub enum CriticState {
     Poses,
     /// Poses plus pairwise (and agent–target) distances.
     PosesAndDistances,
+    /// [`CriticState::PosesAndDistances`] plus each agent's motor multipliers for the episode
+    /// (`turn_left`, `turn_right`, `speed`: its actual turn and forward rates over what its
+    /// schedule assumes, [`robot_model::AgentTraits`]). Privileged: no robot knows its own,
+    /// but a critic that does values one action differently for a slow and a fast robot
+    /// instead of averaging over them (an asymmetric actor-critic).
+    PosesDistancesAndMotors,
 }
 
 /// Everything that defines one environment of the paper world.
@@ -179,6 +187,10 @@ impl WorldSpec {
             (CriticState::Poses, _) => 0,
             (CriticState::PosesAndDistances, TaskKind::Graph) => m * (m - 1) / 2,
             (CriticState::PosesAndDistances, TaskKind::Localization) => m * (m - 1) / 2 + m,
+            (CriticState::PosesDistancesAndMotors, TaskKind::Graph) => m * (m - 1) / 2 + 3 * m,
+            (CriticState::PosesDistancesAndMotors, TaskKind::Localization) => {
+                m * (m - 1) / 2 + 4 * m
+            }
         };
         state_dim(self.task, m) + extra
     }

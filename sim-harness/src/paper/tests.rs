@@ -182,3 +182,45 @@ fn distance_features_are_the_torus_distances_after_the_poses() {
         }
     }
 }
+
+#[test]
+fn motor_features_are_each_agents_multipliers_after_the_distances() {
+    use super::{BatchEnv, CriticState, RobotModel};
+    for task in [TaskKind::Graph, TaskKind::Localization] {
+        let m = 4;
+        // Fixed rates, no spread: every agent's multipliers are known exactly.
+        let robot = RobotModel {
+            turn_rate_scale: Some((0.5, 0.5)),
+            speed_scale: Some((0.75, 0.75)),
+            ..RobotModel::NONE
+        };
+        let distances = WorldSpec {
+            critic_state: CriticState::PosesAndDistances,
+            robot,
+            ..WorldSpec::paper(task, m)
+        };
+        let motors = WorldSpec {
+            critic_state: CriticState::PosesDistancesAndMotors,
+            ..distances
+        };
+        assert_eq!(motors.state_dim(), distances.state_dim() + 3 * m);
+        let (a, b) = (
+            BatchEnv::new(distances, 2, 3).unwrap(),
+            BatchEnv::new(motors, 2, 3).unwrap(),
+        );
+        let mut sa = vec![0.0; 2 * distances.state_dim()];
+        let mut sb = vec![0.0; 2 * motors.state_dim()];
+        a.write_states(&mut sa);
+        b.write_states(&mut sb);
+        for env in 0..2 {
+            let rb = &sb[env * motors.state_dim()..(env + 1) * motors.state_dim()];
+            let ra = &sa[env * distances.state_dim()..(env + 1) * distances.state_dim()];
+            assert_eq!(
+                &rb[..ra.len()],
+                ra,
+                "poses and distances come first, unchanged"
+            );
+            assert_eq!(&rb[ra.len()..], [0.5, 0.5, 0.75].repeat(m).as_slice());
+        }
+    }
+}

@@ -440,7 +440,7 @@ impl World {
             let [cy, sy] = p.coord(self.target[1]);
             out[at..at + 4].copy_from_slice(&[cx, sx, cy, sy]);
         }
-        if p.spec.critic_state == super::CriticState::PosesAndDistances {
+        if p.spec.critic_state != super::CriticState::Poses {
             let m = p.spec.agents;
             let inv_d = 256.0 / p.spec.obs.comm_radius_q8 as f32;
             let mut at = per * m + if loc { 4 } else { 0 };
@@ -458,6 +458,11 @@ impl World {
                         .dist2(self.x[i], self.y[i], self.target[0], self.target[1]);
                     out[at] = d2.sqrt() * inv_d;
                     at += 1;
+                }
+            }
+            if p.spec.critic_state == super::CriticState::PosesDistancesAndMotors {
+                for (o, t) in out[at..].chunks_exact_mut(3).zip(&self.traits) {
+                    o.copy_from_slice(&[t.turn_left, t.turn_right, t.speed]);
                 }
             }
         }

@@ -18,13 +18,9 @@ fn files(dir: &Path) -> Vec<(String, Vec<u8>)> {
     v
 }
 
-/// A save that fails on one of its files (here `checkpoint.json` is a folder; on a full disk
-/// the write fails the same way) changes none of the run's files and leaves no temporary;
-/// the error names the file.
-#[test]
-fn a_failed_save_leaves_the_last_checkpoint_as_it_was_and_no_temporaries() {
-    let root = tempfile::tempdir().unwrap();
-    let dir = root.path().join("run");
+/// A tiny graph run of 3 agents trained into `root/run`: its config and folder.
+fn tiny_run(root: &Path) -> (TrainConfig, PathBuf) {
+    let dir = root.join("run");
     let cfg = TrainConfig::tiny(Task::Graph, 3);
     train(&TrainOptions {
         config: cfg.clone(),
@@ -33,6 +29,16 @@ fn a_failed_save_leaves_the_last_checkpoint_as_it_was_and_no_temporaries() {
         progress: false,
     })
     .unwrap();
+    (cfg, dir)
+}
+
+/// A save that fails on one of its files (here `checkpoint.json` is a folder; on a full disk
+/// the write fails the same way) changes none of the run's files and leaves no temporary;
+/// the error names the file.
+#[test]
+fn a_failed_save_leaves_the_last_checkpoint_as_it_was_and_no_temporaries() {
+    let root = tempfile::tempdir().unwrap();
+    let (cfg, dir) = tiny_run(root.path());
     let (mut state, bytes) = read(&dir.join(CHECKPOINT)).unwrap();
     let spec = cfg.world_spec(cfg.agents);
     let ddpg = crate::ddpg::DdpgConfig::from_train(&cfg, spec.state_dim(), spec.input_len());
@@ -129,4 +135,47 @@ fn parse_state_refuses_metadata_no_run_could_write() {
     for junk in [&b""[..], b"abc", &[0xff; 16], &bytes[..100]] {
         assert!(parse_state(junk, Path::new("j")).is_err());
     }
+}
+
+/// A `critic_motors` run from a checkpoint without: the critics' first layers gain zero
+/// weights on the motor inputs and keep every other weight, so they compute what the
+/// checkpoint's did.
+#[test]
+fn a_widened_warm_start_adds_zero_weights_for_the_motor_inputs() {
+    let root = tempfile::tempdir().unwrap();
+    let (cfg, dir) = tiny_run(root.path());
+    let (state, bytes) = read(&dir.join(CHECKPOINT)).unwrap();
+    let learner = |cfg: &TrainConfig| {
+        let spec = cfg.world_spec(cfg.agents);
+        let ddpg = crate::ddpg::DdpgConfig::from_train(cfg, spec.state_dim(), spec.input_len());
+        (GuidedDdpg::new(ddpg, cfg.seed), spec.state_dim())
+    };
+    let (mut plain, s_plain) = learner(&cfg);
+    restore(&bytes, &state, &mut plain).unwrap();
+    let motors_cfg = TrainConfig {
+        critic_motors: true,
+        ..cfg.clone()
+    };
+    let (mut motors, s_motors) = learner(&motors_cfg);
+    let count = 3 * cfg.agents;
+    assert_eq!(s_motors, s_plain + count);
+    // Without widening the shapes do not match.
+    assert!(warm_start(&bytes, &mut motors).is_err());
+    warm_start_widened(&bytes, &mut motors, s_plain, count).unwrap();
+    for (a, b) in [
+        (plain.critic(), motors.critic()),
+        (plain.critic_target(), motors.critic_target()),
+    ] {
+        let (n_in, n_wide) = (a.layers()[0].inputs, b.layers()[0].inputs);
+        assert_eq!(n_wide, n_in + count);
+        for (row_a, row_b) in a.weights(0).chunks(n_in).zip(b.weights(0).chunks(n_wide)) {
+            assert_eq!(&row_b[..s_plain], &row_a[..s_plain]);
+            assert!(row_b[s_plain..s_plain + count].iter().all(|w| *w == 0.0));
+            assert_eq!(&row_b[s_plain + count..], &row_a[s_plain..]);
+        }
+        for l in 1..a.layers().len() {
+            assert_eq!(a.weights(l), b.weights(l));
+        }
+    }
+    assert_eq!(plain.actor().weights(0), motors.actor().weights(0));
 }

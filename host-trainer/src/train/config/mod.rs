@@ -264,4 +264,29 @@ mod tests {
             .default_run_dir()
             .ends_with("graph-4-firmware-robot-model-seed0"));
     }
+
+    #[test]
+    fn critic_motors_widens_the_critic_state_and_stays_out_of_old_configs() {
+        use sim_harness::paper::CriticState;
+        let plain = TrainConfig::preset(Preset::Firmware, Task::Graph, 4);
+        assert!(!plain.to_toml().unwrap().contains("critic_motors"));
+        let motors = TrainConfig {
+            critic_motors: true,
+            ..plain.clone()
+        };
+        motors.validate().unwrap();
+        let (a, b) = (plain.world_spec(4), motors.world_spec(4));
+        assert_eq!(b.critic_state, CriticState::PosesDistancesAndMotors);
+        assert_eq!(b.state_dim(), a.state_dim() + 3 * 4);
+        let poses = TrainConfig {
+            critic_input: CriticInput::State,
+            ..motors
+        };
+        let e = poses.validate().unwrap_err();
+        assert!(e.downcast_ref::<BadInput>().is_some(), "{e}");
+        assert!(
+            e.to_string().contains("critic_motors needs critic_input"),
+            "{e}"
+        );
+    }
 }

@@ -54,6 +54,7 @@ impl TrainConfig {
             // Poses plus pairwise distances: the same global state in the form the reward is
             // made of, which the critic learns from in fewer episodes than poses alone.
             critic_input: CriticInput::StateAndDistances,
+            critic_motors: false,
             observation: Observation::Full,
             checkpoint_replay: true,
             world: TrainWorld::Paper,

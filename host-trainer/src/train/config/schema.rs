@@ -179,6 +179,13 @@ pub struct TrainConfig {
     pub threads: usize,
     /// The guided critic on the state, or the non-guided baseline on histories.
     pub critic_input: CriticInput,
+    /// With `critic_input = "state-and-distances"`: the critic also sees each agent's motor
+    /// multipliers (its actual turn and forward rates over its schedule's,
+    /// `sim_harness::paper::CriticState::PosesDistancesAndMotors`). Only the critic: the
+    /// actor, and so the robot, never sees them. Its critic has another input size, so a
+    /// fine-tune from a checkpoint without it takes `init_actor_only`.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub critic_motors: bool,
     /// Full observations, or the no-communication baseline.
     pub observation: Observation,
     /// Save the replay memory with every checkpoint (`replay.safetensors`), so `--resume`

@@ -2,7 +2,7 @@
 //! that names the field (and its flag, where it has one), the value and the range. Sizes with
 //! no sane use are refused here, before any work starts ([`crate::limits`]).
 
-use super::schema::{Observation, Task, TrainConfig};
+use super::schema::{CriticInput, Observation, Task, TrainConfig};
 use crate::limits::{
     MAX_AGENTS, MAX_BATCH, MAX_ENVS, MAX_HIDDEN_LAYERS, MAX_HIDDEN_WIDTH, MAX_HORIZON,
     MAX_REPLAY_CAPACITY, MAX_UPDATES_PER_STEP,
@@ -163,6 +163,13 @@ impl TrainConfig {
         if self.init_actor_only && self.init_from.is_none() {
             return Err(BadInput(
                 "config: init_actor_only needs init_from (the checkpoint whose actor to start from)"
+                    .into(),
+            )
+            .into());
+        }
+        if self.critic_motors && self.critic_input != CriticInput::StateAndDistances {
+            return Err(BadInput(
+                "config: critic_motors needs critic_input = \"state-and-distances\" (the motors follow the distances)"
                     .into(),
             )
             .into());

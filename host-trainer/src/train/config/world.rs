@@ -32,6 +32,9 @@ impl TrainConfig {
         WorldSpec {
             horizon: self.horizon,
             critic_state: match self.critic_input {
+                CriticInput::StateAndDistances if self.critic_motors => {
+                    CriticState::PosesDistancesAndMotors
+                }
                 CriticInput::StateAndDistances => CriticState::PosesAndDistances,
                 CriticInput::State | CriticInput::Histories => CriticState::Poses,
             },

@@ -66,10 +66,17 @@ impl Run {
         let ddpg = DdpgConfig::from_train(&cfg, env.state_dim(), h_dim);
         let mut learner = GuidedDdpg::new(ddpg, cfg.seed);
         if let (None, Some(from)) = (&saved, &cfg.init_from) {
-            let (_, bytes) = checkpoint::read(from)
+            let (start, bytes) = checkpoint::read(from)
                 .map_err(|e| BadInput(format!("init_from: {}", one_line(&e))))?;
+            let motors_added = cfg.critic_motors && !start.config.critic_motors;
             let (loaded, what) = if cfg.init_actor_only {
                 (checkpoint::warm_start_actor(&bytes, &mut learner), "actor")
+            } else if motors_added {
+                // The motor multipliers are the state's last 3 values per agent.
+                let count = 3 * cfg.agents;
+                let at = env.state_dim() - count;
+                let loaded = checkpoint::warm_start_widened(&bytes, &mut learner, at, count);
+                (loaded, "networks")
             } else {
                 (checkpoint::warm_start(&bytes, &mut learner), "networks")
             };
