@@ -3,7 +3,8 @@
 //!
 //! The library, from the bottom up: hand-written f32 networks ([`nn`]); the guided DDPG update
 //! with a central critic on the global state and one actor shared by all agents ([`ddpg`]);
-//! the frame replay memory ([`replay`]); one training run with its config, checkpoints,
+//! the frame replay memory ([`replay`]); weight-space blends of two checkpoints ([`blend`]);
+//! one training run with its config, checkpoints,
 //! metrics and learning curve ([`train`]); evaluation of checkpoints, policy images and
 //! baselines ([`evaluate`]); export of a trained actor as a calibrated int8 image with its
 //! HEX, C header, manifest and measurements ([`export`]); the firmware-in-the-loop comparison
@@ -29,6 +30,7 @@
 
 pub mod bench_env;
 pub mod bench_update;
+pub mod blend;
 pub mod cli;
 pub mod ddpg;
 pub mod evaluate;

@@ -137,7 +137,7 @@ fn export(checkpoint: &Path, out: &Path, extra: &[&str]) -> Output {
 
 /// Metadata with `agents = 0` panicked in the paper world (eval, export); NaN actors exported
 /// into valid images with exit 0 and evaluated to return 0. Both are refused at load, naming
-/// the file, by eval, export, firmware-vs-float and `train --init-from`.
+/// the file, by eval, export, firmware-vs-float, `train --init-from` and blend.
 #[test]
 fn checkpoints_with_impossible_metadata_or_nan_weights_are_refused_at_load() {
     let dir = tempfile::tempdir().unwrap();
@@ -177,6 +177,15 @@ fn checkpoints_with_impossible_metadata_or_nan_weights_are_refused_at_load() {
         assert_bad(&train, &["init_from", s(ckpt), why]);
         assert!(!String::from_utf8_lossy(&train.stderr).contains("last good"));
         assert!(!run_dir.exists(), "a refused run left {run_dir:?}");
+        let graph4 = shipped("graph-4.safetensors");
+        for (from, to) in [(ckpt, &graph4), (&graph4, ckpt)] {
+            let blended = out.join("blend.safetensors");
+            let args = ["blend", "--from", s(from), "--to", s(to), "--weight", "0.5"];
+            assert_bad(
+                &run(&[&args[..], &["--out", s(&blended)]].concat()),
+                &[s(ckpt), why],
+            );
+        }
     }
     assert!(listing(&out).is_empty(), "{:?}", listing(&out));
 }
@@ -520,4 +529,36 @@ fn resume_names_its_sources_and_falls_back_to_the_previous_generation() {
         ],
     );
     assert!(before == files(), "a failed resume changed the run's files");
+}
+
+/// `blend` refuses a weight outside [0, 1] and actors of other shapes, naming the flag or the
+/// file, and writes nothing.
+#[test]
+fn blend_refuses_a_weight_outside_0_1_and_actors_of_other_shapes() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("blend.safetensors");
+    let (graph, localization) = (
+        shipped("graph-4.safetensors"),
+        shipped("localization.safetensors"),
+    );
+    for (from, weight, needles) in [
+        (&graph, "1.01", vec!["--weight", "1.01"]),
+        (&graph, "-0.5", vec!["--weight", "-0.5"]),
+        (&localization, "0.5", vec![s(&localization), "same shapes"]),
+    ] {
+        let to = s(&shipped("graph-4-robot.safetensors")).to_string();
+        let weight = format!("--weight={weight}");
+        let args = [
+            "blend",
+            "--from",
+            s(from),
+            "--to",
+            &to,
+            &weight,
+            "--out",
+            s(&out),
+        ];
+        assert_bad(&run(&args), &needles);
+        assert!(listing(dir.path()).is_empty(), "{:?}", listing(dir.path()));
+    }
 }

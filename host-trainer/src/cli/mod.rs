@@ -5,6 +5,7 @@
 
 mod bench_env;
 mod bench_update;
+mod blend;
 mod eval;
 mod export;
 mod firmware_vs_float;
@@ -18,6 +19,7 @@ use clap::{Parser, Subcommand};
 
 pub use bench_env::BenchEnvArgs;
 pub use bench_update::BenchUpdateArgs;
+pub use blend::BlendArgs;
 pub use eval::EvalArgs;
 pub use export::ExportArgs;
 pub use firmware_vs_float::FirmwareVsFloatArgs;
@@ -45,6 +47,9 @@ pub enum Command {
     /// Quantize a checkpoint's actor into a policy image (+ HEX, C header, manifest, export
     /// record).
     Export(ExportArgs),
+    /// Blend two checkpoints' actors in weight space (a fine-tune with its start): the
+    /// actor (1 - W)·FROM + W·TO, the rest of TO.
+    Blend(BlendArgs),
     /// Validate and summarise a policy image (`.kpol` or `.hex`).
     Inspect(InspectArgs),
     /// Time guided DDPG updates on random graph-task batches.
@@ -68,6 +73,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Eval(args) => eval::run(&args),
         Command::Export(args) => export::run(&args),
         Command::Inspect(args) => inspect::run(&args),
+        Command::Blend(args) => blend::run(&args),
         Command::BenchUpdate(args) => bench_update::run(&args),
         Command::BenchEnv(args) => bench_env::run(&args),
         Command::Report(args) => report::run(&args),
