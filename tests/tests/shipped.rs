@@ -275,20 +275,24 @@ fn localization_firmware_in_the_kilobot_world_stays_within_5_percent_of_float() 
     assert!(end >= 0.45, "{end} localized at the end");
 }
 
-/// `localization` fine-tuned over the mix of worlds: int8 within 5 % of float in the paper
-/// world, and as firmware within 5 % of its float checkpoint in the Kilobot world; its level in
-/// both.
+/// `localization` blended with its fine-tune over the mix of worlds: int8 within 5 % of float
+/// in the paper world, and as firmware within 5 % of its float checkpoint in the Kilobot
+/// world; its level in both.
 #[test]
 fn localization_robot_int8_and_firmware_stay_within_5_percent_of_float() {
     let float = float_with_int8_within_5_percent("localization-robot", 8);
-    // Measured when shipped: 95.4 % localized at the end (float), 94.6 % (int8).
+    // Measured when shipped: 92.1 % localized at the end (float), 93.8 % (int8); returns
+    // 2810.1 and 2796.8.
     let end = float.localized_fraction_at_end.unwrap();
-    assert!(end >= 0.9, "localization-robot: {end} localized at the end");
+    assert!(
+        end >= 0.88,
+        "localization-robot: {end} localized at the end"
+    );
     let report = kilobot_firmware_within_5_percent_of_float("localization-robot", 8);
-    // Measured when shipped: firmware 1665.0, float 1652.9 (100 episodes, seed 11: 100.7 %),
-    // 63.5 % localized at the end.
+    // Measured when shipped: firmware 1843.6, float 1848.1 (100 episodes, seed 11: 99.8 %),
+    // 67.6 % localized at the end.
     let end = report.localized_fraction_at_end.unwrap();
-    assert!(end >= 0.5, "{end} localized at the end");
+    assert!(end >= 0.6, "{end} localized at the end");
 }
 
 /// The no-communication baseline: a checkpoint trained with only each frame's `l` and `d_T`,
