@@ -85,6 +85,7 @@ fn long_commands_speak_in_plain_lines_off_a_terminal() {
         .filter(|l| l.starts_with("robot stage: episode ") && l.contains("/2  eval "))
         .collect();
     assert!(!robot.is_empty(), "{err}");
+    assert!(!err.contains("time cap"), "it ran all its episodes: {err}");
     let checkpoint = out.join("checkpoint.safetensors");
     let eval = run(&[
         "eval",
@@ -101,6 +102,27 @@ fn long_commands_speak_in_plain_lines_off_a_terminal() {
         "{err}"
     );
     assert!(!err.contains('\r') && !err.contains('\u{1b}'), "{err:?}");
+}
+
+/// A run the time cap stopped says so at the end: on a busier machine the same command
+/// trains fewer episodes.
+#[test]
+fn a_run_cut_by_the_time_cap_says_so() {
+    let dir = tempfile::tempdir().unwrap();
+    let train = train_tiny(
+        dir.path(),
+        &["--episodes", "400", "--minutes", "0.0001", "--no-export"],
+    );
+    let err = String::from_utf8_lossy(&train.stderr);
+    assert!(train.status.success(), "{err}");
+    let notes: Vec<&str> = err.lines().filter(|l| l.contains("time cap")).collect();
+    assert_eq!(notes.len(), 1, "{err}");
+    assert!(
+        notes[0].starts_with("note: the time cap (--minutes 0.0001) stopped training at episode")
+            && notes[0].contains(" of 400;"),
+        "{}",
+        notes[0]
+    );
 }
 
 #[test]

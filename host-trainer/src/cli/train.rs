@@ -180,7 +180,23 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<()> {
     } else {
         print_outcome(&outcome);
     }
+    if let Some(note) = time_cap_note(&request.train.config, &outcome) {
+        eprintln!("{note}");
+    }
     Ok(())
+}
+
+/// A warning when the time cap, not the episode count, ended the paper-world training: on a
+/// slower or busier machine the same command then trains fewer episodes, another run than
+/// the documented one.
+fn time_cap_note(cfg: &crate::train::TrainConfig, o: &PipelineOutcome) -> Option<String> {
+    (o.stopped == crate::train::StopReason::WallClock).then(|| {
+        format!(
+            "note: the time cap (--minutes {}) stopped training at episode {} of {}; a slower or \
+             busier machine trains fewer, so this run differs from one that finished (--minutes 0: no cap)",
+            cfg.minutes, o.episodes, cfg.episodes
+        )
+    })
 }
 
 fn print_outcome(o: &PipelineOutcome) {
