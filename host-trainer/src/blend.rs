@@ -17,7 +17,7 @@
 //! This module owns the arithmetic and the record. It must not train, evaluate or export.
 
 use crate::export::manifest::sha256_hex;
-use crate::train::checkpoint::{self, TrainState, MAX_CHECKPOINT_BYTES};
+use crate::train::checkpoint::{self, TrainState};
 use crate::BadInput;
 use safetensors::tensor::{Dtype, SafeTensors, TensorView};
 use serde::{Deserialize, Serialize};
@@ -82,13 +82,11 @@ pub fn blend(req: &BlendRequest) -> anyhow::Result<BlendOutcome> {
         ))
         .into());
     }
+    // The same refusals as every checkpoint reader: format, a config that can train, an
+    // actor of the config's shapes with every value finite.
     let read = |path: &Path| -> anyhow::Result<(TrainState, Vec<u8>)> {
-        let bytes = policy_files::io::read_input(path, MAX_CHECKPOINT_BYTES)
-            .map_err(|e| BadInput(e.to_string()))?;
-        // The same refusals as every checkpoint reader: format, a config that can train.
-        let state = checkpoint::parse_state(&bytes, path)?;
-        // And the actor itself: shapes for the config, every value finite.
-        checkpoint::load_checkpoint_state_actor(path)?;
+        let (state, bytes) = checkpoint::read(path)?;
+        checkpoint::actor_of(&state, &bytes).map_err(|e| checkpoint::in_file(path, &e))?;
         Ok((state, bytes))
     };
     let (_, from_bytes) = read(&req.from)?;

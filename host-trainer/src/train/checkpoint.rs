@@ -361,6 +361,13 @@ pub fn load_checkpoint_actor(path: &Path) -> anyhow::Result<(TrainConfig, Mlp)> 
 /// A checkpoint's whole trainer state (config, counters, evaluations) and its actor.
 pub fn load_checkpoint_state_actor(path: &Path) -> anyhow::Result<(TrainState, Mlp)> {
     let (state, bytes) = read(path)?;
+    let actor = actor_of(&state, &bytes).map_err(|e| in_file(path, &e))?;
+    Ok((state, actor))
+}
+
+/// The actor of checkpoint `bytes`, whose metadata is `state`: shaped by its config, every
+/// value checked finite.
+pub fn actor_of(state: &TrainState, bytes: &[u8]) -> anyhow::Result<Mlp> {
     let cfg = &state.config;
     let spec = cfg.world_spec(cfg.agents);
     let ddpg = crate::ddpg::DdpgConfig::from_train(cfg, spec.state_dim(), spec.input_len());
@@ -368,8 +375,8 @@ pub fn load_checkpoint_state_actor(path: &Path) -> anyhow::Result<(TrainState, M
         &ddpg.actor_spec(),
         &mut <Xoshiro256PlusPlus as rand_core::SeedableRng>::seed_from_u64(0),
     );
-    load_actor(&bytes, &mut actor).map_err(|e| in_file(path, &e))?;
-    Ok((state, actor))
+    load_actor(bytes, &mut actor)?;
+    Ok(actor)
 }
 
 /// Loads only the actor and its target from a checkpoint into `learner`, leaving the critics
