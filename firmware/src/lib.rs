@@ -7,7 +7,8 @@
 //! policy image ([`inference`]; a streaming actor's frame encoder and code ring in
 //! [`streaming`]), the action-to-motor schedule ([`motion`]) and the
 //! [`Controller`] that ties them together behind a small hardware trait ([`hal::Hal`]; [`Robot`]
-//! wires the two).
+//! wires the two). Apart from the policy, [`calibration`] lets a robot measure its own turn
+//! rate from a stationary neighbour's distance, for the EEPROM cells the schedule reads.
 //!
 //! The histogram and history here are the only implementation in the project: the trainer and
 //! the simulation harness call them, so the numbers a network learns on are the numbers the
@@ -18,6 +19,7 @@
 #![no_std]
 #![deny(missing_docs)]
 
+pub mod calibration;
 pub mod controller;
 pub mod frame;
 pub mod hal;

@@ -44,6 +44,9 @@ pub fn message_crc(bytes: &[u8; MESSAGE_LEN]) -> u16 {
 
 impl KiloMessage {
     /// Encodes a payload as a `NORMAL` message with a valid CRC.
+    // Always inlined: the controller has it inline, and a second caller (the calibrator)
+    // would otherwise move it out of line, costing the kilolib library flash.
+    #[inline(always)]
     pub fn encode(payload: Payload) -> Self {
         let mut b = [0u8; MESSAGE_LEN];
         b[..2].copy_from_slice(&payload.sender.to_le_bytes());
@@ -56,6 +59,7 @@ impl KiloMessage {
 
     /// Decodes a message; `None` for a bad CRC or a type this project does not use, which the
     /// robot ignores (as kilolib drops corrupted messages).
+    #[inline(always)]
     pub fn decode(&self) -> Option<Payload> {
         let b = &self.0;
         let stored = u16::from_le_bytes([b[10], b[11]]);

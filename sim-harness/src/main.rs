@@ -139,6 +139,10 @@ struct RunArgs {
     /// (default: blank cells, the nominal 45°/s and 10 mm/s schedule).
     #[arg(long)]
     rates_stored: bool,
+    /// Each robot first measures its own turn rate (the firmware's self-calibration, beside a
+    /// reference robot) and its schedule turns with what it measured.
+    #[arg(long)]
+    self_calibrated: bool,
     /// Ideal world: no motor spread or noise, no loss, no corruption, exact distances, no
     /// contention (explicit flags still apply on top).
     #[arg(long)]
@@ -232,6 +236,7 @@ fn config_for(args: &RunArgs) -> KilobotConfig {
     config.motors.turn_rate_range_deg_s = args.turn_rate;
     config.motors.forward_speed_range_mm_s = args.forward_rate;
     config.motors.rates_stored = args.rates_stored;
+    config.motors.self_calibrated = args.self_calibrated;
     config.episode_steps = args.episode_steps;
     config
 }

@@ -214,6 +214,19 @@ pub fn build_example(
     build_example_with(art, standin, policy_dir, name, cflags, "libkilopolicy.a")
 }
 
+/// Builds the example's `calibrate_bot.c` (the turn-rate self-calibration) by the same
+/// `build.sh` against the stand-in.
+pub fn build_calibrate_bot(art: &Artifacts, standin: &Standin) -> Result<Example, Failure> {
+    let dir = art.dir.join("kilolib-example");
+    build_bot(
+        art,
+        standin,
+        (&dir, "calibrate_bot", ""),
+        "calibrate_bot",
+        "libkilopolicy.a",
+    )
+}
+
 /// [`build_example`] linking the archive `lib` of `target/robot/` (`KILOPOLICY_LIB`).
 fn build_example_with(
     art: &Artifacts,
@@ -221,6 +234,18 @@ fn build_example_with(
     policy_dir: &Path,
     name: &str,
     cflags: &str,
+    lib: &str,
+) -> Result<Example, Failure> {
+    build_bot(art, standin, (policy_dir, name, cflags), "policy_bot", lib)
+}
+
+/// Runs `build.sh` for the example program `bot` (`BOT`): `(policy_dir, name, cflags)` as
+/// [`build_example`] takes them.
+fn build_bot(
+    art: &Artifacts,
+    standin: &Standin,
+    (policy_dir, name, cflags): (&Path, &str, &str),
+    bot: &str,
     lib: &str,
 ) -> Result<Example, Failure> {
     let out_dir = art.dir.join("kilolib-example");
@@ -235,6 +260,7 @@ fn build_example_with(
             .env("POLICY", policy_dir)
             .env("OUT", &out_dir)
             .env("NAME", name)
+            .env("BOT", bot)
             .env("KILOPOLICY_LIB", lib)
             .env("CFLAGS", format!("-Werror {cflags}")),
         &format!("{} ({name})", script.display()),

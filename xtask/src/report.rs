@@ -36,8 +36,8 @@
 
 use crate::artifacts::avr_build;
 use crate::kilolib::{
-    build_example, build_standin, check_archive, default_policy_header, run_abi_test,
-    shipped_policies, standin_refuses_vector_clash, streaming_library, KILOLIB_BLANK,
+    build_calibrate_bot, build_example, build_standin, check_archive, default_policy_header,
+    run_abi_test, shipped_policies, standin_refuses_vector_clash, streaming_library, KILOLIB_BLANK,
 };
 use crate::{defines_symbol, fields, number, panic_symbols, simavr, sizes, Failure};
 use serde_json::{json, Map, Value};
@@ -48,6 +48,9 @@ const BOOTLOADER_ADDR: u64 = 0x7000;
 /// Flash a kilolib program leaves free below the bootloader, with any shipped policy.
 const KILOLIB_ROOM_BUDGET: u64 = 2048;
 const RAM_BUDGET: u64 = 1024;
+/// The calibration program's static RAM (its 300 samples, kilolib's state): what leaves
+/// 512 B of the 2 KB for the stack.
+const CALIBRATE_RAM_BUDGET: u64 = 1536;
 const STEP_CYCLES_BUDGET: u64 = 200_000;
 const CYCLES_PER_MAC_BUDGET: f64 = 10.5;
 /// The streaming actor's step: its MACs are 42% of the dense actor's, and its step about
@@ -103,6 +106,7 @@ pub fn avr_report(json: bool) -> Result<bool, Failure> {
         "policy_bot_stored_rates",
         "-DKP_STORED_RATES",
     )?;
+    let calibrate = build_calibrate_bot(&art, &standin)?;
     let mut shipped = Vec::new();
     for p in shipped_policies(&art)? {
         let built = build_example(
@@ -133,6 +137,7 @@ pub fn avr_report(json: bool) -> Result<bool, Failure> {
         kernel,
         &art.fitl_elf,
         &example.elf,
+        &calibrate.elf,
     ] {
         panics.extend(panic_symbols(elf)?);
     }
@@ -200,6 +205,16 @@ pub fn avr_report(json: bool) -> Result<bool, Failure> {
             "kilolib example reading the policy region is {} B, past the region at {CODE_BUDGET:#x}",
             region.flash
         ));
+    }
+    if calibrate.flash > BOOTLOADER_ADDR || calibrate.ram_static > CALIBRATE_RAM_BUDGET {
+        broken.push(format!(
+            "kilolib calibrate_bot is {} B flash (below {BOOTLOADER_ADDR:#x}) and {} B static \
+             RAM (at most {CALIBRATE_RAM_BUDGET} B)",
+            calibrate.flash, calibrate.ram_static
+        ));
+    }
+    if defines_symbol(&example.elf, "kp_calibrate_step")? {
+        broken.push("policy_bot links the calibration it never calls".to_string());
     }
     let streaming_room = streaming_lib.check(BOOTLOADER_ADDR, KILOLIB_ROOM_BUDGET, &mut broken);
     for (p, flash, _) in &shipped {
@@ -336,6 +351,8 @@ pub fn avr_report(json: bool) -> Result<bool, Failure> {
         "kilolib_example_region_variant_bytes": region.flash,
         "kilolib_example_stored_rates_bytes": stored_rates.flash,
         "kilolib_example_headroom_bytes": BOOTLOADER_ADDR.saturating_sub(example.flash),
+        "kilolib_calibrate_bot_flash_bytes": calibrate.flash,
+        "kilolib_calibrate_bot_ram_static_bytes": calibrate.ram_static,
         "kilolib_shipped_policies": shipped.iter().map(|(p, flash, graph)| json!({
             "policy": p.name,
             "policy_bytes": p.bytes,

@@ -30,6 +30,9 @@ pub struct Rates {
     pub forward_mm_s: f64,
     /// Each robot's EEPROM holds its rates and the schedule uses them.
     pub stored: bool,
+    /// Each robot measured its own turn rate first (`firmware::calibration`) and the
+    /// schedule uses what it measured.
+    pub self_calibrated: bool,
 }
 
 impl Rates {
@@ -38,15 +41,21 @@ impl Rates {
         turn_deg_s: 45.0,
         forward_mm_s: 10.0,
         stored: false,
+        self_calibrated: false,
     };
 
-    /// A short label: `turn 13 °/s, forward 10 mm/s` (`, stored`).
+    /// A short label: `turn 13 °/s, forward 10 mm/s` (`, stored`; `, self-calibrated`).
     pub fn label(&self) -> String {
         format!(
-            "turn {:.0} °/s, forward {:.0} mm/s{}",
+            "turn {:.0} °/s, forward {:.0} mm/s{}{}",
             self.turn_deg_s,
             self.forward_mm_s,
-            if self.stored { ", stored" } else { "" }
+            if self.stored { ", stored" } else { "" },
+            if self.self_calibrated {
+                ", self-calibrated"
+            } else {
+                ""
+            }
         )
     }
 
@@ -61,17 +70,20 @@ impl Rates {
             m.forward_speed_range_mm_s = Some((self.forward_mm_s, self.forward_mm_s));
         }
         m.rates_stored = self.stored;
+        m.self_calibrated = self.self_calibrated;
         base
     }
 }
 
 /// The grid's rows: the nominal robot, slower turning (25 and 13 °/s), slower and faster
-/// driving (5 and 12 mm/s), and the 13 °/s robot whose firmware knows its rate.
+/// driving (5 and 12 mm/s), and the 13 °/s robot whose firmware knows its rate: stored, or
+/// measured by the robot itself.
 pub fn rate_rows() -> Vec<Rates> {
     let at = |turn_deg_s, forward_mm_s, stored| Rates {
         turn_deg_s,
         forward_mm_s,
         stored,
+        self_calibrated: false,
     };
     vec![
         Rates::NOMINAL,
@@ -80,6 +92,10 @@ pub fn rate_rows() -> Vec<Rates> {
         at(45.0, 5.0, false),
         at(45.0, 12.0, false),
         at(13.0, 10.0, true),
+        Rates {
+            self_calibrated: true,
+            ..at(13.0, 10.0, false)
+        },
     ]
 }
 
@@ -274,5 +290,8 @@ mod tests {
         assert_eq!(c.motors.forward_speed_range_mm_s, None);
         assert!(!c.motors.rates_stored);
         assert!(rows.iter().any(|r| r.stored));
+        let measured = rows.iter().find(|r| r.self_calibrated).unwrap().apply(base);
+        assert!(measured.motors.self_calibrated && !measured.motors.rates_stored);
+        assert_eq!(measured.motors.turn_rate_range_deg_s, Some((13.0, 13.0)));
     }
 }

@@ -14,7 +14,9 @@
 #               also runs streaming images]
 #   POLICY      the folder holding policy.h       [.]
 #   OUT         where the ELF and HEX go          [.]
-#   NAME        their base name                   [policy_bot]
+#   BOT         the program beside this script    [policy_bot; calibrate_bot measures the
+#               robot's turn rate into EEPROM 0xC0]
+#   NAME        their base name                   [$BOT]
 #   CFLAGS      extra compiler flags, e.g. -DKP_POLICY_IN_REGION to read the policy region
 #
 # Nothing else is needed: libkilopolicy.a holds no runtime routines of its own, so libgcc's
@@ -27,10 +29,11 @@ KILOLIB_A=${KILOLIB_A:-$KILOLIB/build/kilolib.a}
 KILOPOLICY=${KILOPOLICY:-$here/../../../target/robot}
 POLICY=${POLICY:-.}
 OUT=${OUT:-.}
-NAME=${NAME:-policy_bot}
+BOT=${BOT:-policy_bot}
+NAME=${NAME:-$BOT}
 KILOPOLICY_LIB=${KILOPOLICY_LIB:-libkilopolicy.a}
 # shellcheck disable=SC2086 # CFLAGS is a list of flags
 avr-gcc -mmcu=atmega328p -Os -mrelax -DF_CPU=8000000 -Wall ${CFLAGS:-} \
-    -I"$KILOLIB" -I"$KILOPOLICY" -I"$POLICY" "$here/policy_bot.c" \
+    -I"$KILOLIB" -I"$KILOPOLICY" -I"$POLICY" "$here/$BOT.c" \
     "$KILOLIB_A" "$KILOPOLICY/$KILOPOLICY_LIB" -Wl,--gc-sections -o "$OUT/$NAME.elf"
 avr-objcopy -O ihex -R .eeprom "$OUT/$NAME.elf" "$OUT/$NAME.hex"

@@ -102,6 +102,33 @@ void kp_step(uint32_t kilo_ticks, kp_output_t *out);
 /* Copies the message to transmit, CRC filled (kilolib's message_crc is not needed). */
 void kp_message_tx(kp_message_t *out);
 
+#if defined(__AVR__)
+/*
+ * Turn-rate self-calibration (example/calibrate_bot.c): the robot spins both ways beside a
+ * robot that stands still and transmits (the reference, about 5 cm away, facing it), times
+ * the rise and fall of the reference's distance (its centre circles the pivot leg) and gives
+ * its mean turn rate for EEPROM 0xC0, which kp_set_rates then reads. A robot that hears
+ * nobody within 10 s becomes a reference; a finished one stands still and transmits, so the
+ * next robot can calibrate beside it. Takes 1 to 5 minutes; state apart from the policy's
+ * (about 900 B of RAM, only in a program that calls these).
+ */
+enum {
+    KP_CALIBRATING = 0,
+    KP_CALIBRATED = 1, /* kp_calibrate_rate() holds the rate */
+    KP_CALIBRATION_REFERENCE = 2,
+    KP_CALIBRATION_FAILED = 3
+};
+void kp_calibrate_init(const kp_config_t *config);
+/* A received message, estimate_distance()'s result and kilo_ticks when it arrived. */
+void kp_calibrate_message_rx(const kp_message_t *msg, uint16_t distance_mm, uint32_t kilo_ticks);
+/* One pass of the main loop: fills `out`, returns KP_CALIBRATING or how it ended. */
+uint8_t kp_calibrate_step(uint32_t kilo_ticks, kp_output_t *out);
+/* The measured turn rate, deg/s (0xFF until measured). */
+uint8_t kp_calibrate_rate(void);
+/* 1 and the message to send once done (the next robot's reference); 0 while running. */
+uint8_t kp_calibrate_message_tx(kp_message_t *out);
+#endif
+
 #if !defined(__AVR__)
 /*
  * Many robots in one process (Kilombo, ARGoS): the same calls with the robot's state in a

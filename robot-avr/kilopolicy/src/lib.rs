@@ -19,10 +19,12 @@
 //! costs about 750 B more flash, as every field past 63 bytes needs pointer arithmetic). The
 //! host build (`kilopolicy-host`) adds the `kp_robot_*` calls, whose state the program owns,
 //! for simulators that run many robots in one process; the logic behind both is [`api`],
-//! one source file for both builds.
+//! one source file for both builds. Apart from the policy, the `kp_calibrate_*` calls
+//! (`calibrate.rs`) let a program measure the robot's turn rate for EEPROM 0xC0.
 #![no_std]
 
 mod api;
+mod calibrate;
 
 pub use api::{KpConfig, KpOutput};
 use core::ptr::addr_of_mut;

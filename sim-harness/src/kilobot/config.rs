@@ -174,6 +174,12 @@ pub struct MotorModel {
     pub forward_speed_range_mm_s: Option<(f64, f64)>,
     /// Whether each robot's EEPROM holds its measured rates (default false: blank cells).
     pub rates_stored: bool,
+    /// Whether each robot measures its own turn rate before the episode (default false):
+    /// the world runs the firmware's self-calibration for it
+    /// ([`run_calibration`](super::calibrate::run_calibration)) and its EEPROM's turn cell
+    /// holds what that measured (blank when it failed); the forward cell is as
+    /// `rates_stored` says.
+    pub self_calibrated: bool,
 }
 
 impl Default for MotorModel {
@@ -193,6 +199,7 @@ impl Default for MotorModel {
             turn_rate_range_deg_s: None,
             forward_speed_range_mm_s: None,
             rates_stored: false,
+            self_calibrated: false,
         }
     }
 }

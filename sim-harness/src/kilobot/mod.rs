@@ -4,7 +4,7 @@
 //!
 //! This module owns the realism side of the harness: the world ([`world`]), its pieces
 //! ([`arena`] geometry, [`collide`] collisions, [`motion`] motor model, [`channel`] IR
-//! channel, [`hal`] simulated hardware), the spatial index that keeps every pairwise rule
+//! channel, [`hal`] simulated hardware, [`calibrate`] the robots' turn-rate self-calibration), the spatial index that keeps every pairwise rule
 //! linear in the robot count ([`neighbors`]), start layouts ([`layout`], [`layout_csv`]), its
 //! settings and units ([`config`]), and firmware-in-the-loop evaluation with the paper's
 //! reward ([`eval`], entry point [`evaluate`]), and the float reference that can stand in for
@@ -29,6 +29,7 @@ pub mod actor;
 pub mod arena;
 #[cfg(feature = "avr")]
 pub mod avr;
+pub mod calibrate;
 pub mod channel;
 pub mod collide;
 pub mod config;

@@ -10,6 +10,7 @@
 
 use super::actor::{Baseline, FloatActor, StandIn};
 use super::arena::{Arena, Body, Point};
+use super::calibrate::run_calibration;
 use super::channel::{Channel, ChannelStats, Node};
 use super::config::{KilobotConfig, Units, BEACON_ID, BODY_DIAMETER_MM};
 use super::external::{ExternalFirmware, ExternalStats, Externals};
@@ -20,7 +21,9 @@ use super::neighbors::Neighbors;
 use super::pairs::{neighbor_reach, NEIGHBOR_SKIN_MM};
 pub use super::threads::StepTimes;
 use crate::rng::{stream, WorldRng};
+use firmware::calibration::Outcome;
 use firmware::message::{KiloMessage, Payload, FLAG_TARGET_BEACON};
+use firmware::motion::StoredRates;
 use firmware::{ControllerConfig, MotorCommand};
 use policy_format::{ObservationSpec, PolicyView, TaskKind};
 use rayon::prelude::*;
@@ -35,6 +38,13 @@ const STREAM_TRAITS: u64 = 3;
 const STREAM_MOTION: u64 = 1_000;
 const STREAM_HAL: u64 = 100_000;
 const STREAM_BASELINE: u64 = 4;
+const STREAM_CALIBRATION: u64 = 200_000;
+
+/// The seed of robot `i`'s calibration scene.
+fn stream_seed(seed: u64, i: usize) -> u64 {
+    use rand_core::RngCore;
+    stream(seed, STREAM_CALIBRATION + i as u64).next_u64()
+}
 
 /// The paper's edge band in world units: a pair at distance in `[1.5, 3]` is an edge.
 pub const EDGE_BAND_UNITS: (f64, f64) = (1.5, 3.0);
@@ -155,7 +165,14 @@ impl World {
                     ..config.controller
                 };
                 let stored = config.controller.motion.calibration;
-                let traits = RobotTraits::draw(&config.motors, &stored, &mut traits_rng);
+                let mut traits = RobotTraits::draw(&config.motors, &stored, &mut traits_rng);
+                if config.motors.self_calibrated {
+                    let run = run_calibration(config, &traits, stream_seed(seed, i));
+                    traits.stored_rates.turn_deg_s = match run.outcome {
+                        Outcome::Measured(rate) => rate,
+                        _ => StoredRates::BLANK.turn_deg_s,
+                    };
+                }
                 let mut hal = SimHal::new(stream(seed, STREAM_HAL + i as u64));
                 hal.stored_rates = traits.stored_rates;
                 let firmware = Box::new(SimFirmware::new(hal, image.clone(), controller));
