@@ -17,7 +17,7 @@
 #[path = "../../robot-avr/kilopolicy/src/api.rs"]
 mod api;
 
-pub use api::{KpConfig, KpOutput};
+pub use api::{Calibrator, KpConfig, KpOutput};
 use firmware::message::MESSAGE_LEN;
 use firmware::{Controller, ControllerConfig};
 use std::ptr::addr_of_mut;
@@ -176,6 +176,99 @@ pub unsafe extern "C" fn kp_robot_set_rates(
     // SAFETY: the caller's contract above.
     if let Some(c) = unsafe { robot.as_mut() } {
         api::set_rates(c, turn_rate_deg_s, forward_speed_tenth_mm_s)
+    }
+}
+
+/// `KP_CALIBRATOR_SIZE` in the header (host builds): bytes of a `kp_calibrator_t`.
+pub const KP_CALIBRATOR_SIZE: usize = 1024;
+const _: () = assert!(std::mem::size_of::<Calibrator>() <= KP_CALIBRATOR_SIZE);
+const _: () = assert!(std::mem::align_of::<Calibrator>() <= KP_ROBOT_ALIGN);
+
+/// `void kp_robot_calibrate_init(kp_calibrator_t *cal, const kp_config_t *config)`: starts
+/// the turn-rate self-calibration in `cal` (any bytes before the call), as the AVR
+/// library's `kp_calibrate_init`.
+///
+/// # Safety
+/// `cal` must point to a writable, 8-byte aligned `kp_calibrator_t` or be NULL; `config` a
+/// valid pointer or NULL.
+#[no_mangle]
+pub unsafe extern "C" fn kp_robot_calibrate_init(cal: *mut Calibrator, config: *const KpConfig) {
+    if cal.is_null() {
+        return;
+    }
+    // SAFETY: the caller's contract above; the write makes the bytes a calibrator.
+    unsafe {
+        cal.write(Calibrator::new(
+            0,
+            firmware::calibration::CalibrationConfig::ZERO,
+        ));
+        api::calibrate_init(&mut *cal, config.as_ref());
+    }
+}
+
+/// `void kp_robot_calibrate_message_rx(kp_calibrator_t *cal, const kp_message_t *msg,
+/// uint16_t distance_mm, uint32_t kilo_ticks)`.
+///
+/// # Safety
+/// `cal` must have been started by [`kp_robot_calibrate_init`] or be NULL; `msg` must point
+/// to 12 readable bytes or be NULL.
+#[no_mangle]
+pub unsafe extern "C" fn kp_robot_calibrate_message_rx(
+    cal: *mut Calibrator,
+    msg: *const [u8; MESSAGE_LEN],
+    distance_mm: u16,
+    kilo_ticks: u32,
+) {
+    // SAFETY: the caller's contract above.
+    if let Some(c) = unsafe { cal.as_mut() } {
+        api::calibrate_message_rx(c, unsafe { msg.as_ref() }, distance_mm, kilo_ticks)
+    }
+}
+
+/// `uint8_t kp_robot_calibrate_step(kp_calibrator_t *cal, uint32_t kilo_ticks, kp_output_t
+/// *out)`: 0 while running, then 1 measured, 2 reference, 3 failed; 0xFF for NULL.
+///
+/// # Safety
+/// As [`kp_robot_calibrate_message_rx`]; `out` must point to a writable `kp_output_t` or
+/// be NULL.
+#[no_mangle]
+pub unsafe extern "C" fn kp_robot_calibrate_step(
+    cal: *mut Calibrator,
+    kilo_ticks: u32,
+    out: *mut KpOutput,
+) -> u8 {
+    // SAFETY: the caller's contract above.
+    match unsafe { cal.as_mut() } {
+        Some(c) => api::calibrate_step(c, kilo_ticks, unsafe { out.as_mut() }),
+        None => 0xFF,
+    }
+}
+
+/// `uint8_t kp_robot_calibrate_rate(const kp_calibrator_t *cal)`: the measured turn rate,
+/// °/s; 0xFF until measured (or for NULL).
+///
+/// # Safety
+/// As [`kp_robot_calibrate_message_rx`].
+#[no_mangle]
+pub unsafe extern "C" fn kp_robot_calibrate_rate(cal: *const Calibrator) -> u8 {
+    // SAFETY: the caller's contract above.
+    unsafe { cal.as_ref() }.map_or(0xFF, api::calibrate_rate)
+}
+
+/// `uint8_t kp_robot_calibrate_message_tx(const kp_calibrator_t *cal, kp_message_t *out)`:
+/// 1 and the message to send once done; 0 while running (or for NULL).
+///
+/// # Safety
+/// As [`kp_robot_calibrate_message_rx`]; `out` must point to 12 writable bytes or be NULL.
+#[no_mangle]
+pub unsafe extern "C" fn kp_robot_calibrate_message_tx(
+    cal: *const Calibrator,
+    out: *mut [u8; MESSAGE_LEN],
+) -> u8 {
+    // SAFETY: the caller's contract above.
+    match unsafe { cal.as_ref() } {
+        Some(c) => api::calibrate_message_tx(c, unsafe { out.as_mut() }),
+        None => 0,
     }
 }
 

@@ -8,8 +8,8 @@
 //! results/FINDINGS.md, "Off the training world").
 //!
 //! Measured when shipped (box, open, 13 °/s stored, 13 °/s self-calibrated, 13 °/s nominal):
-//! graph-4-robot 3.04, 2.98, 3.18, 2.92, 0.81 edges; graph-6-robot 5.38, 5.02, 5.61, 4.96,
-//! 2.18; localization-robot 3.33, 3.12, 3.91, 3.81, 2.77 robots. The box-only images these
+//! graph-4-robot 3.04, 2.98, 3.18, 2.98, 0.81 edges; graph-6-robot 5.38, 5.02, 5.61, 5.35,
+//! 2.18; localization-robot 3.33, 3.12, 3.91, 3.74, 2.77 robots. The box-only images these
 //! replaced fail here: graph-4-robot and graph-6-robot keep 79 % and 71 % in the open,
 //! `localization` 69 % at 13 °/s with stored rates. At 30 episodes the old graph-4-robot would
 //! pass (90 % in the open), hence 100.

@@ -16,7 +16,7 @@ pub const TICKS_PER_SECOND: u32 = 31;
 /// signal: the centre circles a leg about 15 mm away, so a spinning robot's distance swings
 /// by ±15 mm (deviation about 9 mm); noise alone (σ ≈ 3 mm, smoothed over three samples)
 /// deviates by under 2 mm.
-pub const MIN_DEVIATION_MM: u8 = 4;
+pub const MIN_DEVIATION_MM: u8 = 2;
 
 /// Troughs of a distance series: how many, when, and how many turns lie between them.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -133,7 +133,7 @@ pub fn troughs_of(at: &[u16], distance: &[u8]) -> Troughs {
         .unwrap_or(0);
     for gap in gaps() {
         let k = (gap + period / 2).checked_div(period).unwrap_or(0).max(1);
-        troughs.regular &= k <= 2 && 4 * gap.abs_diff(k * period) <= period;
+        troughs.regular &= k <= 2 && 8 * gap.abs_diff(k * period) <= period;
     }
     troughs
 }

@@ -102,11 +102,10 @@ void kp_step(uint32_t kilo_ticks, kp_output_t *out);
 /* Copies the message to transmit, CRC filled (kilolib's message_crc is not needed). */
 void kp_message_tx(kp_message_t *out);
 
-#if defined(__AVR__)
 /*
  * Turn-rate self-calibration (example/calibrate_bot.c): the robot spins both ways beside a
  * robot that stands still and transmits (the reference, about 5 cm away, facing it), times
- * the rise and fall of the reference's distance (its centre circles the pivot leg) and gives
+ * the troughs of the reference's distance (its centre circles the pivot leg) and gives
  * its mean turn rate for EEPROM 0xC0, which kp_set_rates then reads. A robot that hears
  * nobody within 10 s becomes a reference; a finished one stands still and transmits, so the
  * next robot can calibrate beside it. Takes 1 to 5 minutes; state apart from the policy's
@@ -118,6 +117,7 @@ enum {
     KP_CALIBRATION_REFERENCE = 2,
     KP_CALIBRATION_FAILED = 3
 };
+#if defined(__AVR__)
 void kp_calibrate_init(const kp_config_t *config);
 /* A received message, estimate_distance()'s result and kilo_ticks when it arrived. */
 void kp_calibrate_message_rx(const kp_message_t *msg, uint16_t distance_mm, uint32_t kilo_ticks);
@@ -161,6 +161,23 @@ void kp_robot_step(kp_robot_t *robot, uint32_t kilo_ticks, kp_output_t *out);
 void kp_robot_message_tx(const kp_robot_t *robot, kp_message_t *out);
 void kp_robot_set_rates(kp_robot_t *robot, uint8_t turn_rate_deg_s,
                         uint8_t forward_speed_tenth_mm_s);
+
+/* The turn-rate self-calibration (the AVR library's kp_calibrate_* above) with its state in
+ * a kp_calibrator_t the program owns; kilombo/calibrate_bot.c runs it in Kilombo. */
+#define KP_CALIBRATOR_SIZE 1024u
+typedef struct {
+    union {
+        uint8_t bytes[KP_CALIBRATOR_SIZE];
+        uint64_t align_u64;
+        void *align_ptr;
+    } state;
+} kp_calibrator_t;
+void kp_robot_calibrate_init(kp_calibrator_t *cal, const kp_config_t *config);
+void kp_robot_calibrate_message_rx(kp_calibrator_t *cal, const kp_message_t *msg,
+                                   uint16_t distance_mm, uint32_t kilo_ticks);
+uint8_t kp_robot_calibrate_step(kp_calibrator_t *cal, uint32_t kilo_ticks, kp_output_t *out);
+uint8_t kp_robot_calibrate_rate(const kp_calibrator_t *cal);
+uint8_t kp_robot_calibrate_message_tx(const kp_calibrator_t *cal, kp_message_t *out);
 #endif
 
 #ifdef __cplusplus

@@ -8,6 +8,7 @@
 //! the controller type of its target, and the static-instance entry points of the AVR build
 //! compile to what they did before this module existed.
 
+use firmware::calibration::{CalibrationConfig, CalibrationStatus, Outcome, TurnCalibrator};
 use firmware::message::{KiloMessage, MESSAGE_LEN};
 use firmware::motion::{Calibration, MotionConfig, StoredRates};
 use firmware::{Controller, ControllerConfig, Status, WeightStore};
@@ -153,5 +154,87 @@ pub fn message_tx<S: WeightStore, const N: usize, const H: usize, const W: usize
 ) {
     if let Some(out) = out {
         *out = c.outgoing().0;
+    }
+}
+
+/// Distance samples per spin of the turn-rate calibration: 150 s at two messages a second.
+pub const CALIBRATION_SAMPLES: usize = 300;
+
+/// The `kp_calibrate_*` calls' state (`kp_calibrator_t` on the host).
+pub type Calibrator = TurnCalibrator<CALIBRATION_SAMPLES>;
+
+/// `kp_calibrate_init`: restarts `c` for the robot `config` names, spinning at its turn
+/// duties (0 or 0xFF: typical).
+#[inline(always)]
+pub fn calibrate_init(c: &mut Calibrator, config: Option<&KpConfig>) {
+    let typical = Calibration::TYPICAL;
+    let pick = |v: u8, default: u8| if v == 0 || v == 0xFF { default } else { v };
+    let (id, calibration) = match config {
+        Some(k) => (
+            k.robot_id,
+            Calibration {
+                turn_left: pick(k.turn_left, typical.turn_left),
+                turn_right: pick(k.turn_right, typical.turn_right),
+                ..typical
+            },
+        ),
+        None => (0, typical),
+    };
+    let config = CalibrationConfig {
+        calibration,
+        ..CalibrationConfig::DEFAULT
+    };
+    c.restart(id, config);
+}
+
+/// `kp_calibrate_message_rx`: a received message, its distance and its arrival tick.
+#[inline(always)]
+pub fn calibrate_message_rx(
+    c: &mut Calibrator,
+    msg: Option<&[u8; MESSAGE_LEN]>,
+    distance_mm: u16,
+    kilo_ticks: u32,
+) {
+    if let Some(bytes) = msg {
+        c.on_message(&KiloMessage(*bytes), distance_mm, kilo_ticks);
+    }
+}
+
+/// `kp_calibrate_step`: one pass; 0 while running, 1 measured, 2 reference, 3 failed.
+#[inline(always)]
+pub fn calibrate_step(c: &mut Calibrator, kilo_ticks: u32, out: Option<&mut KpOutput>) -> u8 {
+    let cmd = c.step(kilo_ticks);
+    let status = match c.status() {
+        CalibrationStatus::Listening | CalibrationStatus::Spinning { .. } => 0,
+        CalibrationStatus::Done(Outcome::Measured(_)) => 1,
+        CalibrationStatus::Done(Outcome::Reference) => 2,
+        CalibrationStatus::Done(Outcome::Failed) => 3,
+    };
+    if let Some(out) = out {
+        *out = KpOutput {
+            left: cmd.left,
+            right: cmd.right,
+            color: cmd.led.packed(),
+            message_changed: (status != 0) as u8,
+        };
+    }
+    status
+}
+
+/// `kp_calibrate_rate`: the measured turn rate, °/s; 0xFF until one is measured.
+#[inline(always)]
+pub fn calibrate_rate(c: &Calibrator) -> u8 {
+    c.rate().map_or(0xFF, |r| r.turn_deg_s)
+}
+
+/// `kp_calibrate_message_tx`: 1 and the message into `out` once done; 0 while running.
+#[inline(always)]
+pub fn calibrate_message_tx(c: &Calibrator, out: Option<&mut [u8; MESSAGE_LEN]>) -> u8 {
+    match (c.outgoing(), out) {
+        (Some(msg), Some(out)) => {
+            *out = msg.0;
+            1
+        }
+        _ => 0,
     }
 }

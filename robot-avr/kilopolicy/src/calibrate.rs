@@ -1,21 +1,19 @@
 //! The turn-rate self-calibration (`firmware::calibration`) behind the C ABI: `kp_calibrate_*`,
 //! for a kilolib program that measures the robot's turn rate and writes it to EEPROM 0xC0
-//! (`example/calibrate_bot.c`). Its state is a static of its own, apart from the policy
-//! controller's: a program that never calls these links neither its code nor its 900 B.
+//! (`example/calibrate_bot.c`). The logic is [`crate::api`]'s, shared with the host
+//! library's `kp_robot_calibrate_*`; the state is a static of its own, apart from the policy
+//! controller's, so a program that never calls these links neither their code nor their
+//! 900 B.
 
-use crate::api::{KpConfig, KpOutput};
+use crate::api::{self, Calibrator, KpConfig, KpOutput};
 use core::ptr::addr_of_mut;
-use firmware::calibration::{CalibrationConfig, CalibrationStatus, Outcome, TurnCalibrator};
-use firmware::message::{KiloMessage, MESSAGE_LEN};
-use firmware::motion::Calibration;
-
-/// Distance samples per spin: 150 s at two messages a second.
-const SAMPLES: usize = 300;
+use firmware::calibration::{CalibrationConfig, TurnCalibrator};
+use firmware::message::MESSAGE_LEN;
 
 // All zero until `kp_calibrate_init`, so it lands in `.bss` rather than costing flash.
-static mut CALIBRATOR: TurnCalibrator<SAMPLES> = TurnCalibrator::new(0, CalibrationConfig::ZERO);
+static mut CALIBRATOR: Calibrator = TurnCalibrator::new(0, CalibrationConfig::ZERO);
 
-fn calibrator() -> &'static mut TurnCalibrator<SAMPLES> {
+fn calibrator() -> &'static mut Calibrator {
     // SAFETY: as the controller's: every entry point runs in the main loop, one at a time.
     unsafe { &mut *addr_of_mut!(CALIBRATOR) }
 }
@@ -29,27 +27,7 @@ fn calibrator() -> &'static mut TurnCalibrator<SAMPLES> {
 #[no_mangle]
 pub unsafe extern "C" fn kp_calibrate_init(config: *const KpConfig) {
     // SAFETY: the caller's contract above.
-    let config = unsafe { config.as_ref() };
-    let typical = Calibration::TYPICAL;
-    let pick = |v: u8, default: u8| if v == 0 || v == 0xFF { default } else { v };
-    let (id, calibration) = match config {
-        Some(c) => (
-            c.robot_id,
-            Calibration {
-                turn_left: pick(c.turn_left, typical.turn_left),
-                turn_right: pick(c.turn_right, typical.turn_right),
-                ..typical
-            },
-        ),
-        None => (0, typical),
-    };
-    calibrator().restart(
-        id,
-        CalibrationConfig {
-            calibration,
-            ..CalibrationConfig::DEFAULT
-        },
-    );
+    api::calibrate_init(calibrator(), unsafe { config.as_ref() })
 }
 
 /// `void kp_calibrate_message_rx(const kp_message_t *msg, uint16_t distance_mm, uint32_t
@@ -64,9 +42,8 @@ pub unsafe extern "C" fn kp_calibrate_message_rx(
     kilo_ticks: u32,
 ) {
     // SAFETY: the caller's contract above.
-    if let Some(bytes) = unsafe { msg.as_ref() } {
-        calibrator().on_message(&KiloMessage(*bytes), distance_mm, kilo_ticks);
-    }
+    let msg = unsafe { msg.as_ref() };
+    api::calibrate_message_rx(calibrator(), msg, distance_mm, kilo_ticks)
 }
 
 /// `uint8_t kp_calibrate_step(uint32_t kilo_ticks, kp_output_t *out)`: one pass of the main
@@ -78,31 +55,15 @@ pub unsafe extern "C" fn kp_calibrate_message_rx(
 /// `out` must point to a writable `kp_output_t` or be NULL.
 #[no_mangle]
 pub unsafe extern "C" fn kp_calibrate_step(kilo_ticks: u32, out: *mut KpOutput) -> u8 {
-    let c = calibrator();
-    let cmd = c.step(kilo_ticks);
-    let status = match c.status() {
-        CalibrationStatus::Listening | CalibrationStatus::Spinning { .. } => 0,
-        CalibrationStatus::Done(Outcome::Measured(_)) => 1,
-        CalibrationStatus::Done(Outcome::Reference) => 2,
-        CalibrationStatus::Done(Outcome::Failed) => 3,
-    };
     // SAFETY: the caller's contract above.
-    if let Some(out) = unsafe { out.as_mut() } {
-        *out = KpOutput {
-            left: cmd.left,
-            right: cmd.right,
-            color: cmd.led.packed(),
-            message_changed: (status != 0) as u8,
-        };
-    }
-    status
+    api::calibrate_step(calibrator(), kilo_ticks, unsafe { out.as_mut() })
 }
 
 /// `uint8_t kp_calibrate_rate(void)`: the measured turn rate in °/s, for EEPROM 0xC0 (what
 /// `kp_set_rates` reads); 0xFF (an erased cell) until one is measured.
 #[no_mangle]
 pub extern "C" fn kp_calibrate_rate() -> u8 {
-    calibrator().rate().map_or(0xFF, |r| r.turn_deg_s)
+    api::calibrate_rate(calibrator())
 }
 
 /// `uint8_t kp_calibrate_message_tx(kp_message_t *out)`: once done, the message that makes
@@ -114,11 +75,5 @@ pub extern "C" fn kp_calibrate_rate() -> u8 {
 #[no_mangle]
 pub unsafe extern "C" fn kp_calibrate_message_tx(out: *mut [u8; MESSAGE_LEN]) -> u8 {
     // SAFETY: the caller's contract above.
-    match (calibrator().outgoing(), unsafe { out.as_mut() }) {
-        (Some(msg), Some(out)) => {
-            *out = msg.0;
-            1
-        }
-        _ => 0,
-    }
+    api::calibrate_message_tx(calibrator(), unsafe { out.as_mut() })
 }
