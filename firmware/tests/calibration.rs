@@ -245,3 +245,36 @@ fn a_restarted_calibrator_starts_over() {
         (None, None, 0)
     );
 }
+
+/// The inputs of robot-avr's `bench_calibration` (simavr), on the host: the answer the AVR
+/// build must give (`cargo xtask avr-report` checks it is this 22 °/s).
+#[test]
+fn the_avr_bench_inputs_give_22_deg_s_on_the_host() {
+    const CIRCLE_MM: [u8; 64] = [
+        37, 37, 37, 38, 39, 39, 40, 42, 43, 44, 45, 47, 48, 50, 51, 53, 54, 56, 57, 58, 59, 61, 62,
+        63, 63, 64, 65, 66, 66, 66, 67, 67, 67, 67, 67, 66, 66, 66, 65, 64, 63, 63, 62, 61, 59, 58,
+        57, 56, 54, 53, 51, 50, 48, 47, 45, 44, 43, 42, 40, 39, 39, 38, 37, 37,
+    ];
+    let mut cal = TurnCalibrator::<300>::new(0, CalibrationConfig::ZERO);
+    cal.restart(1, CalibrationConfig::default());
+    let reference = reference_message();
+    let mut angle: u16 = 0;
+    let mut now = 0u32;
+    while now < 9_000 {
+        if now % 16 == 3 {
+            let d = CIRCLE_MM[(angle >> 10) as usize & 63];
+            cal.on_message(&reference, d as u16, now);
+        }
+        let cmd = cal.step(now);
+        match (cmd.left, cmd.right) {
+            (l, 0) if l > 0 && l < 255 => angle = angle.wrapping_add(117),
+            (0, r) if r > 0 && r < 255 => angle = angle.wrapping_sub(141),
+            _ => {}
+        }
+        if let CalibrationStatus::Done(_) = cal.status() {
+            break;
+        }
+        now += 1;
+    }
+    assert_eq!(cal.status(), CalibrationStatus::Done(Outcome::Measured(22)));
+}

@@ -24,6 +24,8 @@ pub struct Artifacts {
     pub bench_elf: PathBuf,
     /// The bench over the streaming built-in image.
     pub bench_streaming_elf: PathBuf,
+    /// The turn-rate self-calibration run on scripted inputs.
+    pub bench_calibration_elf: PathBuf,
     /// The dot-kernel self-test.
     pub kernel_elf: PathBuf,
     /// The C library for kilolib programs (dense images).
@@ -139,6 +141,7 @@ pub fn avr_build() -> Result<Artifacts, Failure> {
         fitl_hex: dir.join("fitl.hex"),
         bench_elf: out.join("bench.elf"),
         bench_streaming_elf: out.join("bench_streaming.elf"),
+        bench_calibration_elf: out.join("bench_calibration.elf"),
         kernel_elf: out.join("kernel.elf"),
         kilopolicy_lib: dir.join("libkilopolicy.a"),
         kilopolicy_streaming_lib: dir.join("libkilopolicy-streaming.a"),

@@ -66,6 +66,7 @@ pub fn avr_report(json: bool) -> Result<bool, Failure> {
     let kernel_out = fields(&kernel_text);
     let bench_out = fields(&simavr(bench)?);
     let streaming_out = fields(&simavr(&art.bench_streaming_elf)?);
+    let calibration_out = fields(&simavr(&art.bench_calibration_elf)?);
     let archive = check_archive(&art.kilopolicy_lib)?;
     eprintln!(
         "libkilopolicy.a: {} defined symbols checked, {} interrupt vectors or kilolib names{}",
@@ -82,6 +83,7 @@ pub fn avr_report(json: bool) -> Result<bool, Failure> {
         (robot, "__vector_14"),
         (bench, "__vector_13"),
         (&art.bench_streaming_elf, "__vector_13"),
+        (&art.bench_calibration_elf, "__vector_13"),
         (kernel, "__vector_13"),
     ] {
         if !defines_symbol(elf, vector)? {
@@ -134,6 +136,7 @@ pub fn avr_report(json: bool) -> Result<bool, Failure> {
         robot,
         bench,
         &art.bench_streaming_elf,
+        &art.bench_calibration_elf,
         kernel,
         &art.fitl_elf,
         &example.elf,
@@ -211,6 +214,14 @@ pub fn avr_report(json: bool) -> Result<bool, Failure> {
             "kilolib calibrate_bot is {} B flash (below {BOOTLOADER_ADDR:#x}) and {} B static \
              RAM (at most {CALIBRATE_RAM_BUDGET} B)",
             calibrate.flash, calibrate.ram_static
+        ));
+    }
+    // The host answers 22 °/s for the bench's inputs
+    // (firmware/tests/calibration.rs::the_avr_bench_inputs_give_22_deg_s_on_the_host).
+    let calibration_rate = number(&calibration_out, "calibration_rate");
+    if number(&calibration_out, "calibration_status") != Some(1) || calibration_rate != Some(22) {
+        broken.push(format!(
+            "the calibration bench in simavr did not measure 22 °/s as the host does: {calibration_out:?}"
         ));
     }
     if defines_symbol(&example.elf, "kp_calibrate_step")? {
@@ -325,6 +336,13 @@ pub fn avr_report(json: bool) -> Result<bool, Failure> {
     let kernel_cycles = cycles_by_len("kernel ");
     let two_row_cycles = cycles_by_len("two_rows ");
     let two_row_worst_cycles = cycles_by_len("two_rows_worst ");
+    let calibration = json!({
+        "calibration_rate": calibration_rate,
+        "calibration_step_cycles": number(&calibration_out, "calibration_step_cycles"),
+        "calibration_step_cycles_mean": number(&calibration_out, "calibration_step_cycles_mean"),
+        "calibration_rx_cycles": number(&calibration_out, "calibration_rx_cycles"),
+        "calibration_stack_peak_bytes": number(&calibration_out, "calibration_stack_peak"),
+    });
     let streaming = json!({
         "history_bytes": number(&bench_out, "history_bytes"),
         "streaming_policy_bytes": streaming_bytes,
@@ -389,6 +407,9 @@ pub fn avr_report(json: bool) -> Result<bool, Failure> {
         "budget_failures": broken,
     });
     if let (Value::Object(all), Value::Object(extra)) = (&mut report, streaming) {
+        all.extend(extra);
+    }
+    if let (Value::Object(all), Value::Object(extra)) = (&mut report, calibration) {
         all.extend(extra);
     }
     if json {
