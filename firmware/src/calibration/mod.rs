@@ -46,8 +46,8 @@ pub struct CalibrationConfig {
 }
 
 impl CalibrationConfig {
-    /// All zero (a `static` placeholder until [`TurnCalibrator::restart`]: all-zero bytes
-    /// land in `.bss`, not in flash).
+    /// All zero: what a calibrator `static` holds until [`TurnCalibrator::restart`]
+    /// configures it (all-zero bytes land in `.bss`, not in flash).
     pub const ZERO: CalibrationConfig = CalibrationConfig {
         calibration: Calibration {
             turn_left: 0,
