@@ -309,7 +309,7 @@ impl<const S: usize> TurnCalibrator<S> {
             (Some(ccw), Some(p), false) => {
                 self.counter_clockwise_q4 = ccw as u16;
                 // The other spin pivots on the other leg, 30 mm from this one: stop where
-                // that leg is the right distance from the reference (see `stop_phase`).
+                // that leg is the right distance from the reference (see [`stop_phase_deg`]).
                 // The phase comes from the last trough, so neither a rate error nor
                 // heading drift adds up over the turns: only the last turn's drift counts.
                 let p = p.max(1);

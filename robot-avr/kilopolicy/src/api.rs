@@ -167,24 +167,13 @@ pub type Calibrator = TurnCalibrator<CALIBRATION_SAMPLES>;
 /// duties (0 or 0xFF: typical).
 #[inline(always)]
 pub fn calibrate_init(c: &mut Calibrator, config: Option<&KpConfig>) {
-    let typical = Calibration::TYPICAL;
-    let pick = |v: u8, default: u8| if v == 0 || v == 0xFF { default } else { v };
-    let (id, calibration) = match config {
-        Some(k) => (
-            k.robot_id,
-            Calibration {
-                turn_left: pick(k.turn_left, typical.turn_left),
-                turn_right: pick(k.turn_right, typical.turn_right),
-                ..typical
-            },
-        ),
-        None => (0, typical),
-    };
+    // The same mapping as the policy's (`config_of`): id, and 0 or 0xFF keeps typical duties.
+    let robot = config_of(config);
     let config = CalibrationConfig {
-        calibration,
+        calibration: robot.motion.calibration,
         ..CalibrationConfig::DEFAULT
     };
-    c.restart(id, config);
+    c.restart(robot.robot_id, config);
 }
 
 /// `kp_calibrate_message_rx`: a received message, its distance and its arrival tick.
