@@ -15,6 +15,7 @@
 
 pub mod kilobot;
 pub mod paper;
+pub mod pivot;
 #[cfg(feature = "render")]
 pub mod render;
 pub mod rng;

@@ -22,6 +22,7 @@ use clap::{Parser, Subcommand, ValueEnum};
 use policy_files::io::Outputs;
 use policy_format::TaskKind;
 use sim_harness::kilobot::{self, Boundary, EvalReport, KilobotConfig};
+use sim_harness::pivot::{LegPivot, PivotRange};
 use sim_harness::testkit::{junit_xml, parse_step_value, GateReport, Threshold};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -86,6 +87,17 @@ impl From<ArenaArg> for Boundary {
     }
 }
 
+/// The turning geometry of `--legs`.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+enum LegsArg {
+    /// The Kilobot's inside rear leg.
+    Kilobot,
+    /// A leg straight out to the side, outside the turn.
+    LateralOutside,
+    /// Per robot: either side, 90°-125.5°, 15-17 mm.
+    Mixed,
+}
+
 use cli_limits::{
     arena_mm, distance_noise_mm, forward_rate_mm_s, hidden_width, non_negative, probability,
     turn_rate_deg_s,
@@ -143,6 +155,11 @@ struct RunArgs {
     /// reference robot) and its schedule turns with what it measured.
     #[arg(long)]
     self_calibrated: bool,
+    /// Which leg a one-motor turn pivots on: the Kilobot's inside rear leg (125.5° from the
+    /// front, 17 mm out, as Kilombo has it), the lateral leg outside the turn (90°, 15 mm),
+    /// or each robot its own drawn between and across the two.
+    #[arg(long, value_enum, default_value_t = LegsArg::Kilobot)]
+    legs: LegsArg,
     /// Ideal world: no motor spread or noise, no loss, no corruption, exact distances, no
     /// contention (explicit flags still apply on top).
     #[arg(long)]
@@ -237,6 +254,11 @@ fn config_for(args: &RunArgs) -> KilobotConfig {
     config.motors.forward_speed_range_mm_s = args.forward_rate;
     config.motors.rates_stored = args.rates_stored;
     config.motors.self_calibrated = args.self_calibrated;
+    match args.legs {
+        LegsArg::Kilobot => config.motors.pivot = LegPivot::KILOBOT,
+        LegsArg::LateralOutside => config.motors.pivot = LegPivot::LATERAL_OUTSIDE,
+        LegsArg::Mixed => config.motors.pivot_range = Some(PivotRange::KILOBOT_AND_LATERAL),
+    }
     config.episode_steps = args.episode_steps;
     config
 }

@@ -1,15 +1,19 @@
 //! The motor model: calibrated duties give kilolib's 1 cm/s and 45°/s, a one-motor turn
-//! pivots about the opposite leg, a motor needs its spin-up kick, off-calibration duties move
+//! pivots about the inside rear leg (or, under the lateral rule, the outside side leg), a motor needs its spin-up kick, off-calibration duties move
 //! less, and the firmware's full forward step covers one world unit.
 
 use firmware::motion::{Calibration, MotionConfig, MotorSchedule};
 use firmware::ActionQ;
 use sim_harness::kilobot::motion::{effectiveness, MotorState, Pose, RobotTraits};
 use sim_harness::kilobot::{MotorModel, Point, Units};
+use sim_harness::pivot::LegPivot;
 use sim_harness::rng::stream;
 
 fn drive(model: &MotorModel, duties: &[(u8, u8)], pose: &mut Pose) {
-    let traits = RobotTraits::nominal(&Calibration::default());
+    let traits = RobotTraits {
+        pivot: model.pivot,
+        ..RobotTraits::nominal(&Calibration::default())
+    };
     let mut state = MotorState::default();
     let mut rng = stream(1, 1);
     for &d in duties {
@@ -37,21 +41,48 @@ fn calibrated_forward_is_one_centimetre_per_second() {
 }
 
 #[test]
-fn one_motor_turns_about_the_opposite_leg_at_45_degrees_per_second() {
+fn one_motor_turns_about_the_inside_rear_leg_at_45_degrees_per_second() {
     let model = MotorModel::ideal();
+    assert_eq!(model.pivot, LegPivot::KILOBOT);
+    let mut pose = start();
+    let mut duties = vec![(255, 0)];
+    duties.extend(std::iter::repeat_n((70, 0), 31));
+    drive(&model, &duties, &mut pose);
+    assert!((pose.heading.to_degrees() - 45.0).abs() < 1e-9);
+    // Left motor, counter-clockwise: about the left rear leg, 125.5° from the front (+x), 17 mm
+    // out. The centre stays 17 mm from it and has moved forward and to the left.
+    let a = 125.5f64.to_radians();
+    let pivot = Point::new(100.0 + 17.0 * a.cos(), 100.0 + 17.0 * a.sin());
+    assert!(((pose.pos - pivot).norm() - 17.0).abs() < 1e-9);
+    assert!(pose.pos.x > 100.0 && pose.pos.y > 100.0, "{:?}", pose.pos);
+    let mut right = start();
+    let mut duties = vec![(0, 255)];
+    duties.extend(std::iter::repeat_n((0, 70), 31));
+    drive(&model, &duties, &mut right);
+    assert!((right.heading.to_degrees() + 45.0).abs() < 1e-9);
+    let pivot = Point::new(100.0 + 17.0 * a.cos(), 100.0 - 17.0 * a.sin());
+    assert!(((right.pos - pivot).norm() - 17.0).abs() < 1e-9);
+    assert!(
+        right.pos.x > 100.0 && right.pos.y < 100.0,
+        "{:?}",
+        right.pos
+    );
+}
+
+#[test]
+fn under_the_lateral_rule_one_motor_turns_about_the_outside_side_leg() {
+    let model = MotorModel {
+        pivot: LegPivot::LATERAL_OUTSIDE,
+        ..MotorModel::ideal()
+    };
     let mut pose = start();
     let mut duties = vec![(255, 0)];
     duties.extend(std::iter::repeat_n((70, 0), 31));
     drive(&model, &duties, &mut pose);
     assert!((pose.heading.to_degrees() - 45.0).abs() < 1e-9);
     // Pivot: the right leg, 15 mm to the right of the start heading (+x): at (100, 85).
-    let pivot = Point::new(100.0, 100.0 - model.leg_offset_mm);
-    assert!(((pose.pos - pivot).norm() - model.leg_offset_mm).abs() < 1e-9);
-    let mut right = start();
-    let mut duties = vec![(0, 255)];
-    duties.extend(std::iter::repeat_n((0, 70), 31));
-    drive(&model, &duties, &mut right);
-    assert!((right.heading.to_degrees() + 45.0).abs() < 1e-9);
+    let pivot = Point::new(100.0, 85.0);
+    assert!(((pose.pos - pivot).norm() - 15.0).abs() < 1e-9);
 }
 
 #[test]

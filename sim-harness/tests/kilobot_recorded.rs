@@ -4,7 +4,10 @@
 //! noise and corruption on), recorded before the spatial index replaced the all-pairs loops. A
 //! fresh run must match it exactly, bit for bit. The graph cases run the image they were
 //! recorded with, the box-only graph-6-robot (tests/data/graph-6-robot-box-only.kpol, CRC-32
-//! 0x20df7cb5), which policies/ no longer ships.
+//! 0x20df7cb5), which policies/ no longer ships. They run under the turning rule they were
+//! recorded with, the lateral-outside leg ([`LegPivot::LATERAL_OUTSIDE`]), which therefore
+//! stays exactly what it was; the default Kilobot geometry is held to Kilombo's own
+//! trajectories by `kilombo_trajectories.rs`.
 //!
 //! To re-record after a deliberate change of the world's behaviour:
 //! `cargo test -p sim-harness --test kilobot_recorded -- --ignored record`.
@@ -12,6 +15,7 @@
 use policy_format::TaskKind;
 use sim_harness::kilobot::eval::{evaluate_observed, EpisodeObserver};
 use sim_harness::kilobot::{Boundary, KilobotConfig, World};
+use sim_harness::pivot::LegPivot;
 use std::path::PathBuf;
 
 const FIXTURE: &str = "tests/data/kilobot_recorded.json";
@@ -144,6 +148,7 @@ fn run_case(case: &Case) -> serde_json::Value {
     config.arena.side_mm = case.side_mm;
     config.channel.loss_probability = case.loss;
     config.episode_steps = case.steps;
+    config.motors.pivot = LegPivot::LATERAL_OUTSIDE;
     let mut hash = TickHash::default();
     let run = (case.agents, case.episodes, case.seed);
     let (_, episodes) = evaluate_observed(&image, &config, case.task, run, &mut hash).unwrap();

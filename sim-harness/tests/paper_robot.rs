@@ -88,6 +88,37 @@ fn a_pure_turn_pivots_on_a_leg() {
 }
 
 #[test]
+fn a_half_turn_about_the_inside_rear_leg_lands_two_legs_away() {
+    use sim_harness::pivot::LegPivot;
+    let k = LegPivot::KILOBOT.scaled(1.0 / 17.5);
+    let model = RobotModel {
+        pivot_offset: k.radius as f32,
+        pivot_side: k.side,
+        pivot_angle_deg: k.angle_deg as f32,
+        ..RobotModel::NONE
+    };
+    let mut env = BatchEnv::new(spec(model, 1), 1, 1).unwrap();
+    env.set_state(0, &[0.0], &[0.0], &[0.0], None);
+    // Heading +x, turning left about the left rear leg at r·(cos 125.5°, sin 125.5°).
+    env.step(&[0.0, core::f32::consts::PI]);
+    let v = env.agent_view(0);
+    let a = 125.5f32.to_radians();
+    let (lx, ly) = (k.radius as f32 * a.cos(), k.radius as f32 * a.sin());
+    assert!(
+        (v.x[0] - 2.0 * lx).abs() < 1e-4,
+        "{} vs {}",
+        v.x[0],
+        2.0 * lx
+    );
+    assert!(
+        (v.y[0] - 2.0 * ly).abs() < 1e-4,
+        "{} vs {}",
+        v.y[0],
+        2.0 * ly
+    );
+}
+
+#[test]
 fn the_model_is_reproducible_and_changes_what_agents_observe() {
     let model = RobotModel::kilobot(17.5);
     // The same start for every model (the model's own draws shift later resets).

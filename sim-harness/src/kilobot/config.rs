@@ -4,6 +4,7 @@
 //! figures) and the unit bridge to the paper world, so they live in one place. Nothing here
 //! simulates; the other modules read these structs.
 
+use crate::pivot::{LegPivot, PivotRange};
 use firmware::ControllerConfig;
 use policy_format::{ObservationSpec, TaskKind};
 use serde::Serialize;
@@ -122,8 +123,9 @@ impl ArenaConfig {
 /// running motor (linear around the robot's best duty, zero far from it):
 /// - both motors on: forward at `forward_speed · speed · (e_l + e_r)/2`, plus a yaw drift
 ///   `turn_rate · (e_l - e_r)/2` when the two motors are unequally effective;
-/// - left motor only: counter-clockwise pivot about the right leg at `turn_rate · turn_left · e`;
-///   right only: clockwise about the left leg (Kilombo's model, legs at `leg_offset_mm`);
+/// - left motor only: counter-clockwise at `turn_rate · turn_left · e`, right only: clockwise,
+///   each about the leg `pivot` names ([`crate::pivot`]: by default the rear leg on the inside
+///   of the turn, 125.5° from the front and 17 mm out, as Kilombo turns its robots);
 /// - a motor started from rest needs a spin-up kick (duty ≥ `spinup_duty`) before it moves, as
 ///   kilolib's `spinup_motors()` provides; at the kick's 255 the effectiveness is ~0, so the kick
 ///   itself moves the robot very little, which is what the firmware's schedule assumes.
@@ -145,9 +147,11 @@ pub struct MotorModel {
     pub forward_speed_mm_s: f64,
     /// Turn rate at the calibrated duties, degrees/s (kilolib docs and the paper: about 45°/s).
     pub turn_rate_deg_s: f64,
-    /// Lateral distance of the pivot legs from the centre, mm (Kilombo pivots at the 17 mm
-    /// body radius; the real legs sit slightly inside the rim: default 15).
-    pub leg_offset_mm: f64,
+    /// The leg a one-motor turn pivots on, radius in mm (default [`LegPivot::KILOBOT`]).
+    pub pivot: LegPivot,
+    /// Per-robot spread of that geometry, radii in mm (default `None`: every robot on
+    /// `pivot`).
+    pub pivot_range: Option<PivotRange>,
     /// PWM distance from the best duty at which a motor stops moving the robot (default 40).
     pub duty_tolerance: f64,
     /// Smallest duty that starts a motor from rest (kilolib kicks at 255; default 200).
@@ -187,7 +191,8 @@ impl Default for MotorModel {
         MotorModel {
             forward_speed_mm_s: 10.0,
             turn_rate_deg_s: 45.0,
-            leg_offset_mm: 15.0,
+            pivot: LegPivot::KILOBOT,
+            pivot_range: None,
             duty_tolerance: 40.0,
             spinup_duty: 200,
             require_spinup: true,

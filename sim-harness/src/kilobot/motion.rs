@@ -6,6 +6,7 @@
 
 use super::arena::Point;
 use super::config::{MotorModel, TICKS_PER_SECOND};
+use crate::pivot::LegPivot;
 use crate::rng::{normal_f32, unit_f32, WorldRng};
 use firmware::motion::{Calibration, StoredRates};
 
@@ -33,10 +34,12 @@ pub struct RobotTraits {
     /// [`MotorModel::rates_stored`]) its mean turn rate and its forward speed as a
     /// calibration run would measure them.
     pub stored_rates: StoredRates,
+    /// The leg its one-motor turns pivot on (the model's, or drawn from its `pivot_range`).
+    pub pivot: LegPivot,
 }
 
 impl RobotTraits {
-    /// A nominal robot whose best duties are exactly `stored`.
+    /// A nominal robot whose best duties are exactly `stored`, on the Kilobot's legs.
     pub fn nominal(stored: &Calibration) -> Self {
         RobotTraits {
             speed: 1.0,
@@ -49,12 +52,16 @@ impl RobotTraits {
                 stored.straight_right as f64,
             ],
             stored_rates: StoredRates::BLANK,
+            pivot: LegPivot::KILOBOT,
         }
     }
 
     /// Draws a robot around `stored` with the model's spreads.
     pub fn draw(model: &MotorModel, stored: &Calibration, rng: &mut WorldRng) -> Self {
-        let mut t = RobotTraits::nominal(stored);
+        let mut t = RobotTraits {
+            pivot: model.pivot,
+            ..RobotTraits::nominal(stored)
+        };
         let mult = |spread: f64, rng: &mut WorldRng| {
             (1.0 + spread * normal_f32(rng) as f64).clamp(0.3, 1.7)
         };
@@ -81,6 +88,11 @@ impl RobotTraits {
                 turn_deg_s: byte(model.turn_rate_deg_s * (t.turn_left + t.turn_right) / 2.0),
                 forward_tenth_mm_s: byte(10.0 * model.forward_speed_mm_s * t.speed),
             };
+        }
+        // Drawn last, so a model without a range draws exactly what it drew before.
+        if let Some(range) = model.pivot_range {
+            let mut u = || unit_f32(rng) as f64;
+            t.pivot = range.pick([u(), u(), u()]);
         }
         t
     }
@@ -140,24 +152,26 @@ impl MotorModel {
         self.update_state(state, left, right);
         let tol = self.duty_tolerance;
         let [opt_tl, opt_tr, opt_sl, opt_sr] = traits.optimum;
-        let (dist, turn, pivot_side) = match (state.left, state.right) {
+        let (dist, turn, pivot_turn) = match (state.left, state.right) {
             (true, true) => {
                 let el = effectiveness(left, opt_sl, tol);
                 let er = effectiveness(right, opt_sr, tol);
                 let v = self.mm_per_tick() * traits.speed * (el + er) / 2.0;
                 let w =
                     self.rad_per_tick() * (el * traits.turn_left - er * traits.turn_right) / 2.0;
-                (v, w, 0.0)
+                (v, w, None)
             }
             (true, false) => {
                 let e = effectiveness(left, opt_tl, tol);
-                // Counter-clockwise about the right leg.
-                (0.0, self.rad_per_tick() * traits.turn_left * e, -1.0)
+                (0.0, self.rad_per_tick() * traits.turn_left * e, Some(true))
             }
             (false, true) => {
                 let e = effectiveness(right, opt_tr, tol);
-                // Clockwise about the left leg.
-                (0.0, -self.rad_per_tick() * traits.turn_right * e, 1.0)
+                (
+                    0.0,
+                    -self.rad_per_tick() * traits.turn_right * e,
+                    Some(false),
+                )
             }
             (false, false) => return false,
         };
@@ -167,10 +181,12 @@ impl MotorModel {
         let noise = (1.0 + self.speed_noise * normal_f32(rng) as f64).max(0.0);
         let jitter = self.heading_noise_rad * normal_f32(rng) as f64;
         let (dist, turn) = (dist * noise, turn * noise);
-        if pivot_side != 0.0 {
-            // The pivot leg sits `leg_offset_mm` to the side (left: +90°, right: −90°).
-            let side = pose.heading + pivot_side * core::f64::consts::FRAC_PI_2;
-            let pivot = pose.pos + Point::new(side.cos(), side.sin()) * self.leg_offset_mm;
+        if let Some(ccw) = pivot_turn {
+            // The leg's direction from the centre (its angle from the heading for this sense
+            // of turn), then a rigid rotation of the body about it.
+            let leg = traits.pivot;
+            let side = pose.heading + leg.body_angle(ccw);
+            let pivot = pose.pos + Point::new(side.cos(), side.sin()) * leg.radius;
             let arm = pose.pos - pivot;
             let (s, c) = turn.sin_cos();
             pose.pos = pivot + Point::new(c * arm.x - s * arm.y, s * arm.x + c * arm.y);

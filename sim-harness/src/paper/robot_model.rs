@@ -18,10 +18,10 @@
 //! 1. Agent `i`'s action is scaled by its own multipliers (drawn per episode, `1 + spread·N`,
 //!    clamped to `[0.3, 1.7]`: `speed` on `a_r`, `turn_left`/`turn_right` on `a_φ > 0`/`< 0`)
 //!    and by per-step noise `1 + motion_noise·N`; the heading gets `heading_noise·N` rad.
-//! 2. The turn pivots on a leg `pivot_offset` to the side (counter-clockwise about the right
-//!    leg, clockwise about the left), so the centre moves by
-//!    `sign(a_φ)·o·(left(φ + a_φ) − left(φ))` with `left(θ) = (−sin θ, cos θ)`; then the agent
-//!    drives `a_r` along its new heading.
+//! 2. The turn pivots on a rear leg ([`crate::pivot`]: `pivot_side` of the turn,
+//!    `pivot_angle_deg` from the front, `pivot_offset` from the centre; per agent from
+//!    `pivot_range` when set), so the centre moves by `R(φ)·l − R(φ + a_φ)·l` with `l` the
+//!    leg's body-frame position; then the agent drives `a_r` along its new heading.
 //! 3. Bodies: pairs closer than `body_diameter` are pushed apart symmetrically along their
 //!    torus offset (Gauss-Seidel sweeps, at most [`SEPARATION_SWEEPS`]), as the Kilobot world
 //!    resolves collisions. Initial placements are separated the same way.
@@ -47,6 +47,7 @@
 //! [`RobotModel::NONE`] nothing is drawn, so the paper world is unchanged.
 
 use super::torus::Torus;
+use crate::pivot::{LegPivot, PivotRange, PivotSide};
 use crate::rng::{normal_f32, WorldRng};
 
 /// Most push-apart sweeps per step (the Kilobot world resolves to 0.01 mm; a few sweeps
@@ -58,8 +59,19 @@ pub const SEPARATION_SWEEPS: usize = 8;
 pub struct RobotModel {
     /// Bodies closer than this (centre to centre) are pushed apart; 0: point agents.
     pub body_diameter: f32,
-    /// Lateral offset of the pivot legs from the centre; 0: turns in place.
+    /// Distance of the pivot legs from the centre; 0: turns in place.
     pub pivot_offset: f32,
+    /// Which rear leg a turn pivots on. Files written before the choice existed meant the
+    /// outside one.
+    #[serde(default = "outside")]
+    pub pivot_side: PivotSide,
+    /// The pivot leg's angle from the front, degrees (older files: 90).
+    #[serde(default = "lateral")]
+    pub pivot_angle_deg: f32,
+    /// Per-agent spread of the geometry, drawn each episode (radii in world units); `None`:
+    /// every agent on the three fields above.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pivot_range: Option<PivotRange>,
     /// Per-episode sd of each agent's speed multiplier.
     pub speed_spread: f32,
     /// Per-episode sd of each agent's left and right turn multipliers.
@@ -86,6 +98,14 @@ pub struct RobotModel {
     /// others tori (module docs, step 6); 0: none.
     #[serde(default, skip_serializing_if = "is_zero")]
     pub open_share: f32,
+}
+
+fn outside() -> PivotSide {
+    PivotSide::Outside
+}
+
+fn lateral() -> f32 {
+    90.0
 }
 
 fn is_zero(v: &f32) -> bool {
@@ -121,6 +141,9 @@ impl RobotModel {
     pub const NONE: RobotModel = RobotModel {
         body_diameter: 0.0,
         pivot_offset: 0.0,
+        pivot_side: PivotSide::Outside,
+        pivot_angle_deg: 90.0,
+        pivot_range: None,
         speed_spread: 0.0,
         turn_spread: 0.0,
         motion_noise: 0.0,
@@ -134,13 +157,17 @@ impl RobotModel {
     };
 
     /// The Kilobot world's defaults at `mm_per_unit` (17.5 at the 70 mm IR range): 33 mm
-    /// bodies, legs 15 mm to the side, ±10 % per-robot speed and turn spread, the per-tick
+    /// bodies, turns about the Kilobot's inside rear leg ([`LegPivot::KILOBOT`]), ±10 %
+    /// per-robot speed and turn spread, the per-tick
     /// motion noise of a typical step folded into one (3 % on the action, 0.05 rad heading),
     /// the 3 mm distance noise at range averaged over the range (about 2 mm), and lag.
     pub fn kilobot(mm_per_unit: f32) -> Self {
         RobotModel {
             body_diameter: 33.0 / mm_per_unit,
-            pivot_offset: 15.0 / mm_per_unit,
+            pivot_offset: (LegPivot::KILOBOT.radius / mm_per_unit as f64) as f32,
+            pivot_side: LegPivot::KILOBOT.side,
+            pivot_angle_deg: LegPivot::KILOBOT.angle_deg as f32,
+            pivot_range: None,
             speed_spread: 0.1,
             turn_spread: 0.1,
             motion_noise: 0.03,
@@ -151,6 +178,15 @@ impl RobotModel {
             speed_scale: None,
             open_arena: false,
             open_share: 0.0,
+        }
+    }
+
+    /// The turning geometry every agent has without a `pivot_range`, in world units.
+    pub fn pivot(&self) -> LegPivot {
+        LegPivot {
+            side: self.pivot_side,
+            angle_deg: self.pivot_angle_deg as f64,
+            radius: self.pivot_offset as f64,
         }
     }
 
@@ -183,6 +219,14 @@ impl RobotModel {
             (0.0..=1.0).contains(&self.open_share),
             "robot model open_share must be within [0, 1]"
         );
+        self.pivot()
+            .validate()
+            .map_err(|e| anyhow::anyhow!("robot model pivot: {e}"))?;
+        if let Some(range) = &self.pivot_range {
+            range
+                .validate()
+                .map_err(|e| anyhow::anyhow!("robot model pivot_range: {e}"))?;
+        }
         for (name, range) in [
             ("turn_rate_scale", self.turn_rate_scale),
             ("speed_scale", self.speed_scale),
@@ -207,15 +251,31 @@ pub struct AgentTraits {
     pub turn_left: f32,
     /// On `a_φ < 0`.
     pub turn_right: f32,
+    /// Body-frame position of the leg a counter-clockwise turn pivots on ([`LegPivot`]).
+    pub leg_ccw: [f32; 2],
+    /// The same for a clockwise turn.
+    pub leg_cw: [f32; 2],
 }
 
 impl AgentTraits {
-    /// The nominal agent.
+    /// The nominal agent, turning in place.
     pub const NOMINAL: AgentTraits = AgentTraits {
         speed: 1.0,
         turn_left: 1.0,
         turn_right: 1.0,
+        leg_ccw: [0.0; 2],
+        leg_cw: [0.0; 2],
     };
+
+    /// `self` turning about the leg `pivot`.
+    pub fn on_legs(self, pivot: &LegPivot) -> Self {
+        let f32s = |[x, y]: [f64; 2]| [x as f32, y as f32];
+        AgentTraits {
+            leg_ccw: f32s(pivot.body_offset(true)),
+            leg_cw: f32s(pivot.body_offset(false)),
+            ..self
+        }
+    }
 
     /// Draws an agent for `model` (no draws when both spreads are zero and no rate range is
     /// set).
@@ -228,6 +288,7 @@ impl AgentTraits {
                 speed: mult(model.speed_spread),
                 turn_left: mult(model.turn_spread),
                 turn_right: mult(model.turn_spread),
+                ..Self::NOMINAL
             }
         };
         let mut scale = |(lo, hi): (f32, f32)| lo + (hi - lo) * crate::rng::unit_f32(rng);
@@ -239,7 +300,15 @@ impl AgentTraits {
         if let Some(range) = model.speed_scale {
             t.speed *= scale(range);
         }
-        t
+        // Drawn last, so a model without a range draws exactly what it drew before.
+        let pivot = match model.pivot_range {
+            Some(range) => {
+                let mut u = || crate::rng::unit_f32(rng) as f64;
+                range.pick([u(), u(), u()])
+            }
+            None => model.pivot(),
+        };
+        t.on_legs(&pivot)
     }
 }
 
@@ -269,16 +338,21 @@ pub fn executed(
     (r, p, jitter)
 }
 
-/// How far the centre moves when a robot heading `phi` pivots by `turn` on a leg `offset` to
-/// the side (module docs, step 2).
-pub fn pivot_displacement(phi: f32, turn: f32, offset: f32) -> (f32, f32) {
-    if offset == 0.0 || turn == 0.0 {
+/// How far the centre moves when an agent heading `phi` turns by `turn` about its pivot leg
+/// (module docs, step 2): `R(φ)·l − R(φ + turn)·l`, `l` the leg for that sense of turn.
+pub fn pivot_displacement(phi: f32, turn: f32, traits: &AgentTraits) -> (f32, f32) {
+    let [lx, ly] = if turn >= 0.0 {
+        traits.leg_ccw
+    } else {
+        traits.leg_cw
+    };
+    if turn == 0.0 || (lx == 0.0 && ly == 0.0) {
         return (0.0, 0.0);
     }
     let (s0, c0) = phi.sin_cos();
     let (s1, c1) = (phi + turn).sin_cos();
-    let sign = turn.signum();
-    (sign * offset * (-s1 + s0), sign * offset * (c1 - c0))
+    let (ds, dc) = (s0 - s1, c0 - c1);
+    (lx * dc - ly * ds, lx * ds + ly * dc)
 }
 
 /// Pushes apart every pair closer than `diameter` on `torus` (module docs, step 3); returns
@@ -380,22 +454,56 @@ mod tests {
     use super::*;
     use crate::rng::stream;
 
+    fn on(pivot: LegPivot) -> AgentTraits {
+        AgentTraits::NOMINAL.on_legs(&pivot)
+    }
+
     #[test]
-    fn pivot_on_the_right_leg_moves_the_centre_around_it() {
+    fn pivot_on_the_outside_leg_moves_the_centre_around_it() {
         // Heading +x, right leg at (0, -o). A quarter turn counter-clockwise about it swings
         // the centre from (0, 0) to (-o, -o).
         let o = 0.857;
-        let (dx, dy) = pivot_displacement(0.0, core::f32::consts::FRAC_PI_2, o);
+        let t = on(LegPivot::LATERAL_OUTSIDE.scaled(o as f64 / 15.0));
+        let (dx, dy) = pivot_displacement(0.0, core::f32::consts::FRAC_PI_2, &t);
         assert!((dx + o).abs() < 1e-5 && (dy + o).abs() < 1e-5, "{dx} {dy}");
         // Clockwise about the left leg (0, +o): to (-o, o).
-        let (dx, dy) = pivot_displacement(0.0, -core::f32::consts::FRAC_PI_2, o);
+        let (dx, dy) = pivot_displacement(0.0, -core::f32::consts::FRAC_PI_2, &t);
         assert!((dx + o).abs() < 1e-5 && (dy - o).abs() < 1e-5, "{dx} {dy}");
         // A half turn puts the centre two offsets to the side, at the same distance from
         // the leg.
-        let (dx, dy) = pivot_displacement(0.3, core::f32::consts::PI, o);
+        let (dx, dy) = pivot_displacement(0.3, core::f32::consts::PI, &t);
         assert!(((dx * dx + dy * dy).sqrt() - 2.0 * o).abs() < 1e-4);
-        assert_eq!(pivot_displacement(1.0, 0.0, o), (0.0, 0.0));
-        assert_eq!(pivot_displacement(1.0, 2.0, 0.0), (0.0, 0.0));
+        assert_eq!(pivot_displacement(1.0, 0.0, &t), (0.0, 0.0));
+        assert_eq!(
+            pivot_displacement(1.0, 2.0, &AgentTraits::NOMINAL),
+            (0.0, 0.0)
+        );
+    }
+
+    #[test]
+    fn pivot_on_the_inside_rear_leg_keeps_the_centre_on_its_circle() {
+        // The Kilobot's geometry in world units: turning left about the left rear leg.
+        let k = LegPivot::KILOBOT.scaled(1.0 / 17.5);
+        let t = on(k);
+        let [lx, ly] = t.leg_ccw;
+        assert!(lx < 0.0 && ly > 0.0);
+        for turn in [0.3f32, 1.0, 3.0, -0.7, -2.5] {
+            let phi = 0.4f32;
+            let (dx, dy) = pivot_displacement(phi, turn, &t);
+            let [lx, ly] = if turn > 0.0 { t.leg_ccw } else { t.leg_cw };
+            // The leg, in the world, before the turn; the new centre keeps its distance.
+            let (s, c) = phi.sin_cos();
+            let (px, py) = (c * lx - s * ly, s * lx + c * ly);
+            let r = ((dx - px).powi(2) + (dy - py).powi(2)).sqrt();
+            assert!((r - k.radius as f32).abs() < 1e-5, "{turn}: {r}");
+        }
+        // A small left turn moves the centre forward and to the left: the leg is behind it
+        // on the left (under the lateral rule the centre moves back).
+        let (dx, dy) = pivot_displacement(0.0, 0.1, &t);
+        assert!(dx > 0.0 && dy > 0.0, "{dx} {dy}");
+        let lateral = on(LegPivot::LATERAL_OUTSIDE.scaled(1.0 / 17.5));
+        let (dx, _) = pivot_displacement(0.0, 0.1, &lateral);
+        assert!(dx < 0.0, "{dx}");
     }
 
     #[test]

@@ -264,7 +264,7 @@ impl World {
             let (r, turn, jitter, (px, py)) = if robot {
                 let (r, turn, jitter) =
                     robot_model::executed(model, &self.traits[i], ar, ap, &mut self.rng);
-                let pivot = robot_model::pivot_displacement(self.phi[i], turn, model.pivot_offset);
+                let pivot = robot_model::pivot_displacement(self.phi[i], turn, &self.traits[i]);
                 (r, turn, jitter, pivot)
             } else {
                 (ar, ap, 0.0, (0.0, 0.0))

@@ -1,13 +1,15 @@
 //! A distribution of worlds for the robot stage ([`WorldMix`], the config's `[robot_worlds]`
-//! table): which arenas, turn and forward rates, IR loss and distance noise the robots may
-//! meet. The robot stage trains in the robot model with what that model can fold into a
-//! paper step (the rates, the open arena, distance noise), and the selection scores each
+//! table): which arenas, turn and forward rates, turning geometries, IR loss and distance noise
+//! the robots may meet. The robot stage trains in the robot model with what that model can fold
+//! into a paper step (the rates, the legs, the open arena, distance noise), and the selection
+//! scores each
 //! candidate as firmware in the Kilobot world on held-out draws of the whole mix.
 
 use crate::BadInput;
 use serde::{Deserialize, Serialize};
 use sim_harness::kilobot::{Boundary, KilobotConfig};
 use sim_harness::paper::RobotModel;
+use sim_harness::pivot::{LegPivot, PivotRange, PivotSide};
 use sim_harness::rng::{stream, unit_f32};
 
 /// An arena a mix may draw.
@@ -60,11 +62,27 @@ pub struct WorldMix {
     /// two thirds of the upper end, its range-averaged equivalent.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub distance_noise_mm: Option<(f64, f64)>,
+    /// Which rear leg each robot's turns pivot on, drawn per robot with equal weight
+    /// (`inside`: the Kilobot's, `outside`; a side listed twice weighs twice). With this or
+    /// either range below, every robot draws its own geometry ([`sim_harness::pivot`]);
+    /// a missing one keeps the Kilobot's.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pivot_sides: Option<Vec<PivotSide>>,
+    /// The pivot leg's angle from the front per robot, degrees (the Kilobot's: 125.5).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pivot_angle_deg: Option<(f64, f64)>,
+    /// The pivot leg's distance from the centre per robot, mm (the Kilobot's: 17).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pivot_radius_mm: Option<(f64, f64)>,
 }
 
 fn default_arenas() -> Vec<ArenaKind> {
     vec![ArenaKind::Box]
 }
+
+/// Longest leg a mix may name, mm: the legs stand under the 16.5 mm body radius (a little past
+/// it leaves room for Kilombo's 17).
+const MAX_LEG_RADIUS_MM: f64 = 25.0;
 
 /// The schedule's nominal rates (firmware/src/motion.rs).
 const NOMINAL_TURN_DEG_S: f64 = 45.0;
@@ -90,7 +108,41 @@ impl WorldMix {
                 }
             }
         }
+        if self.pivot_sides.as_ref().is_some_and(|s| s.is_empty()) {
+            return bad("pivot_sides must name at least one of inside, outside".into());
+        }
+        if let Some(range) = self.pivot_range() {
+            range
+                .validate()
+                .map_err(|e| BadInput(format!("config: robot_worlds.pivot: {e}")))?;
+            if range.radius.1 > MAX_LEG_RADIUS_MM {
+                return bad(format!(
+                    "pivot_radius_mm must be [lo, hi] within [0, {MAX_LEG_RADIUS_MM}]"
+                ));
+            }
+        }
         Ok(())
+    }
+
+    /// The per-robot turning geometry the mix draws, in mm; `None` when it sets none of the
+    /// pivot fields (every robot on the world's own legs).
+    pub fn pivot_range(&self) -> Option<PivotRange> {
+        if self.pivot_sides.is_none()
+            && self.pivot_angle_deg.is_none()
+            && self.pivot_radius_mm.is_none()
+        {
+            return None;
+        }
+        let k = LegPivot::KILOBOT;
+        let inside_share = self.pivot_sides.as_ref().map_or(1.0, |sides| {
+            let inside = sides.iter().filter(|&&s| s == PivotSide::Inside).count();
+            inside as f64 / sides.len().max(1) as f64
+        });
+        Some(PivotRange {
+            inside_share,
+            angle_deg: self.pivot_angle_deg.unwrap_or((k.angle_deg, k.angle_deg)),
+            radius: self.pivot_radius_mm.unwrap_or((k.radius, k.radius)),
+        })
     }
 
     /// The share of the list's arenas that are open: the share of each training batch's
@@ -130,6 +182,10 @@ impl WorldMix {
                 .map_or(model.distance_noise, |(_, hi)| {
                     (2.0 * hi / 3.0) as f32 / mm_per_unit
                 }),
+            pivot_range: self
+                .pivot_range()
+                .map(|r| r.scaled(1.0 / mm_per_unit as f64))
+                .or(model.pivot_range),
             ..model
         }
     }
@@ -145,6 +201,9 @@ impl WorldMix {
         c.motors.turn_rate_range_deg_s = self.turn_rate_deg_s;
         c.motors.forward_speed_range_mm_s = self.forward_mm_s;
         c.motors.rates_stored = self.rates_stored;
+        if let Some(range) = self.pivot_range() {
+            c.motors.pivot_range = Some(range);
+        }
         if let Some(r) = self.ir_loss {
             c.channel.loss_probability = pick(r);
         }
@@ -264,5 +323,45 @@ mod tests {
             assert_eq!(c.motors.turn_rate_range_deg_s, Some((13.0, 45.0)));
             assert_ne!(c.arena.boundary, Boundary::Torus);
         }
+    }
+
+    #[test]
+    fn a_mix_of_legs_reaches_both_worlds_and_refuses_impossible_legs() {
+        let m: WorldMix = toml::from_str(
+            "pivot_sides = [\"inside\", \"outside\"]\npivot_angle_deg = [90.0, 125.5]\n\
+             pivot_radius_mm = [15.0, 17.0]",
+        )
+        .unwrap();
+        assert!(m.validate().is_ok());
+        assert_eq!(m.pivot_range(), Some(PivotRange::KILOBOT_AND_LATERAL));
+        assert_eq!(
+            mix().pivot_range(),
+            None,
+            "no pivot field: the world's own legs"
+        );
+        let model = m.robot_model(RobotModel::kilobot(17.5), 17.5);
+        let range = model.pivot_range.expect("the robot model draws legs");
+        assert!((range.radius.1 - 17.0 / 17.5).abs() < 1e-12);
+        assert!(model.validate().is_ok());
+        let drawn = m.draw(KilobotConfig::default(), 3, 0);
+        assert_eq!(
+            drawn.motors.pivot_range,
+            Some(PivotRange::KILOBOT_AND_LATERAL)
+        );
+        // Only the angle: the Kilobot's inside leg at its radius, the angle spread.
+        let angle_only: WorldMix = toml::from_str("pivot_angle_deg = [100.0, 125.5]").unwrap();
+        let r = angle_only.pivot_range().unwrap();
+        assert_eq!((r.inside_share, r.radius), (1.0, (17.0, 17.0)));
+        for bad in [
+            "pivot_sides = []",
+            "pivot_angle_deg = [125.5, 90.0]",
+            "pivot_angle_deg = [0.0, 190.0]",
+            "pivot_radius_mm = [-1.0, 17.0]",
+            "pivot_radius_mm = [15.0, 90.0]",
+        ] {
+            let m: WorldMix = toml::from_str(bad).unwrap();
+            assert!(m.validate().is_err(), "{bad}");
+        }
+        assert!(toml::from_str::<WorldMix>("pivot_sides = [\"middle\"]").is_err());
     }
 }
