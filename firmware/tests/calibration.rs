@@ -220,16 +220,28 @@ fn corrupt_foreign_and_own_messages_are_ignored() {
 
 #[test]
 fn the_first_spin_stops_where_the_other_leg_lands_55_mm_away() {
-    use firmware::calibration::stop_phase_deg;
+    use firmware::calibration::{stop_phase_deg, LEG_RADIUS_MM};
+    // The legs as the Kilobot world places them: left rear pivot, the right rear leg beside it.
+    let a = 125.5f64.to_radians();
+    let r = LEG_RADIUS_MM as f64;
     for pivot in [40u32, 52, 61, 70] {
-        let th = (stop_phase_deg(pivot) as f64).to_radians();
         let p = pivot as f64;
-        let other = (p * p + 900.0 - 60.0 * p * th.cos()).sqrt();
-        assert!((other - 55.0).abs() < 3.0, "pivot {pivot}: {other:.1} mm");
+        // At the trough the centre sits between the pivot (origin) and the reference, which
+        // lies `p` along +x; the body heading is then `π − a` from +x (the pivot is at `a` in
+        // the body frame). Turn the body counter-clockwise by the stop phase.
+        let heading = core::f64::consts::PI - a + (stop_phase_deg(pivot) as f64).to_radians();
+        let centre = [-r * (heading + a).cos(), -r * (heading + a).sin()];
+        let other = [
+            centre[0] + r * (heading - a).cos(),
+            centre[1] + r * (heading - a).sin(),
+        ];
+        let d = ((other[0] - p).powi(2) + other[1].powi(2)).sqrt();
+        assert!((d - 55.0).abs() < 3.0, "pivot {pivot}: {d:.1} mm");
     }
-    // Too far for any phase: the nearest the other leg gets (at the trough).
-    assert_eq!(stop_phase_deg(120), 0);
-    assert_eq!(stop_phase_deg(0), 180);
+    // Too far for any phase: the nearest the other leg gets (35° past the trough); too near:
+    // the farthest, half a turn on from there.
+    assert_eq!(stop_phase_deg(120), 35);
+    assert_eq!(stop_phase_deg(0), 215);
 }
 
 #[test]

@@ -391,17 +391,33 @@ fn print_summary(r: &EvalReport) {
         r.task, r.agents, r.episodes, r.episode_steps, r.seed, boundary, r.arena_side_mm, r.mm_per_unit
     );
     println!("return: mean {:.3}, std {:.3}", r.mean_return, r.std_return);
-    if let Some(edges) = &r.edges_per_step_at {
-        let mut cells: Vec<(u32, f64)> = edges
+    // Keyed by control step or second: both print in ascending order of the number.
+    let cells = |m: &std::collections::BTreeMap<String, f64>, unit: &str, with_time: bool| {
+        let mut cells: Vec<(u32, f64)> = m
             .iter()
             .filter_map(|(t, e)| Some((t.parse().ok()?, *e)))
             .collect();
         cells.sort_by_key(|c| c.0);
         let cells: Vec<String> = cells
             .iter()
-            .map(|(t, e)| format!("t={t}: {e:.2}"))
+            .map(|(t, e)| match r.seconds_at_step.get(&t.to_string()) {
+                Some(s) if with_time => format!("step {t} ({s:.0} s): {e:.2}"),
+                _ => format!("{t}{unit}: {e:.2}"),
+            })
             .collect();
-        println!("mean edges: {}", cells.join(", "));
+        cells.join(", ")
+    };
+    if let Some(edges) = &r.edges_per_step_at {
+        println!("mean edges by control step: {}", cells(edges, "", true));
+    }
+    if let Some(edges) = &r.edges_at_seconds {
+        println!("mean edges by time: {}", cells(edges, " s", false));
+    }
+    if let Some(localized) = &r.localized_at_seconds {
+        println!(
+            "mean robots localized by time: {}",
+            cells(localized, " s", false)
+        );
     }
     if let (Some(truth), Some(fw)) = (
         r.localized_fraction_at_end,

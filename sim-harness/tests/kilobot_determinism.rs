@@ -63,6 +63,18 @@ fn reports_carry_the_paper_figures() {
     let keys: Vec<&str> = edges.keys().map(|k| k.as_str()).collect();
     assert_eq!(keys, ["150", "50"]);
     assert!(REPORT_STEPS.contains(&150));
+    // Seconds beside control steps: step 50 ends before step 150, both within the episode,
+    // and the state at 50 s is reported since every episode lasted longer.
+    let (s50, s150) = (r.seconds_at_step["50"], r.seconds_at_step["150"]);
+    assert!(0.0 < s50 && s50 < s150 && s150 <= r.mean_episode_seconds + 1e-9);
+    let by_time = r.edges_at_seconds.as_ref().unwrap();
+    assert!(r.mean_episode_seconds > 50.0 && by_time.contains_key("50"));
+    assert!(
+        by_time
+            .keys()
+            .all(|k| k.parse::<f64>().unwrap() <= r.mean_episode_seconds),
+        "{by_time:?}"
+    );
     assert_eq!(r.truncated_episodes, 0);
     assert!(r.localized_fraction_at_end.is_none());
     let mean = r.returns.iter().sum::<f64>() / 2.0;
@@ -74,4 +86,5 @@ fn reports_carry_the_paper_figures() {
     let f = r.localized_fraction_at_end.unwrap();
     assert!((0.0..=1.0).contains(&f));
     assert!(r.edges_per_step_at.is_none());
+    assert!(r.edges_at_seconds.is_none() && r.localized_at_seconds.is_some());
 }

@@ -16,7 +16,19 @@ fn traits_at(config: &KilobotConfig, deg_s: f64, seed: u64) -> RobotTraits {
 
 #[test]
 fn robots_from_13_to_45_deg_s_measure_their_rate() {
-    let config = KilobotConfig::default();
+    measure_rates(KilobotConfig::default(), "Kilobot legs");
+}
+
+#[test]
+fn robots_on_the_lateral_legs_measure_their_rate_too() {
+    // The procedure is laid out for the Kilobot's rear legs; on the other rule it must still
+    // measure, within the same limits.
+    let mut config = KilobotConfig::default();
+    config.motors.pivot = sim_harness::pivot::LegPivot::LATERAL_OUTSIDE;
+    measure_rates(config, "lateral legs");
+}
+
+fn measure_rates(config: KilobotConfig, legs: &str) {
     for deg_s in [13.0, 20.0, 30.0, 45.0] {
         let (mut failed, mut sum_err) = (0, 0.0);
         for seed in 0..100 {
@@ -36,7 +48,7 @@ fn robots_from_13_to_45_deg_s_measure_their_rate() {
             );
         }
         let mean_err = sum_err / (100 - failed) as f64;
-        eprintln!("{deg_s} °/s: {failed} of 100 failed, mean |error| {mean_err:.3}");
+        eprintln!("{legs}, {deg_s} °/s: {failed} of 100 failed, mean |error| {mean_err:.3}");
         assert!(failed <= 5, "{deg_s} °/s: {failed} of 100 failed");
         assert!(mean_err < 0.03, "{deg_s} °/s: mean |error| {mean_err:.3}");
     }

@@ -2,8 +2,8 @@
 //! store the rate in EEPROM ([`crate::motion::EEPROM_TURN_RATE`]) and its schedule turns by
 //! the angles the policy asks for.
 //!
-//! A Kilobot turns by pivoting on a leg beside its centre, so while it spins in place its
-//! centre circles that leg, and the distance it measures to a robot standing still rises and
+//! A Kilobot turns by pivoting on a rear leg 17 mm from its centre, so while it spins in
+//! place its centre circles that leg, and the distance it measures to a robot standing still rises and
 //! falls once per full turn. [`TurnCalibrator`] spins left, then right, records the distance
 //! estimates of one stationary neighbour (the *reference*), and times the troughs:
 //! `rate = 360° / period`. It needs no gyroscope, no camera and no overhead controller, only
@@ -128,9 +128,17 @@ pub struct TurnCalibrator<const S: usize> {
     kicked: bool,
 }
 
-/// The pivot legs' distance from the centre, mm (half the 30 mm between them).
-pub const LEG_OFFSET_MM: u32 = 15;
-/// Where the second spin's pivot leg should be, mm from the reference: its circle (±15 mm)
+/// The pivot legs' distance from the centre, mm: a Kilobot's rear legs stand 125.5° either side
+/// of its front leg, 17 mm out (the figures Kilombo takes from the PCB design files), and a
+/// one-motor turn pivots on the rear leg inside the turn.
+pub const LEG_RADIUS_MM: u32 = 17;
+/// The two rear legs' distance apart, mm: `2 · 17 · sin 125.5°` = 27.7.
+pub const LEG_SEPARATION_MM: u32 = 28;
+/// At a trough of the counter-clockwise spin the centre lies between its pivot (the left rear
+/// leg) and the reference; the right rear leg, the next spin's pivot, then bears this many
+/// degrees clockwise of the reference as seen from the pivot (`125.5° − 90°`).
+pub const OTHER_LEG_BEARING_DEG: u32 = 35;
+/// Where the second spin's pivot leg should be, mm from the reference: its circle (±17 mm)
 /// then stays clear of contact (33 mm) and mostly inside the IR range (70 mm).
 pub const SECOND_PIVOT_MM: u32 = 55;
 /// cos(5°·k) × 256 for k = 0..=36.
@@ -140,13 +148,15 @@ const COS_Q8: [i16; 37] = [
     -256,
 ];
 
-/// Degrees past a trough of the first spin at which to stop it, so the other leg (30 mm from
-/// the first pivot, `pivot_mm` from the reference) lands [`SECOND_PIVOT_MM`] from the
-/// reference: at angle θ past the trough that leg is `√(P² + 30² − 60·P·cos θ)` away, so
-/// `cos θ = (P² + 900 − 55²) / (60·P)`, clamped to the turn (5° steps).
+/// Degrees past a trough of the first (counter-clockwise) spin at which to stop it, `0..360`,
+/// so the other leg ([`LEG_SEPARATION_MM`] from the first pivot, `pivot_mm` from the
+/// reference) lands [`SECOND_PIVOT_MM`] from the reference. At `θ` past the trough that leg
+/// bears `θ − β` from the reference (`β` = [`OTHER_LEG_BEARING_DEG`]), so it is
+/// `√(P² + s² − 2·P·s·cos(θ − β))` away: `θ = β − acos((P² + s² − 55²) / (2·P·s))`, in 5°
+/// steps, the acos clamped to the turn.
 pub fn stop_phase_deg(pivot_mm: u32) -> u32 {
     let p = pivot_mm.clamp(1, 1_000) as i32;
-    let sep = 2 * LEG_OFFSET_MM as i32;
+    let sep = LEG_SEPARATION_MM as i32;
     let target = SECOND_PIVOT_MM as i32;
     let cos_q8 = ((p * p + sep * sep - target * target) * 256)
         .checked_div(2 * sep * p)
@@ -155,7 +165,7 @@ pub fn stop_phase_deg(pivot_mm: u32) -> u32 {
         .iter()
         .position(|&c| (c as i32) <= cos_q8)
         .unwrap_or(36);
-    5 * k as u32
+    (OTHER_LEG_BEARING_DEG + 360 - 5 * k as u32) % 360
 }
 
 /// Duty of the spin-up kick, as kilolib's `spinup_motors`.
@@ -308,15 +318,15 @@ impl<const S: usize> TurnCalibrator<S> {
         match (troughs.rate_q4(), troughs.period_ticks_q4(), clockwise) {
             (Some(ccw), Some(p), false) => {
                 self.counter_clockwise_q4 = ccw as u16;
-                // The other spin pivots on the other leg, 30 mm from this one: stop where
-                // that leg is the right distance from the reference (see [`stop_phase_deg`]).
-                // The phase comes from the last trough, so neither a rate error nor
-                // heading drift adds up over the turns: only the last turn's drift counts.
+                // The other spin pivots on the other rear leg: stop where that leg is the
+                // right distance from the reference (see [`stop_phase_deg`]). The phase comes
+                // from the last trough, so neither a rate error nor heading drift adds up
+                // over the turns: only the last turn's drift counts.
                 let p = p.max(1);
-                let pivot = troughs.last_depth_mm as u32 + LEG_OFFSET_MM;
-                // The same distance lies θ before the next trough as θ after this one; the
-                // trough is confirmed only half a turn on, so that one is still ahead.
-                let mut back = troughs.last_q4 + p * (360 - stop_phase_deg(pivot)) / 360;
+                let pivot = troughs.last_depth_mm as u32 + LEG_RADIUS_MM;
+                // The trough is confirmed only half a turn on: a phase already behind is
+                // taken a turn later.
+                let mut back = troughs.last_q4 + p * stop_phase_deg(pivot) / 360;
                 while back < elapsed * 16 {
                     back += p;
                 }

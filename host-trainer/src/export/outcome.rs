@@ -105,6 +105,12 @@ pub struct KilobotFigures {
     /// Graph: mean edges at control steps 50, 150, 350, 500.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub edges_per_step_at: Option<BTreeMap<String, f64>>,
+    /// Mean simulated seconds at which the swarm completed those control steps.
+    #[serde(skip_serializing_if = "BTreeMap::is_empty")]
+    pub seconds_at_step: BTreeMap<String, f64>,
+    /// Graph: mean edges at 50, 150, 350, 500 s.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub edges_at_seconds: Option<BTreeMap<String, f64>>,
     /// Localization: mean fraction localized at the end.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub localized_fraction_at_end: Option<f64>,
@@ -139,6 +145,8 @@ impl KilobotFigures {
             mean_return: r.mean_return,
             std_return: r.std_return,
             edges_per_step_at: r.edges_per_step_at.clone(),
+            seconds_at_step: r.seconds_at_step.clone(),
+            edges_at_seconds: r.edges_at_seconds.clone(),
             localized_fraction_at_end: r.localized_fraction_at_end,
             mean_episode_seconds: r.mean_episode_seconds,
             truncated_episodes: r.truncated_episodes,

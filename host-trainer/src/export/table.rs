@@ -149,8 +149,23 @@ impl ExportOutcome {
                     .map(|(t, &v)| (t.parse().unwrap_or(0), v))
                     .collect();
                 at.sort_by_key(|&(t, _)| t);
-                let at: Vec<String> = at.iter().map(|(t, v)| format!("{t}: {v:.2}")).collect();
+                let at: Vec<String> = at
+                    .iter()
+                    .map(|(t, v)| match k.seconds_at_step.get(&t.to_string()) {
+                        Some(s) => format!("{t} ({s:.0} s): {v:.2}"),
+                        None => format!("{t}: {v:.2}"),
+                    })
+                    .collect();
                 row("Kilobot world edges at step", at.join(", "));
+            }
+            if let Some(edges) = &k.edges_at_seconds {
+                let mut at: Vec<(u32, f64)> = edges
+                    .iter()
+                    .map(|(t, &v)| (t.parse().unwrap_or(0), v))
+                    .collect();
+                at.sort_by_key(|&(t, _)| t);
+                let at: Vec<String> = at.iter().map(|(t, v)| format!("{t} s: {v:.2}")).collect();
+                row("Kilobot world edges at time", at.join(", "));
             }
         }
         for g in &f.goals {

@@ -21,7 +21,7 @@ use firmware::message::{KiloMessage, Payload};
 /// Samples the calibrator keeps per spin (as the kilolib program does).
 pub const SAMPLES: usize = 300;
 /// Centre-to-centre distance to the reference at the start, mm.
-pub const REFERENCE_DISTANCE_MM: f64 = 50.0;
+pub const REFERENCE_DISTANCE_MM: f64 = 40.0;
 /// The reference's id.
 const REFERENCE_ID: u16 = 0xFFF0;
 

@@ -14,7 +14,7 @@
 //! last state).
 
 use super::actor::Baseline;
-use super::config::KilobotConfig;
+use super::config::{KilobotConfig, TICKS_PER_SECOND};
 use super::eval_report::summarize;
 pub use super::eval_report::{EpisodeReport, EvalReport};
 use super::hal::{SharedImage, SimController};
@@ -29,6 +29,9 @@ use policy_format::{ActionSpec, FormatError, PolicyView, TaskKind};
 pub const ACTION_PENALTY: f64 = 0.05;
 /// Control steps at which edges (and localized counts) are reported.
 pub const REPORT_STEPS: [u32; 4] = [50, 150, 350, 500];
+/// Simulated seconds the reports also give the state at: a control step lasts 1.8 s at 45 °/s
+/// and 4.4 s at 13 °/s, so a step count alone does not say when (Kilombo counts seconds).
+pub const REPORT_SECONDS: [u32; 4] = [50, 150, 350, 500];
 
 /// Why an evaluation could not run.
 #[derive(Debug, Clone, PartialEq)]
@@ -169,6 +172,10 @@ pub struct EpisodeProgress {
     pub state_at: Vec<f64>,
     /// Summed action norms over every robot's first `steps` actions.
     pub action_norm_sum: f64,
+    /// The clock, in ticks, when each of those steps completed.
+    pub tick_at: Vec<u32>,
+    /// State reward when the clock reached each of [`REPORT_SECONDS`] (`None`: not yet).
+    pub state_at_seconds: [Option<f64>; REPORT_SECONDS.len()],
 }
 
 /// Advances `world` tick by tick until the swarm has completed `steps` control steps or the
@@ -184,6 +191,8 @@ pub fn drive_episode(
     let mut p = EpisodeProgress {
         state_at: Vec::with_capacity(steps.min(100_000) as usize),
         action_norm_sum: 0.0,
+        tick_at: Vec::with_capacity(steps.min(100_000) as usize),
+        state_at_seconds: [None; REPORT_SECONDS.len()],
     };
     while (p.state_at.len() as u32) < steps && world.now() < tick_limit {
         world.step_firmware();
@@ -200,12 +209,23 @@ pub fn drive_episode(
         }
         while (p.state_at.len() as u32) < completed.min(steps) {
             p.state_at.push(state_reward(world));
+            p.tick_at.push(world.now());
             observer.step(p.state_at.len() as u32, world);
         }
         world.step_physics();
         observer.tick(world);
+        record_seconds(world, &mut p);
     }
     p
+}
+
+/// Scores the state when the clock reaches one of [`REPORT_SECONDS`].
+fn record_seconds(world: &World, p: &mut EpisodeProgress) {
+    for (slot, &s) in p.state_at_seconds.iter_mut().zip(&REPORT_SECONDS) {
+        if slot.is_none() && world.now() as f64 >= s as f64 * TICKS_PER_SECOND {
+            *slot = Some(state_reward(world));
+        }
+    }
 }
 
 /// Closes an episode: pads `progress` to `steps` with the last state (a truncated episode),
@@ -219,6 +239,7 @@ pub fn finish_episode(
     let truncated = (progress.state_at.len() as u32) < steps;
     while (progress.state_at.len() as u32) < steps {
         progress.state_at.push(state_reward(world));
+        progress.tick_at.push(world.now());
         observer.step(progress.state_at.len() as u32, world);
     }
     let state_at = progress.state_at;
@@ -228,6 +249,8 @@ pub fn finish_episode(
     let report = EpisodeReport {
         ret,
         state_at,
+        tick_at: progress.tick_at,
+        state_at_seconds: progress.state_at_seconds,
         action_norm_sum: progress.action_norm_sum,
         localized_fraction: localized / m,
         firmware_localized_fraction: world.localized_firmware() as f64 / m,

@@ -4,7 +4,7 @@
 
 use super::channel::ChannelStats;
 use super::config::{Boundary, KilobotConfig, TICKS_PER_SECOND};
-use super::eval::REPORT_STEPS;
+use super::eval::{REPORT_SECONDS, REPORT_STEPS};
 use policy_format::TaskKind;
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -16,6 +16,11 @@ pub struct EpisodeReport {
     pub ret: f64,
     /// State reward at each control step `1..=T` (edges, or localized robots).
     pub state_at: Vec<f64>,
+    /// The clock, in ticks, when each of those control steps completed.
+    pub tick_at: Vec<u32>,
+    /// State reward when the clock reached each of [`REPORT_SECONDS`] (`None`: the episode
+    /// ended first).
+    pub state_at_seconds: [Option<f64>; REPORT_SECONDS.len()],
     /// Summed action norms over every robot's first `T` actions.
     pub action_norm_sum: f64,
     /// Fraction of robots whose paper localization bit is set at the end.
@@ -58,6 +63,15 @@ pub struct EvalReport {
     /// Graph: mean edges at control steps "50", "150", "350", "500" (those `<= T`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub edges_per_step_at: Option<BTreeMap<String, f64>>,
+    /// Mean simulated seconds at which the swarm completed those control steps.
+    pub seconds_at_step: BTreeMap<String, f64>,
+    /// Graph: mean edges when the clock reached "50", "150", "350", "500" s (those every
+    /// episode reached).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub edges_at_seconds: Option<BTreeMap<String, f64>>,
+    /// Localization: mean localized robots at those seconds.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub localized_at_seconds: Option<BTreeMap<String, f64>>,
     /// Localization: mean fraction of robots localized (paper bit) at the end.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub localized_fraction_at_end: Option<f64>,
@@ -120,6 +134,29 @@ pub(super) fn summarize(
             })
             .collect()
     };
+    let seconds_at_step: BTreeMap<String, f64> = REPORT_STEPS
+        .iter()
+        .filter(|&&t| t >= 1 && t <= steps)
+        .map(|&t| {
+            let idx = t as usize - 1;
+            let ticks = reports.iter().filter_map(|r| r.tick_at.get(idx));
+            (
+                t.to_string(),
+                mean(ticks.map(|&k| k as f64)) / TICKS_PER_SECOND,
+            )
+        })
+        .collect();
+    let at_seconds = || -> BTreeMap<String, f64> {
+        REPORT_SECONDS
+            .iter()
+            .enumerate()
+            .filter(|&(i, _)| reports.iter().all(|r| r.state_at_seconds[i].is_some()))
+            .map(|(i, s)| {
+                let v = reports.iter().filter_map(|r| r.state_at_seconds[i]);
+                (s.to_string(), mean(v))
+            })
+            .collect()
+    };
     let mut messages = ChannelStats::default();
     reports.iter().for_each(|r| messages.add(&r.messages));
     let units = super::config::Units::from_obs(&super::world::image_obs(image, task));
@@ -135,6 +172,9 @@ pub(super) fn summarize(
         std_return,
         returns,
         edges_per_step_at: (!localization).then(at),
+        seconds_at_step,
+        edges_at_seconds: (!localization).then(at_seconds),
+        localized_at_seconds: localization.then(at_seconds),
         localized_fraction_at_end: localization
             .then(|| mean(reports.iter().map(|r| r.localized_fraction))),
         firmware_localized_fraction_at_end: localization
