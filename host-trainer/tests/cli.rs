@@ -542,8 +542,8 @@ fn firmware_vs_float_gates_the_firmware_against_its_float_checkpoint() {
     let parse = |out: &Output| -> serde_json::Value {
         serde_json::from_str(&String::from_utf8_lossy(&out.stdout)).expect("JSON")
     };
-    // Seed 1: the firmware scores 141 % of float on these 3 episodes; seed 2: 59 %.
-    let x = json(&fitl(&["--seed", "1", "--json"]));
+    // Seed 3: the firmware scores 124 % of float on these 3 episodes; seed 7: 84 %.
+    let x = json(&fitl(&["--seed", "3", "--json"]));
     let (firmware, float) = (
         x["firmware"]["mean_return"].as_f64().unwrap(),
         x["float"]["mean_return"].as_f64().unwrap(),
@@ -561,7 +561,7 @@ fn firmware_vs_float_gates_the_firmware_against_its_float_checkpoint() {
         (Some(4), Some(3))
     );
 
-    let fail = fitl(&["--seed", "2", "--json"]);
+    let fail = fitl(&["--seed", "7", "--json"]);
     assert_eq!(fail.status.code(), Some(1));
     let y = parse(&fail);
     assert!(
@@ -570,7 +570,7 @@ fn firmware_vs_float_gates_the_firmware_against_its_float_checkpoint() {
     );
     assert!(String::from_utf8_lossy(&fail.stderr).contains("more than 5 % below"));
     // The same episodes pass when the loss is allowed.
-    let allowed = fitl(&["--seed", "2", "--max-loss", "50"]);
+    let allowed = fitl(&["--seed", "7", "--max-loss", "50"]);
     assert!(allowed.status.success());
     assert!(String::from_utf8_lossy(&allowed.stdout).contains("PASS"));
 

@@ -30,7 +30,7 @@ fn request(from: &str, to: &str, weight: f32, dir: &Path) -> BlendRequest {
 #[test]
 fn the_actor_is_interpolated_and_everything_else_is_tos() {
     let dir = tempfile::tempdir().unwrap();
-    let req = request("graph-4", "graph-4-robot", 0.25, dir.path());
+    let req = request("graph-4", "graph-3", 0.25, dir.path());
     let outcome = blend(&req).unwrap();
     let (a, b, c) = (
         std::fs::read(&req.from).unwrap(),
@@ -65,8 +65,8 @@ fn the_actor_is_interpolated_and_everything_else_is_tos() {
 #[test]
 fn the_end_weights_give_back_each_actor() {
     let dir = tempfile::tempdir().unwrap();
-    for (weight, same_as) in [(0.0, "graph-4"), (1.0, "graph-4-robot")] {
-        let req = request("graph-4", "graph-4-robot", weight, dir.path());
+    for (weight, same_as) in [(0.0, "graph-4"), (1.0, "graph-3")] {
+        let req = request("graph-4", "graph-3", weight, dir.path());
         blend(&req).unwrap();
         let (want, got) = (
             std::fs::read(policy(same_as)).unwrap(),
@@ -82,23 +82,20 @@ fn the_end_weights_give_back_each_actor() {
 fn bad_input_names_the_flag_or_file_and_writes_nothing() {
     let dir = tempfile::tempdir().unwrap();
     let cases = [
+        (request("graph-4", "graph-3", 1.5, dir.path()), "--weight"),
         (
-            request("graph-4", "graph-4-robot", 1.5, dir.path()),
-            "--weight",
-        ),
-        (
-            request("graph-4", "graph-4-robot", f32::NAN, dir.path()),
+            request("graph-4", "graph-3", f32::NAN, dir.path()),
             "--weight",
         ),
         // Another observation (26-value frames): the actors' shapes differ.
         (
-            request("localization", "graph-4-robot", 0.5, dir.path()),
+            request("localization", "graph-3", 0.5, dir.path()),
             "localization.safetensors",
         ),
         (
             BlendRequest {
                 from: dir.path().join("missing.safetensors"),
-                ..request("graph-4", "graph-4-robot", 0.5, dir.path())
+                ..request("graph-4", "graph-3", 0.5, dir.path())
             },
             "missing.safetensors",
         ),

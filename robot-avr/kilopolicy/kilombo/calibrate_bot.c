@@ -8,7 +8,9 @@
  *   gcc -std=c99 -O2 -I/usr/local/include -I../include calibrate_bot.c \
  *       ../../../target/release/libkilopolicy_host.a -lheadless -ljansson -lm -lpthread -ldl \
  *       -o calibrate_bot
- *   ./calibrate_bot -p calibrate.json      # 2 robots 50 mm apart, one facing the other
+ *   ./calibrate_bot -p calibrate.json -b calibrate_positions.json
+ * The positions file sets the placement the procedure asks for: robot 1 40 mm from robot 0,
+ * facing it (without -b, calibrate.json's "rline" puts them 50 mm apart, which works too).
  *
  * Robot 0 is switched on first: it hears nobody, becomes the reference and transmits. Every
  * other robot is switched on 15 s later and calibrates beside it. Each prints its outcome

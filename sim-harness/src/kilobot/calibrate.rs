@@ -1,5 +1,5 @@
 //! The firmware's turn-rate self-calibration ([`firmware::calibration`]) run in a scene of
-//! its own: one robot facing a reference that stands still and transmits, 50 mm centre to
+//! its own: one robot facing a reference that stands still and transmits, 40 mm centre to
 //! centre, in the world's motor model and IR channel (noise, loss, corruption, receiver gain).
 //!
 //! This is what a lab does once per robot before a run (the kilolib program
@@ -7,8 +7,9 @@
 //! rise and fall of the reference's distance, and stores its turn rate in EEPROM. With
 //! [`MotorModel::self_calibrated`](super::config::MotorModel::self_calibrated) the world runs
 //! this scene for each robot and boots its firmware with what the scene measured. The scene
-//! has no collisions: the pivot keeps the centre between 37 and 67 mm from the reference,
-//! clear of contact (33 mm) and inside the IR range (70 mm).
+//! has no collisions: on the Kilobot's legs the first spin's pivot keeps the centre 35–69 mm
+//! from the reference, clear of contact (33 mm) and inside the IR range (70 mm); the second
+//! spin's pivot is placed 55 mm away ([`firmware::calibration::SECOND_PIVOT_MM`]).
 
 use super::arena::{Arena, Point};
 use super::channel::{Channel, Node};
@@ -45,7 +46,8 @@ pub fn run_calibration(config: &KilobotConfig, traits: &RobotTraits, seed: u64) 
         ..CalibrationConfig::default()
     };
     let mut calibrator = TurnCalibrator::<SAMPLES>::new(1, cal_config);
-    // Facing the reference, give or take 15°: both pivot legs then sit at the same distance.
+    // Facing the reference, give or take 15°: both rear legs then sit at about the same
+    // distance from it.
     let heading = 15f64.to_radians() * normal_f32(&mut rng) as f64;
     let mut pose = Pose {
         pos: Point::new(0.0, 0.0),
