@@ -13,8 +13,8 @@ use crate::motion::StoredRates;
 pub const TICKS_PER_SECOND: u32 = 31;
 
 /// Smallest mean absolute deviation (mm) of the smoothed distance that counts as the pivot's
-/// signal: the centre circles a leg about 15 mm away, so a spinning robot's distance swings
-/// by ±15 mm (deviation about 9 mm); noise alone (σ ≈ 3 mm, smoothed over three samples)
+/// signal: the centre circles a rear leg 17 mm away, so a spinning robot's distance swings
+/// by about ±17 mm (deviation about 10 mm); noise alone (σ ≈ 3 mm, smoothed over three samples)
 /// deviates by under 2 mm.
 pub const MIN_DEVIATION_MM: u8 = 2;
 

@@ -12,8 +12,9 @@ use crate::export::measure::StepBar;
 use crate::train::config::Task;
 use indicatif::ProgressBar;
 use serde::Serialize;
+use sim_harness::kilobot::eval::REPORT_SECONDS;
 use sim_harness::kilobot::{evaluate_acting, Acting, Baseline, Boundary, EpisodeReport};
-use sim_harness::kilobot::{EvalReport, KilobotConfig};
+use sim_harness::kilobot::{EvalReport, KilobotConfig, TICKS_PER_SECOND};
 
 /// The control step the grid reports at (the paper's 8-agent figure is at t = 150 too).
 pub const REPORT_STEP: usize = 150;
@@ -106,6 +107,11 @@ pub struct Score {
     pub at_150: f64,
     /// Its standard deviation over episodes.
     pub std_150: f64,
+    /// Mean simulated seconds the swarm took to [`REPORT_STEP`] (a control step lasts 1.8 s
+    /// at 45 °/s and 4.4 s at 13 °/s).
+    pub seconds_150: f64,
+    /// Mean count when the clock reached 150 s (episodes ended before it count their end).
+    pub at_150_s: f64,
     /// Mean count at the last control step.
     pub at_end: f64,
     /// Mean return.
@@ -163,9 +169,25 @@ pub fn score(task: Task, r: &EvalReport, episodes: &[EpisodeReport], agents: usi
         .collect();
     let mean = at.iter().sum::<f64>() / n;
     let var = at.iter().map(|v| (v - mean) * (v - mean)).sum::<f64>() / n;
+    let ticks = |e: &EpisodeReport| {
+        let t = e.tick_at.get(REPORT_STEP - 1).or(e.tick_at.last());
+        t.copied().unwrap_or(0) as f64
+    };
+    let at_seconds = |e: &EpisodeReport| {
+        let i = REPORT_SECONDS
+            .iter()
+            .position(|&s| s as usize == REPORT_STEP);
+        match i.and_then(|i| e.state_at_seconds[i]) {
+            Some(v) if task == Task::Localization => v / agents.max(1) as f64,
+            Some(v) => v,
+            None => count_at(task, e, usize::MAX, agents),
+        }
+    };
     Score {
         at_150: mean,
         std_150: var.sqrt(),
+        seconds_150: episodes.iter().map(ticks).sum::<f64>() / n / TICKS_PER_SECOND,
+        at_150_s: episodes.iter().map(at_seconds).sum::<f64>() / n,
         at_end: episodes
             .iter()
             .map(|e| count_at(task, e, usize::MAX, agents))
@@ -240,9 +262,11 @@ pub fn markdown(task: Task, grid: &[GridRow]) -> String {
             let mut v = vec![row.rates.label()];
             for c in &row.cells {
                 v.push(format!(
-                    "{} ± {} (still {}, random {})",
+                    "{} ± {} at {:.0} s; {} at 150 s (still {}, random {})",
                     count(task, c.policy.at_150),
                     count(task, c.policy.std_150),
+                    c.policy.seconds_150,
+                    count(task, c.policy.at_150_s),
                     count(task, c.still.at_150),
                     count(task, c.random.at_150)
                 ));
@@ -293,5 +317,46 @@ mod tests {
         let measured = rows.iter().find(|r| r.self_calibrated).unwrap().apply(base);
         assert!(measured.motors.self_calibrated && !measured.motors.rates_stored);
         assert_eq!(measured.motors.turn_rate_range_deg_s, Some((13.0, 13.0)));
+    }
+
+    #[test]
+    fn a_score_carries_the_seconds_to_its_step_and_the_count_at_150_seconds() {
+        // One episode of 200 steps, each 62 ticks (2 s), its state the step number; the
+        // count at 150 s is whatever the world recorded then.
+        let episode = EpisodeReport {
+            ret: 0.0,
+            state_at: (1..=200).map(f64::from).collect(),
+            tick_at: (1..=200).map(|k| 62 * k).collect(),
+            state_at_seconds: [Some(25.0), Some(75.0), None, None],
+            action_norm_sum: 0.0,
+            localized_fraction: 0.0,
+            firmware_localized_fraction: 0.0,
+            ticks: 62 * 200,
+            truncated: false,
+            messages: Default::default(),
+            collisions: 0,
+            wall_contacts: 0,
+            max_overlap_mm: 0.0,
+        };
+        let cfg = KilobotConfig::default();
+        let image =
+            sim_harness::kilobot::random_policy_image(policy_format::TaskKind::Graph, &[8], 1)
+                .unwrap();
+        let (report, _) = sim_harness::kilobot::evaluate_acting(
+            &image,
+            Acting::Firmware,
+            &KilobotConfig {
+                episode_steps: 2,
+                ..cfg
+            },
+            policy_format::TaskKind::Graph,
+            (2, 1, 0),
+            &mut (),
+        )
+        .unwrap();
+        let s = score(Task::Graph, &report, &[episode], 4);
+        assert_eq!(s.at_150, 150.0);
+        assert!((s.seconds_150 - 300.0).abs() < 1e-9, "{}", s.seconds_150);
+        assert_eq!(s.at_150_s, 75.0);
     }
 }
