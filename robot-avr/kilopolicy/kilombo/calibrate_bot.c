@@ -75,9 +75,11 @@ static void loop(void) {
         mydata->has_tx = kp_robot_calibrate_message_tx(&mydata->cal, (kp_message_t *)&mydata->tx);
     if (mydata->status != KP_CALIBRATING && !mydata->reported) {
         static const char *names[] = {"running", "measured", "reference", "failed"};
-        printf("robot %u: %s at %.0f s, rate %u deg/s (Kilombo turnRate %.1f)\n", kilo_uid,
-               names[mydata->status & 3], kilo_ticks / 31.0, kp_robot_calibrate_rate(&mydata->cal),
-               simparams->turn_rate);
+        printf("robot %u: %s at %.0f s", kilo_uid, names[mydata->status & 3], kilo_ticks / 31.0);
+        /* Only a measured robot has a rate (the call gives 255 otherwise). */
+        if (mydata->status == KP_CALIBRATED)
+            printf(", rate %u deg/s", kp_robot_calibrate_rate(&mydata->cal));
+        printf(" (Kilombo turnRate %.1f)\n", simparams->turn_rate);
         mydata->reported = 1;
     }
 }
