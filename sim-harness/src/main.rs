@@ -98,6 +98,17 @@ enum LegsArg {
     Mixed,
 }
 
+impl LegsArg {
+    /// Sets the motor model's turning geometry.
+    fn apply(self, config: &mut KilobotConfig) {
+        match self {
+            LegsArg::Kilobot => config.motors.pivot = LegPivot::KILOBOT,
+            LegsArg::LateralOutside => config.motors.pivot = LegPivot::LATERAL_OUTSIDE,
+            LegsArg::Mixed => config.motors.pivot_range = Some(PivotRange::KILOBOT_AND_LATERAL),
+        }
+    }
+}
+
 use cli_limits::{
     arena_mm, distance_noise_mm, forward_rate_mm_s, hidden_width, non_negative, probability,
     turn_rate_deg_s,
@@ -254,11 +265,7 @@ fn config_for(args: &RunArgs) -> KilobotConfig {
     config.motors.forward_speed_range_mm_s = args.forward_rate;
     config.motors.rates_stored = args.rates_stored;
     config.motors.self_calibrated = args.self_calibrated;
-    match args.legs {
-        LegsArg::Kilobot => config.motors.pivot = LegPivot::KILOBOT,
-        LegsArg::LateralOutside => config.motors.pivot = LegPivot::LATERAL_OUTSIDE,
-        LegsArg::Mixed => config.motors.pivot_range = Some(PivotRange::KILOBOT_AND_LATERAL),
-    }
+    args.legs.apply(&mut config);
     config.episode_steps = args.episode_steps;
     config
 }

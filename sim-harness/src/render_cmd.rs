@@ -2,7 +2,7 @@
 //! Kilobot world) or one episode of a recorded trace (`--trace`, replayed without a policy or
 //! a simulation), as PNG frames and an animated GIF (`sim_harness::render`).
 
-use crate::{base_config, ArenaArg, Failure, TaskArg};
+use crate::{base_config, ArenaArg, Failure, LegsArg, TaskArg};
 use clap::ValueEnum;
 use indicatif::{ProgressBar, ProgressStyle};
 use sim_harness::render::{
@@ -11,8 +11,8 @@ use sim_harness::render::{
 use std::path::PathBuf;
 
 /// The flags of a policy episode, refused with `--trace` (and `--episode`).
-const POLICY_ONLY: [&str; 8] = [
-    "policy", "task", "agents", "seed", "world", "steps", "arena", "ideal",
+const POLICY_ONLY: [&str; 9] = [
+    "policy", "task", "agents", "seed", "world", "steps", "arena", "ideal", "legs",
 ];
 
 #[derive(Clone, Copy, Debug, ValueEnum)]
@@ -77,6 +77,9 @@ pub(crate) struct RenderArgs {
     /// Kilobot world: ideal world (no motor spread or noise, no loss, no corruption).
     #[arg(long)]
     ideal: bool,
+    /// Kilobot world: which leg a one-motor turn pivots on (as `run --legs`).
+    #[arg(long, value_enum, default_value_t = LegsArg::Kilobot)]
+    legs: LegsArg,
     /// Print one JSON object with the files written on stdout.
     #[arg(long)]
     json: bool,
@@ -182,7 +185,8 @@ pub(crate) fn render(args: &RenderArgs) -> Result<(), Failure> {
     opts.frames_dir = args.frames_dir();
     opts.gif = Some(args.gif());
     opts.gif_delay_cs = args.gif_delay_cs();
-    let config = base_config(args.ideal, args.arena);
+    let mut config = base_config(args.ideal, args.arena);
+    args.legs.apply(&mut config);
     opts.kilobot = config;
     let steps = opts.steps.unwrap_or(config.episode_steps as usize);
     let bar =
