@@ -10,7 +10,8 @@
  *   gcc -std=c99 -O2 -I/usr/local/include -I../include -I$B policy_bot.c \
  *       ../../../target/release/libkilopolicy_host.a -lheadless -ljansson -lm -lpthread -ldl \
  *       -o $B/policy_bot
- *   (cd $B && ./policy_bot -p "$OLDPWD/kilombo.json")  # writes simstates.json, endstate.json
+ *   (cd $B && ./policy_bot -p "$OLDPWD/kilombo.json" -b "$OLDPWD/kilombo_starts.json")
+ * (writes endstate.json there).
  * Kilombo writes its state files into the working directory. kilombo_eval.py runs the fair
  * evaluation (non-overlapping random starts per seed, edges at t = 150 s) for this bot and
  * for still_bot.c and random_bot.c.
