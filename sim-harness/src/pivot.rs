@@ -19,6 +19,7 @@
 //! This module owns the geometry and its draw; it knows nothing of ticks, units or worlds
 //! (lengths are in whatever unit the caller's positions use).
 
+use crate::rng::{unit_f32, WorldRng};
 use serde::{Deserialize, Serialize};
 
 /// Which of the two rear legs a one-motor turn pivots on.
@@ -175,6 +176,13 @@ impl PivotRange {
             angle_deg: lerp(self.angle_deg, angle),
             radius: lerp(self.radius, radius),
         }
+    }
+
+    /// One robot's geometry drawn from `rng`: [`pick`](Self::pick) over three uniform draws,
+    /// side first (the order both worlds' streams rely on).
+    pub fn draw(&self, rng: &mut WorldRng) -> LegPivot {
+        let mut u = || unit_f32(rng) as f64;
+        self.pick([u(), u(), u()])
     }
 }
 

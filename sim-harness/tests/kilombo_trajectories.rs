@@ -92,9 +92,11 @@ fn kilombo_world(setting: &Setting) -> (MotorModel, RobotTraits) {
     (model, RobotTraits::nominal(&duty))
 }
 
-/// The worst position (mm) and heading (degrees) error of one case over all its poses.
-fn worst_error(setting: &Setting, case: &Case) -> (f64, f64) {
+/// The position (mm) and heading (degrees) error at each of a case's poses, the robot turning
+/// about `pivot`.
+fn errors(setting: &Setting, case: &Case, pivot: LegPivot) -> Vec<(f64, f64)> {
     let (model, traits) = kilombo_world(setting);
+    let traits = RobotTraits { pivot, ..traits };
     let ticks_per_second = TICKS_PER_SECOND as u32;
     let duties: Vec<(u8, u8)> = case
         .phases
@@ -107,7 +109,7 @@ fn worst_error(setting: &Setting, case: &Case) -> (f64, f64) {
     let mut state = MotorState::default();
     let mut rng = stream(0, 0);
     let mut tick = 0usize;
-    let (mut worst_mm, mut worst_deg) = (0.0f64, 0.0f64);
+    let mut out = Vec::with_capacity(case.poses.len());
     for expected in &case.poses {
         let until = (expected.t * TICKS_PER_SECOND).round() as usize;
         assert!(
@@ -121,10 +123,22 @@ fn worst_error(setting: &Setting, case: &Case) -> (f64, f64) {
             tick += 1;
         }
         let want = expected.pose();
-        worst_mm = worst_mm.max((pose.pos - want.pos).norm());
-        worst_deg = worst_deg.max(wrap_angle(pose.heading - want.heading).abs().to_degrees());
+        out.push((
+            (pose.pos - want.pos).norm(),
+            wrap_angle(pose.heading - want.heading).abs().to_degrees(),
+        ));
     }
-    (worst_mm, worst_deg)
+    out
+}
+
+/// The worst position (mm) and heading (degrees) error of one case over all its poses, on the
+/// Kilobot's legs.
+fn worst_error(setting: &Setting, case: &Case) -> (f64, f64) {
+    errors(setting, case, LegPivot::KILOBOT)
+        .into_iter()
+        .fold((0.0f64, 0.0f64), |(mm, deg), (m, d)| {
+            (mm.max(m), deg.max(d))
+        })
 }
 
 fn fixture() -> Fixture {
@@ -174,20 +188,11 @@ fn the_earlier_lateral_rule_does_not_walk_them() {
         .iter()
         .find(|c| c.name.starts_with("left1-right1"))
         .expect("an alternating case");
-    let (model, traits) = kilombo_world(setting);
-    let traits = RobotTraits {
-        pivot: LegPivot::LATERAL_OUTSIDE,
-        ..traits
-    };
-    let mut pose = case.poses[0].pose();
-    let mut state = MotorState::default();
-    let mut rng = stream(0, 0);
-    for p in &case.phases {
-        for _ in 0..p.seconds * TICKS_PER_SECOND as u32 {
-            model.step(&traits, &mut state, &mut pose, (p.left, p.right), &mut rng);
-        }
-    }
-    let end = case.poses.last().unwrap().pose();
-    let off = (pose.pos - end.pos).norm();
+    // The script ends with the last pose.
+    let total: u32 = case.phases.iter().map(|p| p.seconds).sum();
+    assert_eq!(case.poses.last().unwrap().t, total as f64);
+    let (off, _) = *errors(setting, case, LegPivot::LATERAL_OUTSIDE)
+        .last()
+        .unwrap();
     assert!(off > 10.0 * MAX_POSITION_MM, "only {off} mm off");
 }

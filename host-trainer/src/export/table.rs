@@ -1,9 +1,20 @@
 //! The export report as a table for people (what `export` and `train` print).
 
 use super::outcome::{ExportOutcome, Goal};
+use std::collections::BTreeMap;
 
 fn pct(r: Option<f64>) -> String {
     r.map_or("n/a".into(), |r| format!("{:.1} %", 100.0 * r))
+}
+
+/// A map keyed by step or second numbers, in ascending order of the number.
+fn by_number(m: &BTreeMap<String, f64>) -> impl Iterator<Item = (u32, f64)> {
+    let mut at: Vec<(u32, f64)> = m
+        .iter()
+        .map(|(t, &v)| (t.parse().unwrap_or(0), v))
+        .collect();
+    at.sort_by_key(|&(t, _)| t);
+    at.into_iter()
 }
 
 fn pass(g: &Goal) -> &'static str {
@@ -144,13 +155,7 @@ impl ExportOutcome {
                 );
             }
             if let Some(edges) = &k.edges_per_step_at {
-                let mut at: Vec<(u32, f64)> = edges
-                    .iter()
-                    .map(|(t, &v)| (t.parse().unwrap_or(0), v))
-                    .collect();
-                at.sort_by_key(|&(t, _)| t);
-                let at: Vec<String> = at
-                    .iter()
+                let at: Vec<String> = by_number(edges)
                     .map(|(t, v)| match k.seconds_at_step.get(&t.to_string()) {
                         Some(s) => format!("{t} ({s:.0} s): {v:.2}"),
                         None => format!("{t}: {v:.2}"),
@@ -159,12 +164,9 @@ impl ExportOutcome {
                 row("Kilobot world edges at step", at.join(", "));
             }
             if let Some(edges) = &k.edges_at_seconds {
-                let mut at: Vec<(u32, f64)> = edges
-                    .iter()
-                    .map(|(t, &v)| (t.parse().unwrap_or(0), v))
+                let at: Vec<String> = by_number(edges)
+                    .map(|(t, v)| format!("{t} s: {v:.2}"))
                     .collect();
-                at.sort_by_key(|&(t, _)| t);
-                let at: Vec<String> = at.iter().map(|(t, v)| format!("{t} s: {v:.2}")).collect();
                 row("Kilobot world edges at time", at.join(", "));
             }
         }

@@ -173,15 +173,14 @@ pub fn score(task: Task, r: &EvalReport, episodes: &[EpisodeReport], agents: usi
         let t = e.tick_at.get(REPORT_STEP - 1).or(e.tick_at.last());
         t.copied().unwrap_or(0) as f64
     };
-    let at_seconds = |e: &EpisodeReport| {
-        let i = REPORT_SECONDS
-            .iter()
-            .position(|&s| s as usize == REPORT_STEP);
-        match i.and_then(|i| e.state_at_seconds[i]) {
-            Some(v) if task == Task::Localization => v / agents.max(1) as f64,
-            Some(v) => v,
-            None => count_at(task, e, usize::MAX, agents),
-        }
+    // The world records the state at each of REPORT_SECONDS; the grid reads the 150 s one.
+    let slot = REPORT_SECONDS
+        .iter()
+        .position(|&s| s as usize == REPORT_STEP);
+    let at_seconds = |e: &EpisodeReport| match slot.and_then(|i| e.state_at_seconds[i]) {
+        Some(v) if task == Task::Localization => v / agents.max(1) as f64,
+        Some(v) => v,
+        None => count_at(task, e, usize::MAX, agents),
     };
     Score {
         at_150: mean,

@@ -91,8 +91,7 @@ impl RobotTraits {
         }
         // Drawn last, so a model without a range draws exactly what it drew before.
         if let Some(range) = model.pivot_range {
-            let mut u = || unit_f32(rng) as f64;
-            t.pivot = range.pick([u(), u(), u()]);
+            t.pivot = range.draw(rng);
         }
         t
     }

@@ -302,10 +302,7 @@ impl AgentTraits {
         }
         // Drawn last, so a model without a range draws exactly what it drew before.
         let pivot = match model.pivot_range {
-            Some(range) => {
-                let mut u = || crate::rng::unit_f32(rng) as f64;
-                range.pick([u(), u(), u()])
-            }
+            Some(range) => range.draw(rng),
             None => model.pivot(),
         };
         t.on_legs(&pivot)

@@ -201,9 +201,7 @@ impl WorldMix {
         c.motors.turn_rate_range_deg_s = self.turn_rate_deg_s;
         c.motors.forward_speed_range_mm_s = self.forward_mm_s;
         c.motors.rates_stored = self.rates_stored;
-        if let Some(range) = self.pivot_range() {
-            c.motors.pivot_range = Some(range);
-        }
+        c.motors.pivot_range = self.pivot_range().or(c.motors.pivot_range);
         if let Some(r) = self.ir_loss {
             c.channel.loss_probability = pick(r);
         }
